@@ -1,0 +1,1 @@
+//! Symbol table, NEURON variable classes and semantic checks. (In progress.)

@@ -1,0 +1,139 @@
+//! Diagnostics: what went wrong, where (file:line:col with the span underlined), and what would fix it.
+//! Rendered the way rustc prints them (codespan-reporting), or as JSON for tools.
+
+use super::source::{SourceMap, Span};
+use serde::Serialize;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Severity {
+    Note,
+    Warning,
+    Error,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Label {
+    pub span: Span,
+    pub message: String,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Diagnostic {
+    pub severity: Severity,
+    /// A short stable name for the kind of problem, e.g. `undefined-name`, `syntax`.
+    pub code: &'static str,
+    pub message: String,
+    /// The first label is the primary one (underlined with `^`); others are context.
+    pub labels: Vec<Label>,
+    /// "help: …" lines.
+    pub help: Vec<String>,
+}
+
+impl Diagnostic {
+    pub fn error(code: &'static str, message: impl Into<String>) -> Diagnostic {
+        Diagnostic { severity: Severity::Error, code, message: message.into(), labels: vec![], help: vec![] }
+    }
+
+    pub fn warning(code: &'static str, message: impl Into<String>) -> Diagnostic {
+        Diagnostic { severity: Severity::Warning, ..Diagnostic::error(code, message) }
+    }
+
+    pub fn note(code: &'static str, message: impl Into<String>) -> Diagnostic {
+        Diagnostic { severity: Severity::Note, ..Diagnostic::error(code, message) }
+    }
+
+    /// Adds a label; the first one added is the primary span.
+    pub fn with_label(mut self, span: Span, message: impl Into<String>) -> Diagnostic {
+        self.labels.push(Label { span, message: message.into() });
+        self
+    }
+
+    pub fn with_help(mut self, help: impl Into<String>) -> Diagnostic {
+        self.help.push(help.into());
+        self
+    }
+
+    pub fn is_error(&self) -> bool {
+        self.severity == Severity::Error
+    }
+
+    pub fn primary_span(&self) -> Option<Span> {
+        self.labels.first().map(|l| l.span)
+    }
+}
+
+/// Renders diagnostics as rustc does: severity, message, `--> file:line:col`, the source line with the
+/// span underlined, and help lines. `color` selects ANSI colours.
+pub fn render(sources: &SourceMap, diagnostics: &[Diagnostic], color: bool) -> String {
+    use codespan_reporting::diagnostic as cs;
+    use codespan_reporting::files::SimpleFiles;
+    use codespan_reporting::term::{self, termcolor};
+
+    let mut files = SimpleFiles::new();
+    for f in sources.files() {
+        files.add(f.path.display().to_string(), f.text.as_str());
+    }
+    let config = term::Config::default();
+    let mut out: Vec<u8> = Vec::new();
+    for d in diagnostics {
+        let severity = match d.severity {
+            Severity::Error => cs::Severity::Error,
+            Severity::Warning => cs::Severity::Warning,
+            Severity::Note => cs::Severity::Note,
+        };
+        let labels = d
+            .labels
+            .iter()
+            .enumerate()
+            .map(|(i, l)| {
+                let style = if i == 0 { cs::LabelStyle::Primary } else { cs::LabelStyle::Secondary };
+                cs::Label::new(style, l.span.file.0 as usize, l.span.range()).with_message(&l.message)
+            })
+            .collect();
+        let notes = d.help.iter().map(|h| format!("help: {h}")).collect();
+        let diag = cs::Diagnostic::new(severity)
+            .with_code(d.code)
+            .with_message(&d.message)
+            .with_labels(labels)
+            .with_notes(notes);
+        if color {
+            let mut w = termcolor::Ansi::new(&mut out);
+            let _ = term::emit_to_write_style(&mut w, &config, &files, &diag);
+        } else {
+            let mut w = termcolor::NoColor::new(&mut out);
+            let _ = term::emit_to_write_style(&mut w, &config, &files, &diag);
+        }
+    }
+    String::from_utf8_lossy(&out).into_owned()
+}
+
+/// One diagnostic as JSON: `{severity, code, message, file, line, column, end_line, end_column, labels, help}`.
+pub fn to_json(sources: &SourceMap, d: &Diagnostic) -> serde_json::Value {
+    let place = |span: Span| {
+        let f = sources.file(span.file);
+        let (line, column) = f.line_col(span.start as usize);
+        let (end_line, end_column) = f.line_col(span.end as usize);
+        serde_json::json!({
+            "file": f.path.display().to_string(),
+            "line": line, "column": column, "end_line": end_line, "end_column": end_column,
+        })
+    };
+    let mut v = serde_json::json!({
+        "severity": d.severity,
+        "code": d.code,
+        "message": d.message,
+        "help": d.help,
+        "labels": d.labels.iter().map(|l| {
+            let mut p = place(l.span);
+            p["message"] = serde_json::Value::String(l.message.clone());
+            p
+        }).collect::<Vec<_>>(),
+    });
+    if let Some(span) = d.primary_span()
+        && let serde_json::Value::Object(extra) = place(span)
+    {
+        v.as_object_mut().unwrap().extend(extra);
+    }
+    v
+}
