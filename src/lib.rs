@@ -5,6 +5,7 @@
 //! (MuJoCo and the linking file), `out` (traces, summaries, figures).
 
 pub mod body;
+pub mod cli;
 pub mod jit;
 pub mod mech;
 pub mod nmodl;

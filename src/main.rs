@@ -1,1 +1,45 @@
-fn main() {}
+//! The `sinew` command line: argument parsing only; the work is done by `sinew::cli::*`.
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "sinew",
+    version,
+    about = "NEURON-style .mod mechanisms, JIT-compiled, simulated NEURON-exactly and coupled to MuJoCo bodies",
+    long_about = None
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Check .mod files: parse them and report what NEURON's translator would reject.
+    ///
+    /// Exit status: 0 when every file is valid, 1 when any has an error, 2 on a usage or I/O error.
+    /// INCLUDE files are searched in the including file's folder, then in the colon-separated
+    /// folders of MODL_INCLUDES.
+    Check(sinew::cli::check::CheckArgs),
+    /// Parse one .mod file and print its AST or the file as NMODL again.
+    Parse(sinew::cli::check::ParseArgs),
+    /// Compile .mod files to machine code and optionally print the kernel IR or the Cranelift IR.
+    Compile(sinew::cli::compile::CompileArgs),
+    /// Run a model (a folder with model.toml, and link.toml for a MuJoCo body, or a model.toml file).
+    Run(sinew::cli::run::RunArgs),
+    /// Run the benchmarks and print ratios measured side by side.
+    Bench(sinew::cli::bench::BenchArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Check(args) => sinew::cli::check::check(args),
+        Command::Parse(args) => sinew::cli::check::parse(args),
+        Command::Compile(args) => sinew::cli::compile::compile(args),
+        Command::Run(args) => sinew::cli::run::run(args),
+        Command::Bench(args) => sinew::cli::bench::bench(args),
+    }
+}

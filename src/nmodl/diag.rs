@@ -99,10 +99,10 @@ pub fn render(sources: &SourceMap, diagnostics: &[Diagnostic], color: bool) -> S
             .with_notes(notes);
         if color {
             let mut w = termcolor::Ansi::new(&mut out);
-            let _ = term::emit_to_write_style(&mut w, &config, &files, &diag);
+            let _ = term::emit(&mut w, &config, &files, &diag);
         } else {
             let mut w = termcolor::NoColor::new(&mut out);
-            let _ = term::emit_to_write_style(&mut w, &config, &files, &diag);
+            let _ = term::emit(&mut w, &config, &files, &diag);
         }
     }
     String::from_utf8_lossy(&out).into_owned()
