@@ -1,0 +1,1 @@
+//! The reference interpreter over the kernel IR. (In progress.)

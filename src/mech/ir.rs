@@ -1,0 +1,349 @@
+//! The kernel IR: what a checked mechanism becomes, and what both the Cranelift back end and the
+//! reference interpreter execute.
+//!
+//! A [`Mechanism`] is a set of kernels over structure-of-arrays instance data. Every kernel is a loop
+//! over instances (`for i in 0..count { body }`), except `net_receive`, which runs for the one instance
+//! an event is delivered to (`KernelData::instance`). Solvers (cnexp, derivimplicit, sparse, …), TABLEs,
+//! the finite-difference conductance and the ion-current bookkeeping are all lowered into plain
+//! statements here, so back ends only have to know a handful of constructs.
+//!
+//! Values are `f64` everywhere; comparisons and logical operators give 0.0 or 1.0 (NMODL lets
+//! relational values be used as numbers); a condition is true when it is not 0.0.
+
+use serde::Serialize;
+
+/// Index of a [`Column`] in [`Mechanism::columns`].
+pub type ColumnId = u32;
+/// Index of a [`Global`] in [`Mechanism::globals`].
+pub type GlobalId = u32;
+/// Index of a local variable of the kernel or function being executed.
+pub type LocalId = u32;
+/// Index of a [`Function`] in [`Mechanism::functions`].
+pub type FunctionId = u32;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub enum MechanismKind {
+    /// SUFFIX: one instance per segment it is inserted in; currents in mA/cm², conductances S/cm².
+    Density,
+    /// POINT_PROCESS: placed at a node; currents in nA, conductances µS (scaled by 100/area).
+    PointProcess,
+    /// ARTIFICIAL_CELL: no voltage, no current; INITIAL and NET_RECEIVE only.
+    ArtificialCell,
+}
+
+/// What a variable is, as NEURON classifies it (for the model file: what may be set, recorded).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub enum VarClass {
+    Parameter,
+    Assigned,
+    State,
+    /// A mechanism's own contribution to an ion current it WRITEs (`ina` of hh).
+    IonCurrent,
+    /// Storage the lowering introduced (table snapshots, saved values); never shown to users.
+    Internal,
+}
+
+/// One per-instance column of `f64`. Array variables `x[n]` occupy `n` consecutive columns, the first
+/// of which carries `array_len = n`; the others have `array_len = 0` and the name `x[k]`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Column {
+    pub name: String,
+    pub class: VarClass,
+    /// Declared RANGE (or a STATE): visible per instance from the model file and recordable.
+    pub range: bool,
+    /// Initial value in new instances (PARAMETER default; 0 otherwise).
+    pub default: f64,
+    pub unit: Option<String>,
+    pub array_len: u32,
+}
+
+/// One per-mechanism `f64` (PARAMETERs not in RANGE, GLOBALs, tables and their snapshots,
+/// `usetable_<suffix>`). Arrays occupy consecutive globals, like columns.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Global {
+    pub name: String,
+    pub class: VarClass,
+    pub value: f64,
+    pub unit: Option<String>,
+    pub array_len: u32,
+}
+
+/// The fields of an ion that a mechanism can see through a [`Place::Ion`], in this order in
+/// `KernelData::ion_fields` (slot `s`, field `f` is at `s * ION_FIELDS + f`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[repr(u32)]
+pub enum IonField {
+    /// Reversal potential `e<ion>` (mV).
+    E = 0,
+    /// Inside concentration `<ion>i` (mM).
+    Ci = 1,
+    /// Outside concentration `<ion>o` (mM).
+    Co = 2,
+    /// Total ion current `i<ion>` (mA/cm²), summed over all writers.
+    I = 3,
+    /// Total d i<ion> / dv (S/cm²), summed over all writers.
+    Didv = 4,
+}
+
+pub const ION_FIELDS: usize = 5;
+
+/// A USEION statement: which ion, what is read and written.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct IonUse {
+    pub ion: String,
+    pub valence: f64,
+    pub reads: Vec<IonField>,
+    pub writes: Vec<IonField>,
+}
+
+/// A POINTER variable: per instance, the address of a variable of some other mechanism or node,
+/// bound by the model file.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct PointerSlot {
+    pub name: String,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub enum NodeField {
+    /// Membrane potential (mV).
+    V,
+    /// Right-hand side of the node's row (the current balance), accumulated by `current`.
+    Rhs,
+    /// Diagonal of the node's row, accumulated by `current`.
+    D,
+    /// Segment area (µm²).
+    Area,
+    /// Segment diameter (µm).
+    Diam,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub enum Place {
+    Local(LocalId),
+    /// Column of the current instance.
+    Column(ColumnId),
+    /// Element `index` (0-based, checked against `len`) of the array starting at `base`.
+    ColumnIndexed { base: ColumnId, len: u32, index: Box<Expr> },
+    Global(GlobalId),
+    GlobalIndexed { base: GlobalId, len: u32, index: Box<Expr> },
+    /// A field of the node the instance sits on (`KernelData::node_index`).
+    Node(NodeField),
+    /// A field of ion slot `slot` at the instance's location (`KernelData::ion_index`).
+    Ion { slot: u32, field: IonField },
+    /// The variable a POINTER slot of the instance points to.
+    Pointer(u32),
+    /// Argument `k` of NET_RECEIVE: the delivering NetCon's weight vector (`KernelData::net_args`).
+    NetArg(u32),
+    /// Simulation time (ms): t_old + dt/2 in `current`, the new t in `state`, the event time in
+    /// `net_receive`.
+    Time,
+    Dt,
+    Celsius,
+    /// The `flag` of the event being delivered (0 for NetCon events).
+    Flag,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub enum UnaryOp {
+    Neg,
+    /// 1.0 if the operand is 0.0, else 0.0.
+    Not,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub enum BinaryOp {
+    Add,
+    Sub,
+    Mul,
+    Div,
+    /// `pow(a, b)` (NMODL's `^`).
+    Pow,
+    Lt,
+    Le,
+    Gt,
+    Ge,
+    Eq,
+    Ne,
+    /// 1.0 if both are non-zero (both are evaluated).
+    And,
+    Or,
+}
+
+/// libm functions, called through imported symbols by the JIT and `f64` methods by the interpreter
+/// (the same libm underneath, so results are bit-identical).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub enum MathFn {
+    Exp,
+    Log,
+    Log10,
+    Sqrt,
+    Fabs,
+    Floor,
+    Ceil,
+    Sin,
+    Cos,
+    Tan,
+    Asin,
+    Acos,
+    Atan,
+    Sinh,
+    Cosh,
+    Tanh,
+    Erf,
+    /// Two arguments.
+    Pow,
+    /// Two arguments.
+    Atan2,
+    /// Two arguments.
+    Fmod,
+}
+
+/// Calls back into the simulator (through `KernelData::runtime`); each returns an `f64` (0 when the
+/// NMODL function has no value).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub enum RuntimeFn {
+    /// `net_send(delay, flag)`, lowered with the absolute delivery time: args `[t_deliver, flag]`.
+    NetSend,
+    /// `net_event(t)`: args `[t]`.
+    NetEvent,
+    /// `net_move(t)`: args `[t_deliver]`.
+    NetMove,
+    /// Uniform on [0, 1) from the instance's reproducible stream (`scop_random`, `unirand`).
+    Uniform,
+    /// `normrand(mean, sd)`.
+    Normal,
+    /// `exprand(mean)`.
+    Exponential,
+    /// `poisrand(mean)`.
+    Poisson,
+    /// `set_seed(seed)` / `setseed(seed)`.
+    SetSeed,
+    /// `at_time(t)`: 1.0 when the step passes t (and tells the simulator about the discontinuity).
+    AtTime,
+    /// Record a failure (`code`, `value`) for this instance; the simulator stops with a message.
+    /// args `[code, value]`, codes in [`FailCode`].
+    Fail,
+}
+
+/// Why a kernel failed: reported by the simulator with the mechanism, instance and time.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[repr(u32)]
+pub enum FailCode {
+    /// An array index (the value) outside the declared size.
+    IndexOutOfRange = 1,
+    /// Newton iteration of derivimplicit / sparse / NONLINEAR did not converge.
+    NoConvergence = 2,
+    /// A singular matrix in a linear solve.
+    SingularMatrix = 3,
+    /// A `while` loop ran more than the iteration limit.
+    LoopLimit = 4,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub enum Expr {
+    Const(f64),
+    Load(Place),
+    Unary(UnaryOp, Box<Expr>),
+    Binary(BinaryOp, Box<Expr>, Box<Expr>),
+    Math(MathFn, Vec<Expr>),
+    /// A FUNCTION of this mechanism (its result), called for the current instance.
+    Call(FunctionId, Vec<Expr>),
+    /// `if cond != 0 { a } else { b }`, only the chosen branch evaluated.
+    Select(Box<Expr>, Box<Expr>, Box<Expr>),
+    Runtime(RuntimeFn, Vec<Expr>),
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub enum Stmt {
+    Assign(Place, Expr),
+    If { cond: Expr, then: Vec<Stmt>, otherwise: Vec<Stmt> },
+    While { cond: Expr, body: Vec<Stmt> },
+    /// Evaluate for its effects (a PROCEDURE call, `net_send`, …).
+    Eval(Expr),
+    /// Solve the dense system `a · x = b` (row-major `n × n`), with partial pivoting, into locals
+    /// `out` (Gaussian elimination in [`crate::mech::solve_dense`], shared by both back ends so the
+    /// results are bit-identical). A singular matrix records `FailCode::SingularMatrix`.
+    SolveDense { n: u32, a: Vec<Expr>, b: Vec<Expr>, out: Vec<LocalId> },
+    /// Leave the current FUNCTION/PROCEDURE (its result is its result local).
+    Return,
+}
+
+/// A FUNCTION or PROCEDURE that kernels call. Locals `0..params` are the arguments; a FUNCTION's
+/// value is local `result` when it returns.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Function {
+    pub name: String,
+    pub params: u32,
+    pub locals: Vec<String>,
+    pub result: Option<LocalId>,
+    pub body: Vec<Stmt>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Kernel {
+    pub name: String,
+    /// Names of the kernel's locals (for printing); all start at 0.0 for each instance.
+    pub locals: Vec<String>,
+    pub body: Vec<Stmt>,
+}
+
+/// Which kernel: the simulator calls them at the points of NEURON's fixed step
+/// (docs/neuron-semantics.md §2.2–2.3).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
+pub enum KernelKind {
+    /// INITIAL, after states are set to their `<state>0` defaults.
+    Init,
+    /// The statements after SOLVE in BREAKPOINT, evaluated at v + 0.001 and v, with the conductance
+    /// by finite difference; accumulates into node rhs/d (and ion i/didv).
+    Current,
+    /// The SOLVE'd blocks (and, for a BREAKPOINT without currents, the rest of BREAKPOINT).
+    State,
+    /// NET_RECEIVE, for `KernelData::instance`, with `net_args` and `flag`.
+    NetReceive,
+    /// INITIAL inside NET_RECEIVE: initialises the per-NetCon arguments (`net_args`).
+    NetReceiveInit,
+    BeforeInitial,
+    AfterInitial,
+    BeforeBreakpoint,
+    AfterSolve,
+    BeforeStep,
+    /// Tests the armed WATCH conditions after each step (NEURON's watch check): arming in
+    /// NET_RECEIVE/INITIAL is lowered to writes of internal columns, and this kernel sends the
+    /// self-event (`RuntimeFn::NetSend` at the current t with the WATCH's flag) when an armed
+    /// condition turns true.
+    Watch,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Mechanism {
+    /// SUFFIX or point-process/artificial-cell name (`hh`, `ExpSyn`).
+    pub name: String,
+    pub kind: MechanismKind,
+    pub columns: Vec<Column>,
+    pub globals: Vec<Global>,
+    pub ions: Vec<IonUse>,
+    pub pointers: Vec<PointerSlot>,
+    pub functions: Vec<Function>,
+    pub kernels: Vec<(KernelKind, Kernel)>,
+    /// Number of NET_RECEIVE arguments (the NetCon weight vector length); 0 without NET_RECEIVE.
+    pub net_receive_args: u32,
+    /// ELECTRODE_CURRENT: positive current depolarises (rhs += i, d -= g).
+    pub electrode_current: bool,
+    /// Whether the mechanism's `state` kernel must see dt halved when secondorder > 0 (NEURON does this
+    /// for cnexp and derivimplicit).
+    pub halve_dt_for_second_order: bool,
+}
+
+impl Mechanism {
+    pub fn kernel(&self, kind: KernelKind) -> Option<&Kernel> {
+        self.kernels.iter().find(|(k, _)| *k == kind).map(|(_, k)| k)
+    }
+
+    pub fn column(&self, name: &str) -> Option<ColumnId> {
+        self.columns.iter().position(|c| c.name == name).map(|i| i as ColumnId)
+    }
+
+    pub fn global(&self, name: &str) -> Option<GlobalId> {
+        self.globals.iter().position(|g| g.name == name).map(|i| i as GlobalId)
+    }
+}

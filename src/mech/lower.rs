@@ -1,0 +1,1 @@
+//! AST → kernel IR. (In progress.)
