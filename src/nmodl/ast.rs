@@ -15,6 +15,23 @@ pub struct Module {
     pub items: Vec<Item>,
 }
 
+impl Module {
+    /// The items with every INCLUDE replaced by the included items (recursively), in source order.
+    pub fn flat_items(&self) -> Vec<&Item> {
+        fn walk<'a>(items: &'a [Item], out: &mut Vec<&'a Item>) {
+            for item in items {
+                match &item.kind {
+                    ItemKind::Include { items, .. } => walk(items, out),
+                    _ => out.push(item),
+                }
+            }
+        }
+        let mut out = Vec::new();
+        walk(&self.items, &mut out);
+        out
+    }
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Ident {
     pub name: String,
@@ -74,13 +91,17 @@ pub enum ItemKind {
     After { when: Ident, body: Block },
     Constructor(Block),
     Destructor(Block),
-    /// An INCLUDE that was resolved: the file name as written, and the included items (also spliced into
-    /// the module in its place — see `parse`). Kept so the printer can write the INCLUDE back.
+    /// An INCLUDE that was resolved: the file name as written, and the included file's items. The items
+    /// are *not* also spliced into the module: consumers flatten `Include` themselves (see
+    /// [`Module::flat_items`]); the printer writes the INCLUDE line back, not the contents.
     Include { file: String, items: Vec<Item> },
     /// `DEFINE NAME value`; uses of NAME are already substituted by the parser.
     Define { name: Ident, value: Number },
     UnitsOn,
     UnitsOff,
+    /// `LOCAL a, b` at top level (outside any block): variables shared by the file's blocks, e.g.
+    /// NEURON's own capump.mod.
+    Local(Vec<LocalDecl>),
 }
 
 /// A block with a name and an optional `SOLVEFOR` list: DERIVATIVE, KINETIC, LINEAR, NONLINEAR, DISCRETE.
@@ -343,6 +364,9 @@ pub enum ExprKind {
     Call { name: Ident, args: Vec<Expr> },
     Unary { op: UnaryOp, operand: Box<Expr> },
     Binary { op: BinaryOp, lhs: Box<Expr>, rhs: Box<Expr> },
+    /// A string literal, only as a call argument: `printf("v = %g\n", v)`. The text between the quotes
+    /// as written (escapes not interpreted).
+    String(String),
 }
 
 impl BinaryOp {
