@@ -41,11 +41,20 @@ with zipfile.ZipFile(wheel) as z:
         if name.endswith(".mod"):
             z.extract(name, out)
 PY
-mkdir -p "$OUT"
+STAGE="$OUT.tmp.$$"
+rm -rf "$STAGE"
+mkdir -p "$STAGE"
 # Flatten: a few names repeat in different folders, so prefix duplicates with their parent folder.
 find "$TMP" -name '*.mod' -print0 | sort -z | while IFS= read -r -d '' f; do
     base="$(basename "$f")"
-    if [ -e "$OUT/$base" ]; then base="$(basename "$(dirname "$f")")_$base"; fi
-    cp "$f" "$OUT/$base"
+    if [ -e "$STAGE/$base" ]; then base="$(basename "$(dirname "$f")")_$base"; fi
+    cp "$f" "$STAGE/$base"
 done
+# Publish atomically: a concurrent run that finished first wins.
+if [ -d "$OUT" ] && [ -n "$(ls -A "$OUT" 2>/dev/null)" ]; then
+    rm -rf "$STAGE"
+else
+    rm -rf "$OUT"
+    mv "$STAGE" "$OUT"
+fi
 echo "extracted $(ls "$OUT" | wc -l) .mod files into $OUT"
