@@ -665,7 +665,10 @@ def compare(model, n_times, n_traces, s_times, s_traces, n_spikes, s_spikes, arg
         worst, worst_t = 0.0, None
         for i, j in pairs:
             d = abs(a[i] - b[j])
-            if not d <= worst and not math.isnan(worst):  # NaN counts as the worst
+            if math.isnan(d):  # a NaN on either side is the worst difference there is
+                worst, worst_t = math.nan, n_times[i]
+                break
+            if d > worst:
                 worst, worst_t = d, n_times[i]
         if is_voltage(var):
             limit = args.tolerance
@@ -676,6 +679,9 @@ def compare(model, n_times, n_traces, s_times, s_traces, n_spikes, s_spikes, arg
         ok &= good
         at = f"{worst_t:10.3f}" if worst_t is not None else " " * 10
         print(f"{'ok  ' if good else 'FAIL'} {name:23} {worst:12.3e} {at} {limit:10.1e}")
+    for name in sorted(set(s_spikes) - set(n_spikes)):
+        print(f"FAIL spikes {name}: in sinew's spikes.csv but not a [[spikes]] name")
+        ok = False
     for name, times in n_spikes.items():
         theirs = s_spikes.get(name, [])
         if len(theirs) != len(times):
@@ -750,7 +756,7 @@ def main(argv=None):
 
         with tempfile.TemporaryDirectory(prefix="sinew-harness-") as tmp:
             out = Path(tmp)
-            sinew_seconds = run_sinew(args, file, out)
+            run_sinew(args, file, out)
             s_times, s_traces = read_traces(out / "traces.csv")
             s_spikes = read_spikes(out / "spikes.csv")
         print(f"model {file}")
@@ -758,7 +764,9 @@ def main(argv=None):
             print(f"compiled for NEURON: {', '.join(Path(m).name for m in model.compiled)}")
         ok = compare(model, n_times, n_traces, s_times, s_traces, n_spikes, s_spikes, args)
         if args.time:
-            sinew_seconds_timed = run_sinew(args, file, Path(tempfile.mkdtemp(prefix="sinew-harness-time-")))
+            # a second run, so that both sides are timed warm (files cached, NEURON's library loaded)
+            with tempfile.TemporaryDirectory(prefix="sinew-harness-time-") as tmp:
+                sinew_seconds_timed = run_sinew(args, file, Path(tmp))
             print(
                 f"time: NEURON psolve {neuron_seconds:.4f} s; sinew run (whole process) {sinew_seconds_timed:.4f} s;"
                 f" ratio NEURON/sinew {neuron_seconds / sinew_seconds_timed:.2f}"
