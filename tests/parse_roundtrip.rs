@@ -120,3 +120,52 @@ fn every_mod_file_parses_and_round_trips() {
         failures.join("\n")
     );
 }
+
+// ---------------------------------------------------------------------------------------------------
+// Snapshots of the AST (spans removed so they stay reviewable)
+
+fn without_spans(v: serde_json::Value) -> serde_json::Value {
+    match v {
+        serde_json::Value::Object(map) => serde_json::Value::Object(
+            map.into_iter()
+                .filter(|(k, _)| k != "span")
+                .map(|(k, v)| (k, without_spans(v)))
+                .collect(),
+        ),
+        serde_json::Value::Array(items) => {
+            serde_json::Value::Array(items.into_iter().map(without_spans).collect())
+        }
+        other => other,
+    }
+}
+
+fn snapshot_of(path: &Path) -> serde_json::Value {
+    let module = parse_file(path).unwrap_or_else(|e| panic!("{e}"));
+    without_spans(serde_json::to_value(&module).expect("AST serialises"))
+}
+
+#[test]
+fn snapshot_hh() {
+    insta::assert_yaml_snapshot!("hh", snapshot_of(&neuron_mods().join("hh.mod")));
+}
+
+#[test]
+fn snapshot_expsyn_net_receive() {
+    insta::assert_yaml_snapshot!("expsyn", snapshot_of(&neuron_mods().join("expsyn.mod")));
+}
+
+#[test]
+fn snapshot_kinetic() {
+    insta::assert_yaml_snapshot!(
+        "markov_channel",
+        snapshot_of(&root().join("tests/data/mod/markov_channel.mod"))
+    );
+}
+
+#[test]
+fn snapshot_tables() {
+    insta::assert_yaml_snapshot!(
+        "tables",
+        snapshot_of(&root().join("tests/data/mod/tables.mod"))
+    );
+}

@@ -1322,6 +1322,24 @@ fn word_at(bytes: &[u8], i: usize, word: &str) -> bool {
         && bytes.get(i + w.len()).is_none_or(|&b| !is_ident_byte(b))
 }
 
+/// The end of the first line after the one holding `from` that starts (after blanks) with `keyword`.
+fn closing_line(text: &str, from: usize, keyword: &str) -> Option<usize> {
+    let mut at = from + text[from..].find('\n')? + 1;
+    loop {
+        let line_end = text[at..].find('\n').map_or(text.len(), |n| at + n);
+        if text[at..line_end]
+            .trim_start_matches([' ', '\t'])
+            .starts_with(keyword)
+        {
+            return Some(line_end);
+        }
+        if line_end >= text.len() {
+            return None;
+        }
+        at = line_end + 1;
+    }
+}
+
 fn scan(text: &str) -> Scan {
     let bytes = text.as_bytes();
     let mut s = Scan::default();
@@ -1344,15 +1362,15 @@ fn scan(text: &str) -> Scan {
                 }
                 i += 1;
             }
-            b'C' if word_at(bytes, i, "COMMENT") => match text[i..].find("ENDCOMMENT") {
-                Some(n) => i += n + "ENDCOMMENT".len(),
+            b'C' if word_at(bytes, i, "COMMENT") => match closing_line(text, i, "ENDCOMMENT") {
+                Some(end) => i = end,
                 None => {
                     s.unterminated.get_or_insert((i, "COMMENT"));
                     break;
                 }
             },
-            b'V' if word_at(bytes, i, "VERBATIM") => match text[i..].find("ENDVERBATIM") {
-                Some(n) => i += n + "ENDVERBATIM".len(),
+            b'V' if word_at(bytes, i, "VERBATIM") => match closing_line(text, i, "ENDVERBATIM") {
+                Some(end) => i = end,
                 None => {
                     s.unterminated.get_or_insert((i, "VERBATIM"));
                     break;

@@ -196,6 +196,7 @@ impl Printer {
             self.out.push(' ');
         }
         self.out.push_str(text);
+        self.out.push('\n');
         self.out.push_str(close);
         self.out.push('\n');
     }
