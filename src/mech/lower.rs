@@ -1,1 +1,2687 @@
-//! AST → kernel IR. (In progress.)
+//! AST → kernel IR.
+//!
+//! One pass collects the NEURON block and the declarations into a symbol table (NEURON's variable
+//! classes: RANGE/GLOBAL parameters and assigned, STATEs, ion variables, POINTERs, the special
+//! variables), then every block is lowered into the kernels of [`KernelKind`]:
+//!
+//! - `Init`: v is loaded, every STATE is set to `<state>0`, then INITIAL (a `SOLVE … STEADYSTATE`
+//!   inside it runs the solver with dt = 1e9).
+//! - `Current` (only when the mechanism writes a current): the statements of BREAKPOINT other than
+//!   SOLVE, evaluated at v + 0.001 and at v with the old states; the conductance and every written
+//!   ion's di/dv by NEURON's finite difference; node rhs/d and ion i/didv accumulated as nocmodl does
+//!   (point processes scale by `1e2/area`).
+//! - `State`: the SOLVE'd blocks with the new v (and, without currents, the rest of BREAKPOINT after
+//!   them, in source order).
+//! - `NetReceive`/`NetReceiveInit`, BEFORE/AFTER blocks.
+//!
+//! Solvers live in [`crate::mech::solve`], TABLEs in [`crate::mech::table`]. Name resolution is done
+//! here with a small resolver of our own (the checker was not available when this was written); it
+//! follows NEURON's rules for which names are columns and which are globals.
+//!
+//! Anything that cannot be compiled (VERBATIM, FUNCTION_TABLE, LAG, …) is refused with an error naming
+//! the construct and its line; the rest of the file is still lowered so all problems are reported.
+
+use crate::mech::ir::{self, *};
+use crate::mech::solve::{self, add, bin, c, cnexp, div, load, mul, neg, newton, sub};
+use crate::mech::table::{TableSpec, table_function};
+use crate::nmodl::ast::{self, ExprKind, ItemKind, NeuronStmtKind, StmtKind};
+use crate::nmodl::diag::Diagnostic;
+use crate::nmodl::source::Span;
+use crate::nmodl::units::UnitEnv;
+use std::collections::{HashMap, HashSet};
+
+/// Choices that change the generated code (all off by default: NEURON's behaviour).
+#[derive(Clone, Debug, Default)]
+pub struct LowerOptions {}
+
+/// Iterations after which a `while` loop fails with `FailCode::LoopLimit`.
+pub const LOOP_LIMIT: f64 = 1e8;
+/// NEURON's voltage step for the finite-difference conductance.
+const DV: f64 = 0.001;
+/// dt used for STEADYSTATE (a backward-Euler step this long lands on the steady state).
+const STEADY_DT: f64 = 1e9;
+
+/// Lowers a parsed module. `default_name` is the mechanism's name if the file has no SUFFIX (NEURON
+/// uses the file name). Errors (and warnings) come back as diagnostics; `Err` when any is an error.
+pub fn lower(
+    module: &ast::Module,
+    default_name: &str,
+    _options: &LowerOptions,
+) -> Result<(Mechanism, Vec<Diagnostic>), Vec<Diagnostic>> {
+    let mut l = Lowerer::new(default_name);
+    l.collect(module);
+    l.lower_all();
+    if l.diags.iter().any(|d| d.is_error()) {
+        Err(l.diags)
+    } else {
+        Ok((l.mech, l.diags))
+    }
+}
+
+#[derive(Clone, Debug)]
+enum Sym {
+    Column {
+        id: ColumnId,
+        len: u32,
+    },
+    Global {
+        id: GlobalId,
+        len: u32,
+    },
+    Const(f64),
+    Fixed(Place),
+    /// The membrane potential: where it lives depends on the kernel.
+    V,
+}
+
+struct FuncInfo<'m> {
+    id: FunctionId,
+    is_function: bool,
+    ast: &'m ast::Function,
+}
+
+#[derive(Clone, Copy)]
+enum BlockKind {
+    Derivative,
+    Kinetic,
+    Linear,
+    NonLinear,
+}
+
+/// Where `x' = f` statements go while a block is lowered.
+enum DerivSink {
+    None,
+    /// cnexp: update the state in place.
+    Cnexp,
+    /// Capture `f` (and the Jacobian row when `jac` is set) into locals at the equation's position.
+    Capture {
+        states: Vec<Place>,
+        f: Vec<Option<LocalId>>,
+        jac: Option<Vec<Option<LocalId>>>,
+    },
+    Kinetic(Kinetic),
+    /// NONLINEAR/LINEAR: `~ lhs = rhs` equations become residual rows.
+    Equations {
+        unknowns: Vec<Place>,
+        rows: Vec<(LocalId, Vec<Option<LocalId>>)>,
+    },
+}
+
+struct Kinetic {
+    states: Vec<Place>,
+    rhs: Vec<LocalId>,
+    jac: Vec<Option<LocalId>>,
+    volume: Vec<Option<LocalId>>,
+    /// (coefficients per state index, local holding the total, replaced row)
+    conserve: Vec<(Vec<(usize, f64)>, LocalId, usize)>,
+    f_flux: Option<LocalId>,
+    b_flux: Option<LocalId>,
+}
+
+struct Ctx {
+    locals: Vec<String>,
+    scopes: Vec<Vec<(String, LocalId)>>,
+    v: Option<Place>,
+    result: Option<(String, LocalId)>,
+    net_args: Vec<String>,
+    in_net_receive: bool,
+    deriv: DerivSink,
+    /// Statements that replace the current kernel body's INITIAL-in-NET_RECEIVE.
+    net_init: Option<Vec<ir::Stmt>>,
+    dt: Expr,
+}
+
+impl Ctx {
+    fn new(v: Option<Place>) -> Ctx {
+        Ctx {
+            locals: vec![],
+            scopes: vec![vec![]],
+            v,
+            result: None,
+            net_args: vec![],
+            in_net_receive: false,
+            deriv: DerivSink::None,
+            net_init: None,
+            dt: Expr::Load(Place::Dt),
+        }
+    }
+
+    fn local(&mut self, name: &str) -> LocalId {
+        self.locals.push(name.to_string());
+        (self.locals.len() - 1) as LocalId
+    }
+
+    fn declare(&mut self, name: &str) -> LocalId {
+        let id = self.local(name);
+        self.scopes.last_mut().unwrap().push((name.to_string(), id));
+        id
+    }
+
+    fn lookup(&self, name: &str) -> Option<LocalId> {
+        self.scopes
+            .iter()
+            .rev()
+            .flat_map(|s| s.iter().rev())
+            .find(|(n, _)| n == name)
+            .map(|(_, id)| *id)
+    }
+}
+
+struct Lowerer<'m> {
+    mech: Mechanism,
+    diags: Vec<Diagnostic>,
+    syms: HashMap<String, Sym>,
+    funcs: HashMap<String, FuncInfo<'m>>,
+    blocks: HashMap<String, (BlockKind, &'m ast::NamedBlock)>,
+    ghk: Option<FunctionId>,
+    initial: Option<&'m ast::Block>,
+    breakpoint: Option<&'m ast::Block>,
+    net_receive: Option<&'m ast::NetReceive>,
+    befores: Vec<(KernelKind, &'m ast::Block)>,
+    /// Currents in nocmodl's summation order: written ion currents (USEION order), NONSPECIFIC,
+    /// ELECTRODE. Each with the ion slot whose i/didv it feeds.
+    currents: Vec<(String, Option<u32>)>,
+    /// Column of `v` when some FUNCTION/PROCEDURE reads it (NEURON's per-instance `v`); otherwise each
+    /// kernel keeps v in a local.
+    v_column: Option<ColumnId>,
+    states: Vec<String>,
+    usetable: Option<GlobalId>,
+    watch_count: u32,
+}
+
+fn span_line_msg(what: &str) -> String {
+    what.to_string()
+}
+
+impl<'m> Lowerer<'m> {
+    fn new(default_name: &str) -> Lowerer<'m> {
+        Lowerer {
+            mech: Mechanism {
+                name: default_name.to_string(),
+                kind: MechanismKind::Density,
+                columns: vec![],
+                globals: vec![],
+                ions: vec![],
+                pointers: vec![],
+                functions: vec![],
+                kernels: vec![],
+                net_receive_args: 0,
+                electrode_current: false,
+                halve_dt_for_second_order: false,
+            },
+            diags: vec![],
+            syms: HashMap::new(),
+            funcs: HashMap::new(),
+            blocks: HashMap::new(),
+            ghk: None,
+            initial: None,
+            breakpoint: None,
+            net_receive: None,
+            befores: vec![],
+            currents: vec![],
+            v_column: None,
+            states: vec![],
+            usetable: None,
+            watch_count: 0,
+        }
+    }
+
+    fn error(&mut self, span: Span, code: &'static str, msg: impl Into<String>, label: &str) {
+        self.diags
+            .push(Diagnostic::error(code, msg).with_label(span, label));
+    }
+
+    fn refuse(&mut self, span: Span, construct: &str, why: &str) {
+        self.diags.push(
+            Diagnostic::error("unsupported", format!("{construct} is not supported"))
+                .with_label(span, span_line_msg(why)),
+        );
+    }
+
+    fn add_column(
+        &mut self,
+        name: &str,
+        class: VarClass,
+        range: bool,
+        default: f64,
+        unit: Option<String>,
+        len: u32,
+    ) -> ColumnId {
+        let id = self.mech.columns.len() as ColumnId;
+        for k in 0..len.max(1) {
+            self.mech.columns.push(Column {
+                name: if k == 0 {
+                    name.to_string()
+                } else {
+                    format!("{name}[{k}]")
+                },
+                class,
+                range,
+                default,
+                unit: unit.clone(),
+                array_len: if k == 0 { len } else { 0 },
+            });
+        }
+        id
+    }
+
+    fn add_global(
+        &mut self,
+        name: &str,
+        class: VarClass,
+        value: f64,
+        unit: Option<String>,
+        len: u32,
+    ) -> GlobalId {
+        let id = self.mech.globals.len() as GlobalId;
+        for k in 0..len.max(1) {
+            self.mech.globals.push(Global {
+                name: if k == 0 {
+                    name.to_string()
+                } else {
+                    format!("{name}[{k}]")
+                },
+                class,
+                value,
+                unit: unit.clone(),
+                array_len: if k == 0 { len } else { 0 },
+            });
+        }
+        id
+    }
+
+    // ---------------------------------------------------------------- collection
+
+    fn collect(&mut self, module: &'m ast::Module) {
+        let items = module.flat_items();
+        let mut range = HashSet::new();
+        let mut global = HashSet::new();
+        let mut nonspecific = vec![];
+        let mut electrode = vec![];
+        let mut pointers = vec![];
+        let mut useions: Vec<&ast::UseIon> = vec![];
+        for item in &items {
+            if let ItemKind::Neuron(stmts) = &item.kind {
+                for s in stmts {
+                    match &s.kind {
+                        NeuronStmtKind::Mechanism { kind, name } => {
+                            self.mech.kind = match kind {
+                                ast::MechanismKind::Suffix => MechanismKind::Density,
+                                ast::MechanismKind::PointProcess => MechanismKind::PointProcess,
+                                ast::MechanismKind::ArtificialCell => MechanismKind::ArtificialCell,
+                            };
+                            if name.name != "nothing" {
+                                self.mech.name = name.name.clone();
+                            }
+                        }
+                        NeuronStmtKind::UseIon(u) => useions.push(u),
+                        NeuronStmtKind::Range(ids) => {
+                            range.extend(ids.iter().map(|i| i.name.clone()))
+                        }
+                        NeuronStmtKind::Global(ids) => {
+                            global.extend(ids.iter().map(|i| i.name.clone()))
+                        }
+                        NeuronStmtKind::NonspecificCurrent(ids) => {
+                            nonspecific.extend(ids.iter().cloned())
+                        }
+                        NeuronStmtKind::ElectrodeCurrent(ids) => {
+                            electrode.extend(ids.iter().cloned())
+                        }
+                        NeuronStmtKind::Pointer(ids) => pointers.extend(ids.iter().cloned()),
+                        NeuronStmtKind::BbcorePointer(ids) => {
+                            for i in ids {
+                                self.refuse(
+                                    i.span,
+                                    "BBCOREPOINTER",
+                                    "an opaque C pointer needs VERBATIM code to use",
+                                );
+                            }
+                        }
+                        NeuronStmtKind::Random(ids) => {
+                            for i in ids {
+                                self.refuse(
+                                    i.span,
+                                    "RANDOM",
+                                    "per-instance Random123 streams are not implemented yet",
+                                );
+                            }
+                        }
+                        NeuronStmtKind::External(ids) => {
+                            for i in ids {
+                                self.refuse(
+                                    i.span,
+                                    "EXTERNAL",
+                                    "variables of other mechanisms cannot be linked by name",
+                                );
+                            }
+                        }
+                        _ => {}
+                    }
+                }
+            }
+        }
+        self.mech.electrode_current = !electrode.is_empty();
+
+        // Special variables are always available.
+        for (name, sym) in [
+            ("t", Sym::Fixed(Place::Time)),
+            ("dt", Sym::Fixed(Place::Dt)),
+            ("celsius", Sym::Fixed(Place::Celsius)),
+            ("area", Sym::Fixed(Place::Node(NodeField::Area))),
+            ("diam", Sym::Fixed(Place::Node(NodeField::Diam))),
+            ("v", Sym::V),
+            ("PI", Sym::Const(std::f64::consts::PI)),
+            ("FARADAY", Sym::Const(96485.33212331001)),
+            ("R", Sym::Const(8.31446261815324)),
+        ] {
+            self.syms.insert(name.to_string(), sym);
+        }
+
+        // Ions.
+        let mut written_currents = HashSet::new();
+        for u in useions {
+            let ion = u.ion.name.clone();
+            let slot = self.mech.ions.len() as u32;
+            let valence = match (&u.valence, ion.as_str()) {
+                (Some(n), _) => n.value,
+                (None, "na" | "k") => 1.0,
+                (None, "ca") => 2.0,
+                (None, _) => {
+                    self.diags.push(
+                        Diagnostic::warning(
+                            "ion-valence",
+                            format!("ion `{ion}` has no VALENCE; assuming 1"),
+                        )
+                        .with_label(u.ion.span, "add VALENCE z to this USEION"),
+                    );
+                    1.0
+                }
+            };
+            let field_of = |name: &str| -> Option<IonField> {
+                if name == format!("e{ion}") {
+                    Some(IonField::E)
+                } else if name == format!("{ion}i") {
+                    Some(IonField::Ci)
+                } else if name == format!("{ion}o") {
+                    Some(IonField::Co)
+                } else if name == format!("i{ion}") {
+                    Some(IonField::I)
+                } else {
+                    None
+                }
+            };
+            let mut use_ = IonUse {
+                ion: ion.clone(),
+                valence,
+                reads: vec![],
+                writes: vec![],
+            };
+            for (list, write) in [(&u.read, false), (&u.write, true)] {
+                for id in list {
+                    let Some(field) = field_of(&id.name) else {
+                        self.error(
+                            id.span,
+                            "ion-variable",
+                            format!("`{}` is not a variable of ion `{ion}`", id.name),
+                            &format!("expected e{ion}, {ion}i, {ion}o or i{ion}"),
+                        );
+                        continue;
+                    };
+                    if write {
+                        use_.writes.push(field);
+                        if field == IonField::I {
+                            written_currents.insert(id.name.clone());
+                            self.currents.push((id.name.clone(), Some(slot)));
+                            continue;
+                        }
+                    } else {
+                        use_.reads.push(field);
+                    }
+                    if !written_currents.contains(&id.name) {
+                        self.syms
+                            .insert(id.name.clone(), Sym::Fixed(Place::Ion { slot, field }));
+                    }
+                }
+            }
+            self.mech.ions.push(use_);
+        }
+        for id in nonspecific.iter().chain(&electrode) {
+            self.currents.push((id.name.clone(), None));
+        }
+        for (k, id) in pointers.iter().enumerate() {
+            self.mech.pointers.push(PointerSlot {
+                name: id.name.clone(),
+            });
+            self.syms
+                .insert(id.name.clone(), Sym::Fixed(Place::Pointer(k as u32)));
+        }
+
+        // Declarations.
+        let unit = |u: &Option<ast::Unit>| u.as_ref().map(|u| u.text.clone());
+        let is_taken = |syms: &HashMap<String, Sym>, name: &str| {
+            matches!(syms.get(name), Some(Sym::Fixed(_) | Sym::V)) || name == "t" || name == "dt"
+        };
+        let current_names: HashSet<String> = self.currents.iter().map(|(n, _)| n.clone()).collect();
+        let mut units = UnitEnv::new();
+        for item in &items {
+            match &item.kind {
+                ItemKind::Units(defs) => {
+                    for d in defs {
+                        match d {
+                            ast::UnitDef::Alias {
+                                name, definition, ..
+                            } => {
+                                let _ = units.define(&name.text, &definition.text);
+                            }
+                            ast::UnitDef::Constant {
+                                name,
+                                value,
+                                unit,
+                                span,
+                            } => match units.constant(&value.text, &unit.text) {
+                                Ok((v, _)) => {
+                                    self.syms.insert(name.name.clone(), Sym::Const(v));
+                                }
+                                Err(_) => self.error(
+                                    *span,
+                                    "unit-constant",
+                                    format!("cannot evaluate the unit constant `{}`", name.name),
+                                    "unknown unit",
+                                ),
+                            },
+                        }
+                    }
+                }
+                ItemKind::Constant(decls) => {
+                    for d in decls {
+                        self.syms
+                            .insert(d.name.name.clone(), Sym::Const(d.value.value));
+                    }
+                }
+                ItemKind::Parameter(decls) | ItemKind::Assigned(decls) => {
+                    let is_param = matches!(item.kind, ItemKind::Parameter(_));
+                    for d in decls {
+                        let name = d.name.name.as_str();
+                        if is_taken(&self.syms, name) {
+                            continue;
+                        }
+                        let len = d.array.as_ref().map(|n| n.value as u32).unwrap_or(0);
+                        let value = d.value.as_ref().map(|n| n.value).unwrap_or(0.0);
+                        let class = if is_param {
+                            VarClass::Parameter
+                        } else {
+                            VarClass::Assigned
+                        };
+                        let per_instance = if is_param {
+                            range.contains(name) && !global.contains(name)
+                        } else {
+                            !global.contains(name)
+                        };
+                        let sym = if current_names.contains(name)
+                            && !written_currents.contains(name)
+                        {
+                            let id = self.add_column(name, class, true, value, unit(&d.unit), len);
+                            Sym::Column { id, len }
+                        } else if written_currents.contains(name) {
+                            let id = self.add_column(
+                                name,
+                                VarClass::IonCurrent,
+                                true,
+                                0.0,
+                                unit(&d.unit),
+                                len,
+                            );
+                            Sym::Column { id, len }
+                        } else if per_instance {
+                            let id = self.add_column(
+                                name,
+                                class,
+                                range.contains(name),
+                                value,
+                                unit(&d.unit),
+                                len,
+                            );
+                            Sym::Column { id, len }
+                        } else {
+                            let id = self.add_global(name, class, value, unit(&d.unit), len);
+                            Sym::Global { id, len }
+                        };
+                        self.syms.insert(name.to_string(), sym);
+                    }
+                }
+                ItemKind::State(decls) => {
+                    for d in decls {
+                        let len = d.array.as_ref().map(|n| n.value as u32).unwrap_or(0);
+                        let id = self.add_column(
+                            &d.name.name,
+                            VarClass::State,
+                            true,
+                            0.0,
+                            unit(&d.unit),
+                            len,
+                        );
+                        self.syms
+                            .insert(d.name.name.clone(), Sym::Column { id, len });
+                        self.states.push(d.name.name.clone());
+                    }
+                }
+                ItemKind::Local(decls) => {
+                    for d in decls {
+                        let len = d.array.as_ref().map(|n| n.value as u32).unwrap_or(0);
+                        let id = self.add_global(&d.name.name, VarClass::Internal, 0.0, None, len);
+                        self.syms
+                            .insert(d.name.name.clone(), Sym::Global { id, len });
+                    }
+                }
+                _ => {}
+            }
+        }
+        // A written current that was not declared in ASSIGNED still needs its column.
+        for (name, _) in self.currents.clone() {
+            if !matches!(self.syms.get(&name), Some(Sym::Column { .. })) {
+                let class = if written_currents.contains(&name) {
+                    VarClass::IonCurrent
+                } else {
+                    VarClass::Assigned
+                };
+                let id = self.add_column(&name, class, true, 0.0, None, 0);
+                self.syms.insert(name, Sym::Column { id, len: 0 });
+            }
+        }
+        // `<state>0`: a declared variable, else a global of its own (NEURON's `m0_hh`).
+        for s in self.states.clone() {
+            let name = format!("{s}0");
+            if !self.syms.contains_key(&name) {
+                let id = self.add_global(&name, VarClass::Parameter, 0.0, None, 0);
+                self.syms.insert(name, Sym::Global { id, len: 0 });
+            }
+        }
+
+        // Blocks and functions.
+        let mut needs_v_column = false;
+        for item in &items {
+            match &item.kind {
+                ItemKind::Function(f) | ItemKind::Procedure(f) => {
+                    let is_function = matches!(item.kind, ItemKind::Function(_));
+                    if self.funcs.contains_key(&f.name.name) {
+                        self.error(
+                            f.name.span,
+                            "duplicate",
+                            format!("`{}` is defined twice", f.name.name),
+                            "second definition",
+                        );
+                        continue;
+                    }
+                    let id = self.mech.functions.len() as FunctionId;
+                    self.mech.functions.push(Function {
+                        name: f.name.name.clone(),
+                        params: 0,
+                        locals: vec![],
+                        result: None,
+                        body: vec![],
+                    });
+                    self.funcs.insert(
+                        f.name.name.clone(),
+                        FuncInfo {
+                            id,
+                            is_function,
+                            ast: f,
+                        },
+                    );
+                    if !f.params.iter().any(|p| p.name.name == "v") && block_mentions(&f.body, "v")
+                    {
+                        needs_v_column = true;
+                    }
+                }
+                ItemKind::Derivative(b) => {
+                    self.blocks
+                        .insert(b.name.name.clone(), (BlockKind::Derivative, b));
+                }
+                ItemKind::Kinetic(b) => {
+                    self.blocks
+                        .insert(b.name.name.clone(), (BlockKind::Kinetic, b));
+                }
+                ItemKind::Linear(b) => {
+                    self.blocks
+                        .insert(b.name.name.clone(), (BlockKind::Linear, b));
+                }
+                ItemKind::NonLinear(b) => {
+                    self.blocks
+                        .insert(b.name.name.clone(), (BlockKind::NonLinear, b));
+                }
+                ItemKind::Discrete(b) => self.refuse(
+                    b.name.span,
+                    "DISCRETE",
+                    "DISCRETE blocks are not supported by NEURON's fixed-step integrator either",
+                ),
+                ItemKind::FunctionTable(f) => self.refuse(
+                    f.name.span,
+                    "FUNCTION_TABLE",
+                    "tables filled from hoc/Python vectors at run time are not implemented",
+                ),
+                ItemKind::Verbatim(_) => self.refuse(
+                    item.span,
+                    "VERBATIM",
+                    "raw C code cannot be compiled by sinew",
+                ),
+                ItemKind::Constructor(_) => self.refuse(
+                    item.span,
+                    "CONSTRUCTOR",
+                    "constructors are C-level hooks (usually VERBATIM)",
+                ),
+                ItemKind::Destructor(_) => self.refuse(
+                    item.span,
+                    "DESTRUCTOR",
+                    "destructors are C-level hooks (usually VERBATIM)",
+                ),
+                ItemKind::Initial(b) => self.initial = Some(b),
+                ItemKind::Breakpoint { body, .. } => self.breakpoint = Some(body),
+                ItemKind::NetReceive(n) => self.net_receive = Some(n),
+                ItemKind::Before { when, body } => match when.name.as_str() {
+                    "INITIAL" => self.befores.push((KernelKind::BeforeInitial, body)),
+                    "BREAKPOINT" => self.befores.push((KernelKind::BeforeBreakpoint, body)),
+                    "STEP" => self.befores.push((KernelKind::BeforeStep, body)),
+                    other => self.error(
+                        when.span,
+                        "before-after",
+                        format!("BEFORE {other} is not a hook"),
+                        "expected INITIAL, BREAKPOINT or STEP",
+                    ),
+                },
+                ItemKind::After { when, body } => match when.name.as_str() {
+                    "INITIAL" => self.befores.push((KernelKind::AfterInitial, body)),
+                    "SOLVE" => self.befores.push((KernelKind::AfterSolve, body)),
+                    other => self.error(
+                        when.span,
+                        "before-after",
+                        format!("AFTER {other} is not a hook"),
+                        "expected INITIAL or SOLVE",
+                    ),
+                },
+                _ => {}
+            }
+        }
+        if needs_v_column && self.mech.kind != MechanismKind::ArtificialCell {
+            if let Some(Sym::Column { id, .. }) = self.syms.get("v") {
+                self.v_column = Some(*id);
+            } else {
+                self.v_column = Some(self.add_column(
+                    "v",
+                    VarClass::Internal,
+                    false,
+                    0.0,
+                    Some("mV".into()),
+                    0,
+                ));
+            }
+        }
+    }
+
+    // ---------------------------------------------------------------- kernels
+
+    fn lower_all(&mut self) {
+        let mut names: Vec<(String, FunctionId)> =
+            self.funcs.iter().map(|(n, f)| (n.clone(), f.id)).collect();
+        names.sort_by_key(|(_, id)| *id);
+        for (name, _) in names {
+            self.lower_function(&name);
+        }
+        self.lower_init();
+        self.lower_breakpoint();
+        self.lower_net_receive();
+        for (kind, body) in self.befores.clone() {
+            let mut ctx = self.kernel_ctx();
+            let mut out = self.kernel_prologue(&mut ctx, 0.0);
+            self.block(&mut ctx, body, &mut out);
+            self.push_kernel(kind, ctx, out);
+        }
+    }
+
+    fn push_kernel(&mut self, kind: KernelKind, ctx: Ctx, body: Vec<ir::Stmt>) {
+        let name = format!("{kind:?}").to_lowercase();
+        self.mech.kernels.push((
+            kind,
+            Kernel {
+                name,
+                locals: ctx.locals,
+                body,
+            },
+        ));
+    }
+
+    fn kernel_ctx(&mut self) -> Ctx {
+        Ctx::new(None)
+    }
+
+    /// Loads v for the instance (plus `dv`, for the Current kernel's first evaluation).
+    fn kernel_prologue(&mut self, ctx: &mut Ctx, dv: f64) -> Vec<ir::Stmt> {
+        if self.mech.kind == MechanismKind::ArtificialCell {
+            return vec![];
+        }
+        let node_v = Expr::Load(Place::Node(NodeField::V));
+        let value = if dv != 0.0 {
+            bin(BinaryOp::Add, node_v, c(dv))
+        } else {
+            node_v
+        };
+        let place = match self.v_column {
+            Some(col) => Place::Column(col),
+            None => Place::Local(ctx.local("v")),
+        };
+        ctx.v = Some(place.clone());
+        vec![ir::Stmt::Assign(place, value)]
+    }
+
+    fn lower_init(&mut self) {
+        let mut ctx = self.kernel_ctx();
+        let mut out = self.kernel_prologue(&mut ctx, 0.0);
+        for s in self.states.clone() {
+            let Some(Sym::Column { id, len }) = self.syms.get(&s).cloned() else {
+                continue;
+            };
+            let start = self
+                .resolve_name_place(&format!("{s}0"))
+                .unwrap_or(Expr::Const(0.0));
+            for k in 0..len.max(1) {
+                out.push(ir::Stmt::Assign(Place::Column(id + k), start.clone()));
+            }
+        }
+        if let Some(b) = self.initial {
+            self.block(&mut ctx, b, &mut out);
+        }
+        self.push_kernel(KernelKind::Init, ctx, out);
+    }
+
+    fn lower_breakpoint(&mut self) {
+        let Some(bp) = self.breakpoint else { return };
+        let has_currents = !self.currents.is_empty();
+        let (solves, others): (Vec<&ast::Stmt>, Vec<&ast::Stmt>) = bp
+            .stmts
+            .iter()
+            .partition(|s| matches!(s.kind, StmtKind::Solve { .. }));
+
+        // State.
+        let mut ctx = self.kernel_ctx();
+        let mut out = self.kernel_prologue(&mut ctx, 0.0);
+        for s in &solves {
+            self.stmt(&mut ctx, s, &mut out);
+        }
+        if !has_currents {
+            for s in &others {
+                self.stmt(&mut ctx, s, &mut out);
+            }
+        }
+        if !solves.is_empty() || !has_currents {
+            self.push_kernel(KernelKind::State, ctx, out);
+        }
+        if !has_currents {
+            return;
+        }
+
+        // Current: evaluate at v + dv, then at v.
+        let mut ctx = self.kernel_ctx();
+        let mut out = self.kernel_prologue(&mut ctx, DV);
+        let vplace = ctx.v.clone();
+        let currents = self.currents.clone();
+        let current_place = |l: &Self, name: &str| match l.syms.get(name) {
+            Some(Sym::Column { id, .. }) => Place::Column(*id),
+            _ => unreachable!("every current has a column"),
+        };
+        for s in &others {
+            self.stmt(&mut ctx, s, &mut out);
+        }
+        let total = |l: &Self| {
+            currents.iter().fold(c(0.0), |acc, (n, _)| {
+                bin(BinaryOp::Add, acc, load(&current_place(l, n)))
+            })
+        };
+        let i_hi = ctx.local("_i_dv");
+        out.push(ir::Stmt::Assign(Place::Local(i_hi), total(self)));
+        let mut saved = vec![];
+        for (n, slot) in &currents {
+            if let Some(slot) = slot {
+                let local = ctx.local(&format!("_d{n}"));
+                out.push(ir::Stmt::Assign(
+                    Place::Local(local),
+                    load(&current_place(self, n)),
+                ));
+                saved.push((n.clone(), *slot, local));
+            }
+        }
+        if let Some(vp) = &vplace {
+            out.push(ir::Stmt::Assign(
+                vp.clone(),
+                Expr::Load(Place::Node(NodeField::V)),
+            ));
+        }
+        for s in &others {
+            self.stmt(&mut ctx, s, &mut out);
+        }
+        let i_v = ctx.local("_i");
+        out.push(ir::Stmt::Assign(Place::Local(i_v), total(self)));
+        let point = self.mech.kind == MechanismKind::PointProcess;
+        let scale = || {
+            bin(
+                BinaryOp::Div,
+                c(1e2),
+                Expr::Load(Place::Node(NodeField::Area)),
+            )
+        };
+        for (n, slot, local) in &saved {
+            let didv = Place::Ion {
+                slot: *slot,
+                field: IonField::Didv,
+            };
+            let mut d = bin(
+                BinaryOp::Div,
+                bin(
+                    BinaryOp::Sub,
+                    load(&Place::Local(*local)),
+                    load(&current_place(self, n)),
+                ),
+                c(DV),
+            );
+            if point {
+                d = bin(BinaryOp::Mul, d, scale());
+            }
+            out.push(ir::Stmt::Assign(
+                didv.clone(),
+                bin(BinaryOp::Add, load(&didv), d),
+            ));
+        }
+        let g = ctx.local("_g");
+        out.push(ir::Stmt::Assign(
+            Place::Local(g),
+            bin(
+                BinaryOp::Div,
+                bin(
+                    BinaryOp::Sub,
+                    load(&Place::Local(i_hi)),
+                    load(&Place::Local(i_v)),
+                ),
+                c(DV),
+            ),
+        ));
+        if point {
+            out.push(ir::Stmt::Assign(
+                Place::Local(g),
+                bin(BinaryOp::Mul, load(&Place::Local(g)), scale()),
+            ));
+            out.push(ir::Stmt::Assign(
+                Place::Local(i_v),
+                bin(BinaryOp::Mul, load(&Place::Local(i_v)), scale()),
+            ));
+        }
+        for (n, slot, _) in &saved {
+            let ion_i = Place::Ion {
+                slot: *slot,
+                field: IonField::I,
+            };
+            let mut i = load(&current_place(self, n));
+            if point {
+                i = bin(BinaryOp::Mul, i, scale());
+            }
+            out.push(ir::Stmt::Assign(
+                ion_i.clone(),
+                bin(BinaryOp::Add, load(&ion_i), i),
+            ));
+        }
+        let rhs = Place::Node(NodeField::Rhs);
+        let d = Place::Node(NodeField::D);
+        let (rhs_op, d_op) = if self.mech.electrode_current {
+            (BinaryOp::Add, BinaryOp::Sub)
+        } else {
+            (BinaryOp::Sub, BinaryOp::Add)
+        };
+        out.push(ir::Stmt::Assign(
+            rhs.clone(),
+            bin(rhs_op, load(&rhs), load(&Place::Local(i_v))),
+        ));
+        out.push(ir::Stmt::Assign(
+            d.clone(),
+            bin(d_op, load(&d), load(&Place::Local(g))),
+        ));
+        self.push_kernel(KernelKind::Current, ctx, out);
+    }
+
+    fn lower_net_receive(&mut self) {
+        let Some(nr) = self.net_receive else { return };
+        self.mech.net_receive_args = nr.params.len() as u32;
+        let mut ctx = self.kernel_ctx();
+        ctx.net_args = nr.params.iter().map(|p| p.name.name.clone()).collect();
+        ctx.in_net_receive = true;
+        let mut out = self.kernel_prologue(&mut ctx, 0.0);
+        for s in &nr.body.stmts {
+            if let StmtKind::Initial(b) = &s.kind {
+                let mut ictx = self.kernel_ctx();
+                ictx.net_args = ctx.net_args.clone();
+                ictx.in_net_receive = true;
+                let mut iout = vec![];
+                self.block(&mut ictx, b, &mut iout);
+                ctx.net_init = Some(vec![]);
+                self.push_kernel(KernelKind::NetReceiveInit, ictx, iout);
+                continue;
+            }
+            self.stmt(&mut ctx, s, &mut out);
+        }
+        self.push_kernel(KernelKind::NetReceive, ctx, out);
+    }
+
+    // ---------------------------------------------------------------- functions
+
+    fn lower_function(&mut self, name: &str) {
+        let info = &self.funcs[name];
+        let (id, is_function, f) = (info.id, info.is_function, info.ast);
+        let mut ctx = Ctx::new(Some(match self.v_column {
+            Some(col) => Place::Column(col),
+            None => Place::Node(NodeField::V),
+        }));
+        for p in &f.params {
+            ctx.declare(&p.name.name);
+        }
+        if is_function {
+            let r = ctx.local(name);
+            ctx.result = Some((name.to_string(), r));
+        }
+        let table = f.body.stmts.iter().find_map(|s| match &s.kind {
+            StmtKind::Table {
+                vars,
+                depend,
+                from,
+                to,
+                with,
+            } => Some((s.span, vars, depend, from, to, with)),
+            _ => None,
+        });
+        let mut body = vec![];
+        for s in &f.body.stmts {
+            if !matches!(s.kind, StmtKind::Table { .. }) {
+                self.stmt(&mut ctx, s, &mut body);
+            }
+        }
+        let lowered = Function {
+            name: name.to_string(),
+            params: f.params.len() as u32,
+            locals: ctx.locals.clone(),
+            result: ctx.result.as_ref().map(|r| r.1),
+            body,
+        };
+        let Some((span, vars, depend, from, to, with)) = table else {
+            self.mech.functions[id as usize] = lowered;
+            return;
+        };
+        if f.params.len() != 1 {
+            self.error(
+                span,
+                "table",
+                format!("TABLE in `{name}` needs exactly one argument"),
+                "the table is indexed by the one argument",
+            );
+            return;
+        }
+        // The original body moves to `_f_<name>`; `name` becomes the table.
+        let inner = self.mech.functions.len() as FunctionId;
+        self.mech.functions.push(Function {
+            name: format!("_f_{name}"),
+            ..lowered
+        });
+        let mut tctx = Ctx::new(None);
+        let lo = self.expr(&mut tctx, from);
+        let hi = self.expr(&mut tctx, to);
+        let n = match &with.kind {
+            ExprKind::Number { value, .. } if value.value >= 1.0 => value.value as u32,
+            _ => {
+                self.error(
+                    with.span,
+                    "table",
+                    "TABLE … WITH needs a positive integer",
+                    "number of intervals",
+                );
+                return;
+            }
+        };
+        let usetable = match self.usetable {
+            Some(g) => g,
+            None => {
+                let g = self.add_global(
+                    &format!("usetable_{}", self.mech.name),
+                    VarClass::Parameter,
+                    1.0,
+                    None,
+                    0,
+                );
+                self.usetable = Some(g);
+                g
+            }
+        };
+        let mut outputs = vec![];
+        let mut tables = vec![];
+        if is_function {
+            tables.push(self.add_global(
+                &format!("_t_{name}"),
+                VarClass::Internal,
+                0.0,
+                None,
+                n + 1,
+            ));
+        } else {
+            for v in vars {
+                match self.resolve_name_place(&v.name) {
+                    Some(Expr::Load(p)) => {
+                        outputs.push(p);
+                        tables.push(self.add_global(
+                            &format!("_t_{}", v.name),
+                            VarClass::Internal,
+                            0.0,
+                            None,
+                            n + 1,
+                        ));
+                    }
+                    _ => self.error(
+                        v.span,
+                        "table",
+                        format!(
+                            "TABLE variable `{}` is not a variable of this mechanism",
+                            v.name
+                        ),
+                        "not found",
+                    ),
+                }
+            }
+        }
+        let mut deps = vec![];
+        for d in depend {
+            match self.resolve_name_place(&d.name) {
+                Some(Expr::Load(p)) => {
+                    let saved = self.add_global(
+                        &format!("_sav_{}_{name}", d.name),
+                        VarClass::Internal,
+                        0.0,
+                        None,
+                        0,
+                    );
+                    deps.push((p, saved));
+                }
+                _ => self.error(
+                    d.span,
+                    "table",
+                    format!(
+                        "DEPEND variable `{}` is not a variable of this mechanism",
+                        d.name
+                    ),
+                    "not found",
+                ),
+            }
+        }
+        let spec = TableSpec {
+            name: name.to_string(),
+            is_function,
+            outputs,
+            tables,
+            n,
+            lo,
+            hi,
+            depend: deps,
+            tmin: self.add_global(&format!("_tmin_{name}"), VarClass::Internal, 0.0, None, 0),
+            mfac: self.add_global(&format!("_mfac_{name}"), VarClass::Internal, 0.0, None, 0),
+            maktable: self.add_global(
+                &format!("_maktable_{name}"),
+                VarClass::Internal,
+                1.0,
+                None,
+                0,
+            ),
+            usetable,
+            inner,
+            param_name: f.params[0].name.name.clone(),
+        };
+        self.mech.functions[id as usize] = table_function(&spec);
+    }
+
+    // ---------------------------------------------------------------- statements
+
+    fn block(&mut self, ctx: &mut Ctx, b: &ast::Block, out: &mut Vec<ir::Stmt>) {
+        ctx.scopes.push(vec![]);
+        for s in &b.stmts {
+            self.stmt(ctx, s, out);
+        }
+        ctx.scopes.pop();
+    }
+
+    fn stmt(&mut self, ctx: &mut Ctx, s: &ast::Stmt, out: &mut Vec<ir::Stmt>) {
+        match &s.kind {
+            StmtKind::Local(decls) => {
+                for d in decls {
+                    if d.array.is_some() {
+                        self.refuse(d.name.span, "a LOCAL array", "local arrays are not implemented; declare it in ASSIGNED");
+                    }
+                    ctx.declare(&d.name.name);
+                }
+            }
+            StmtKind::Assign { target, value } => {
+                let value = self.expr(ctx, value);
+                if let Some(place) = self.target(ctx, target) {
+                    out.push(ir::Stmt::Assign(place, value));
+                }
+            }
+            StmtKind::Derivative { state, order, value } => self.derivative(ctx, s.span, state, *order, value, out),
+            StmtKind::Expr(e) => {
+                if let ExprKind::Call { name, .. } = &e.kind
+                    && name.name == "printf"
+                {
+                    return;
+                }
+                let e = self.expr(ctx, e);
+                out.push(ir::Stmt::Eval(e));
+            }
+            StmtKind::Solve { block, kind, if_error } => {
+                if let Some(b) = if_error {
+                    self.refuse(b.span, "IFERROR", "solver error handlers are not implemented");
+                }
+                self.solve(ctx, block, kind.as_ref(), s.span, out);
+            }
+            StmtKind::If { cond, then, otherwise } => {
+                let cond = self.expr(ctx, cond);
+                let mut t = vec![];
+                self.block(ctx, then, &mut t);
+                let mut o = vec![];
+                if let Some(b) = otherwise {
+                    self.block(ctx, b, &mut o);
+                }
+                out.push(ir::Stmt::If { cond, then: t, otherwise: o });
+            }
+            StmtKind::While { cond, body } => {
+                let counter = ctx.local("_loop");
+                let cond = self.expr(ctx, cond);
+                let mut b = vec![];
+                self.block(ctx, body, &mut b);
+                b.push(ir::Stmt::Assign(Place::Local(counter), bin(BinaryOp::Add, load(&Place::Local(counter)), c(1.0))));
+                out.push(ir::Stmt::Assign(Place::Local(counter), c(0.0)));
+                out.push(ir::Stmt::While {
+                    cond: bin(BinaryOp::And, bin(BinaryOp::Lt, load(&Place::Local(counter)), c(LOOP_LIMIT)), cond),
+                    body: b,
+                });
+                out.push(loop_limit_check(counter));
+            }
+            StmtKind::From { var, lo, hi, by, body } => {
+                let Some(i) = ctx.lookup(&var.name) else {
+                    self.error(var.span, "undefined-name", format!("loop variable `{}` is not a LOCAL", var.name), "declare it with LOCAL first");
+                    return;
+                };
+                let lo = self.expr(ctx, lo);
+                let hi_e = self.expr(ctx, hi);
+                let step = match by {
+                    Some(b) => self.expr(ctx, b),
+                    None => c(1.0),
+                };
+                let hi = ctx.local("_hi");
+                let stepl = ctx.local("_step");
+                out.push(ir::Stmt::Assign(Place::Local(i), lo));
+                out.push(ir::Stmt::Assign(Place::Local(hi), hi_e));
+                out.push(ir::Stmt::Assign(Place::Local(stepl), step));
+                let mut b = vec![];
+                self.block(ctx, body, &mut b);
+                b.push(ir::Stmt::Assign(Place::Local(i), bin(BinaryOp::Add, load(&Place::Local(i)), load(&Place::Local(stepl)))));
+                // FROM i = a TO b BY s runs while i <= b (s > 0) or i >= b (s < 0).
+                let up = bin(BinaryOp::And, bin(BinaryOp::Gt, load(&Place::Local(stepl)), c(0.0)), bin(BinaryOp::Le, load(&Place::Local(i)), load(&Place::Local(hi))));
+                let down = bin(BinaryOp::And, bin(BinaryOp::Lt, load(&Place::Local(stepl)), c(0.0)), bin(BinaryOp::Ge, load(&Place::Local(i)), load(&Place::Local(hi))));
+                out.push(ir::Stmt::While { cond: bin(BinaryOp::Or, up, down), body: b });
+            }
+            StmtKind::Block(b) => self.block(ctx, b, out),
+            StmtKind::Reaction { lhs, op, rhs, rates } => self.reaction(ctx, s.span, lhs, op, rhs, rates, out),
+            StmtKind::Conserve { lhs, rhs } => self.conserve(ctx, s.span, lhs, rhs, out),
+            StmtKind::Compartment { index, volume, states } => {
+                if index.is_some() {
+                    self.refuse(s.span, "an indexed COMPARTMENT", "array states in KINETIC blocks are not implemented");
+                    return;
+                }
+                let vol = self.expr(ctx, volume);
+                let DerivSink::Kinetic(k) = &ctx.deriv else {
+                    self.error(s.span, "misplaced", "COMPARTMENT outside a KINETIC block", "only KINETIC blocks have compartments");
+                    return;
+                };
+                let mut idx = vec![];
+                for st in states {
+                    match k.states.iter().position(|p| Some(p) == self.state_place(&st.name).as_ref()) {
+                        Some(i) => idx.push(i),
+                        None => self.error(st.span, "undefined-name", format!("`{}` is not a STATE", st.name), "expected a STATE"),
+                    }
+                }
+                let local = ctx.local("_vol");
+                out.push(ir::Stmt::Assign(Place::Local(local), vol));
+                if let DerivSink::Kinetic(k) = &mut ctx.deriv {
+                    for i in idx {
+                        k.volume[i] = Some(local);
+                    }
+                }
+            }
+            StmtKind::Equation { lhs, rhs } => {
+                let g = sub(self.expr(ctx, lhs), self.expr(ctx, rhs));
+                let DerivSink::Equations { unknowns, .. } = &ctx.deriv else {
+                    self.error(s.span, "misplaced", "`~ lhs = rhs` outside a LINEAR or NONLINEAR block", "algebraic equations belong in LINEAR/NONLINEAR blocks");
+                    return;
+                };
+                let unknowns = unknowns.clone();
+                let gl = ctx.local("_eq");
+                out.push(ir::Stmt::Assign(Place::Local(gl), g.clone()));
+                let mut row = vec![];
+                for x in &unknowns {
+                    match solve::diff(&g, x) {
+                        Ok(d) if solve::is_zero(&d) => row.push(None),
+                        Ok(d) => {
+                            let jl = ctx.local("_jac");
+                            out.push(ir::Stmt::Assign(Place::Local(jl), d));
+                            row.push(Some(jl));
+                        }
+                        Err(why) => {
+                            self.error(s.span, "jacobian", format!("cannot differentiate this equation: {why}"), "here");
+                            row.push(None);
+                        }
+                    }
+                }
+                if let DerivSink::Equations { rows, .. } = &mut ctx.deriv {
+                    rows.push((gl, row));
+                }
+            }
+            StmtKind::Table { .. } => self.error(s.span, "table", "TABLE outside a FUNCTION or PROCEDURE", "move it into the FUNCTION/PROCEDURE it tabulates"),
+            StmtKind::Watch(watches) => self.watch(ctx, s.span, watches, out),
+            StmtKind::ForNetcons { .. } => self.refuse(s.span, "FOR_NETCONS", "iterating over the NetCons of an instance needs a simulator hook that does not exist yet"),
+            StmtKind::Initial(_) => self.error(s.span, "misplaced", "INITIAL inside a block other than NET_RECEIVE", "only NET_RECEIVE may contain INITIAL"),
+            StmtKind::Protect(inner) => self.stmt(ctx, inner, out),
+            StmtKind::MutexLock | StmtKind::MutexUnlock | StmtKind::Comment(_) => {}
+            StmtKind::Conductance { .. } => {}
+            StmtKind::Lag { .. } => self.refuse(s.span, "LAG", "LAG needs a history buffer that is not implemented"),
+            StmtKind::LongitudinalDiffusion { .. } => self.refuse(s.span, "LONGITUDINAL_DIFFUSION", "diffusion between segments is not implemented"),
+            StmtKind::Verbatim(_) => self.refuse(s.span, "VERBATIM", "raw C code cannot be compiled by sinew"),
+        }
+    }
+
+    fn state_place(&self, name: &str) -> Option<Place> {
+        match self.syms.get(name) {
+            Some(Sym::Column { id, len: 0 }) if self.states.iter().any(|s| s == name) => {
+                Some(Place::Column(*id))
+            }
+            _ => None,
+        }
+    }
+
+    /// The state a `ReactTerm`/`x'` names: a scalar STATE or an element with a constant index.
+    fn state_of(&mut self, name: &ast::Ident, index: Option<&ast::Expr>) -> Option<Place> {
+        if !self.states.iter().any(|s| *s == name.name) {
+            self.error(
+                name.span,
+                "undefined-name",
+                format!("`{}` is not a STATE", name.name),
+                "expected a STATE variable",
+            );
+            return None;
+        }
+        let Some(Sym::Column { id, len }) = self.syms.get(&name.name).cloned() else {
+            return None;
+        };
+        match index {
+            None if len == 0 => Some(Place::Column(id)),
+            Some(e) => match &e.kind {
+                ExprKind::Number { value, .. } if (value.value as u32) < len => {
+                    Some(Place::Column(id + value.value as u32))
+                }
+                _ => {
+                    self.refuse(
+                        e.span,
+                        "an array STATE with a computed index in a solved block",
+                        "only constant indices are implemented for derivimplicit/sparse",
+                    );
+                    None
+                }
+            },
+            None => {
+                self.error(
+                    name.span,
+                    "array",
+                    format!("`{}` is an array; give an index", name.name),
+                    "needs [i]",
+                );
+                None
+            }
+        }
+    }
+
+    fn derivative(
+        &mut self,
+        ctx: &mut Ctx,
+        span: Span,
+        state: &ast::Target,
+        order: u8,
+        value: &ast::Expr,
+        out: &mut Vec<ir::Stmt>,
+    ) {
+        if order != 1 {
+            self.refuse(
+                span,
+                "a second-order derivative",
+                "write it as two first-order equations",
+            );
+            return;
+        }
+        let f = self.expr(ctx, value);
+        match &mut ctx.deriv {
+            DerivSink::None => self.error(
+                span,
+                "misplaced",
+                "a derivative equation outside a DERIVATIVE block",
+                "only DERIVATIVE blocks integrate equations",
+            ),
+            DerivSink::Cnexp => {
+                let Some(x) = self.state_of(&state.name, state.index.as_ref()) else {
+                    return;
+                };
+                let dt = ctx.dt.clone();
+                match cnexp::update(&f, &x, dt) {
+                    Some(u) => out.push(ir::Stmt::Assign(x, u)),
+                    None => self.error(
+                        span,
+                        "cnexp",
+                        "cnexp needs an equation linear in its own state",
+                        "not of the form x' = A + B·x",
+                    ),
+                }
+            }
+            DerivSink::Capture { .. } => {
+                let Some(x) = self.state_of(&state.name, state.index.as_ref()) else {
+                    return;
+                };
+                let DerivSink::Capture { states, jac, .. } = &ctx.deriv else {
+                    unreachable!()
+                };
+                let Some(i) = states.iter().position(|p| *p == x) else {
+                    return;
+                };
+                let n = states.len();
+                let states = states.clone();
+                let want_jac = jac.is_some();
+                let local = ctx.locals.len() as LocalId;
+                ctx.locals.push(format!("_f{i}"));
+                out.push(ir::Stmt::Assign(Place::Local(local), f.clone()));
+                let mut row = vec![None; n];
+                if want_jac {
+                    for (j, xj) in states.iter().enumerate() {
+                        match solve::diff(&f, xj) {
+                            Ok(d) if solve::is_zero(&d) => {}
+                            Ok(d) => {
+                                let jl = ctx.local(&format!("_j{i}_{j}"));
+                                out.push(ir::Stmt::Assign(Place::Local(jl), d));
+                                row[j] = Some(jl);
+                            }
+                            Err(why) => self.error(
+                                span,
+                                "jacobian",
+                                format!(
+                                    "cannot differentiate this equation for derivimplicit: {why}"
+                                ),
+                                "here",
+                            ),
+                        }
+                    }
+                }
+                if let DerivSink::Capture { f: fl2, jac, .. } = &mut ctx.deriv {
+                    fl2[i] = Some(local);
+                    if let Some(jac) = jac {
+                        for (j, r) in row.into_iter().enumerate() {
+                            jac[i * n + j] = r;
+                        }
+                    }
+                }
+            }
+            DerivSink::Kinetic(_) | DerivSink::Equations { .. } => self.error(
+                span,
+                "misplaced",
+                "a derivative equation in a KINETIC/LINEAR/NONLINEAR block",
+                "use reactions (~) here",
+            ),
+        }
+    }
+
+    // ---------------------------------------------------------------- SOLVE
+
+    fn solve(
+        &mut self,
+        ctx: &mut Ctx,
+        block: &ast::Ident,
+        kind: Option<&ast::SolveKind>,
+        span: Span,
+        out: &mut Vec<ir::Stmt>,
+    ) {
+        let (method, steady) = match kind {
+            Some(ast::SolveKind::Method(m)) => (Some(m.name.as_str()), false),
+            Some(ast::SolveKind::SteadyState(m)) => (Some(m.name.as_str()), true),
+            None => (None, false),
+        };
+        if let Some(f) = self.funcs.get(&block.name) {
+            // SOLVE of a PROCEDURE: just call it.
+            let id = f.id;
+            out.push(ir::Stmt::Eval(Expr::Call(id, vec![])));
+            return;
+        }
+        let Some((bk, nb)) = self.blocks.get(&block.name).cloned() else {
+            self.error(
+                block.name_span(),
+                "undefined-name",
+                format!(
+                    "no DERIVATIVE, KINETIC, LINEAR or NONLINEAR block named `{}`",
+                    block.name
+                ),
+                "SOLVE needs a block",
+            );
+            return;
+        };
+        let saved_dt = ctx.dt.clone();
+        if steady {
+            ctx.dt = c(STEADY_DT);
+        }
+        match (bk, method) {
+            (BlockKind::Derivative, Some("cnexp")) if !steady => {
+                if self.cnexp_ok(ctx, nb) {
+                    self.mech.halve_dt_for_second_order = true;
+                    self.with_sink(ctx, DerivSink::Cnexp, nb, out);
+                } else {
+                    self.diags.push(
+                        Diagnostic::warning(
+                            "cnexp",
+                            format!(
+                                "could not translate `{}` using cnexp; using derivimplicit",
+                                block.name
+                            ),
+                        )
+                        .with_label(span, "an equation is not linear in its own state"),
+                    );
+                    self.mech.halve_dt_for_second_order = true;
+                    self.implicit(ctx, nb, out);
+                }
+            }
+            (BlockKind::Derivative, Some("derivimplicit") | None | Some("cnexp")) => {
+                if !steady {
+                    self.mech.halve_dt_for_second_order = true;
+                }
+                self.implicit(ctx, nb, out);
+                if steady {
+                    self.implicit(ctx, nb, out);
+                }
+            }
+            (BlockKind::Derivative, Some("euler")) => self.explicit(ctx, nb, false, out),
+            (BlockKind::Derivative, Some("runge")) => self.explicit(ctx, nb, true, out),
+            (BlockKind::Kinetic, Some("sparse" | "_advance" | "derivimplicit") | None) => {
+                self.kinetic(ctx, nb, out);
+                if steady {
+                    self.kinetic(ctx, nb, out);
+                }
+            }
+            (BlockKind::Linear, Some("simeq") | None)
+            | (BlockKind::NonLinear, Some("newton") | None) => self.algebraic(ctx, nb, out),
+            (_, Some(m)) => self.refuse(
+                span,
+                &format!("SOLVE {} METHOD {m}", block.name),
+                "this method does not apply to this kind of block (or is not implemented)",
+            ),
+        }
+        ctx.dt = saved_dt;
+    }
+
+    fn with_sink(
+        &mut self,
+        ctx: &mut Ctx,
+        sink: DerivSink,
+        nb: &ast::NamedBlock,
+        out: &mut Vec<ir::Stmt>,
+    ) -> DerivSink {
+        let old = std::mem::replace(&mut ctx.deriv, sink);
+        self.block(ctx, &nb.body, out);
+        std::mem::replace(&mut ctx.deriv, old)
+    }
+
+    /// Whether every `x' = f` of the block is linear in x (nocmodl's test for cnexp).
+    fn cnexp_ok(&mut self, ctx: &mut Ctx, nb: &ast::NamedBlock) -> bool {
+        let saved_diags = self.diags.len();
+        let saved_locals = ctx.locals.len();
+        let mut ok = true;
+        let old = std::mem::replace(&mut ctx.deriv, DerivSink::None);
+        ctx.scopes.push(vec![]);
+        let mut eqs = vec![];
+        let mut decls = vec![];
+        visit_derivatives(
+            &nb.body,
+            &mut |state, value| eqs.push((state.clone(), value.clone())),
+            &mut |d| decls.push(d.to_string()),
+        );
+        for d in decls {
+            ctx.declare(&d);
+        }
+        for (state, value) in eqs {
+            if let Some(x) = self.state_of(&state.name, state.index.as_ref()) {
+                let f = self.expr(ctx, &value);
+                if cnexp::linear_form(&f, &x).is_none() {
+                    ok = false;
+                }
+            }
+        }
+        ctx.scopes.pop();
+        ctx.deriv = old;
+        ctx.locals.truncate(saved_locals);
+        self.diags.truncate(saved_diags);
+        ok
+    }
+
+    fn block_states(&mut self, nb: &ast::NamedBlock) -> Vec<Place> {
+        let mut states = vec![];
+        let mut targets = vec![];
+        visit_derivatives(
+            &nb.body,
+            &mut |state, _| targets.push(state.clone()),
+            &mut |_| {},
+        );
+        for t in targets {
+            if let Some(p) = self.state_of(&t.name, t.index.as_ref())
+                && !states.contains(&p)
+            {
+                states.push(p);
+            }
+        }
+        states
+    }
+
+    /// derivimplicit: backward Euler, Newton on `x - x_old - dt·f(x) = 0`.
+    fn implicit(&mut self, ctx: &mut Ctx, nb: &ast::NamedBlock, out: &mut Vec<ir::Stmt>) {
+        let states = self.block_states(nb);
+        let n = states.len();
+        if n == 0 {
+            self.error(
+                nb.name.span,
+                "derivative",
+                "No derivative equations in DERIVATIVE block",
+                "nocmodl rejects this too",
+            );
+            return;
+        }
+        let old: Vec<LocalId> = (0..n).map(|i| ctx.local(&format!("_old{i}"))).collect();
+        for (x, o) in states.iter().zip(&old) {
+            out.push(ir::Stmt::Assign(Place::Local(*o), load(x)));
+        }
+        let mut body = vec![];
+        let sink = self.with_sink(
+            ctx,
+            DerivSink::Capture {
+                states: states.clone(),
+                f: vec![None; n],
+                jac: Some(vec![None; n * n]),
+            },
+            nb,
+            &mut body,
+        );
+        let DerivSink::Capture {
+            f, jac: Some(jac), ..
+        } = sink
+        else {
+            unreachable!()
+        };
+        let dt = ctx.dt.clone();
+        let mut residual = vec![];
+        let mut jacobian = vec![];
+        for i in 0..n {
+            let fi = f[i].map(|l| load(&Place::Local(l))).unwrap_or(c(0.0));
+            residual.push(sub(
+                sub(load(&states[i]), load(&Place::Local(old[i]))),
+                mul(dt.clone(), fi),
+            ));
+            for j in 0..n {
+                let dfij = jac[i * n + j]
+                    .map(|l| load(&Place::Local(l)))
+                    .unwrap_or(c(0.0));
+                let eye = if i == j { c(1.0) } else { c(0.0) };
+                jacobian.push(sub(eye, mul(dt.clone(), dfij)));
+            }
+        }
+        let sys = newton::System {
+            unknowns: states,
+            body,
+            residual,
+            jacobian,
+        };
+        out.extend(newton::newton_loop(sys, &mut |name| ctx.local(name)));
+    }
+
+    /// euler (forward) and runge (classic RK4).
+    fn explicit(
+        &mut self,
+        ctx: &mut Ctx,
+        nb: &ast::NamedBlock,
+        rk4: bool,
+        out: &mut Vec<ir::Stmt>,
+    ) {
+        let states = self.block_states(nb);
+        let n = states.len();
+        let dt = ctx.dt.clone();
+        let eval = |l: &mut Self, ctx: &mut Ctx, out: &mut Vec<ir::Stmt>| -> Vec<Expr> {
+            let sink = l.with_sink(
+                ctx,
+                DerivSink::Capture {
+                    states: states.clone(),
+                    f: vec![None; n],
+                    jac: None,
+                },
+                nb,
+                out,
+            );
+            let DerivSink::Capture { f, .. } = sink else {
+                unreachable!()
+            };
+            f.iter()
+                .map(|f| f.map(|l| load(&Place::Local(l))).unwrap_or(c(0.0)))
+                .collect()
+        };
+        if !rk4 {
+            let f = eval(self, ctx, out);
+            for (x, fi) in states.iter().zip(f) {
+                out.push(ir::Stmt::Assign(
+                    x.clone(),
+                    add(load(x), mul(dt.clone(), fi)),
+                ));
+            }
+            return;
+        }
+        let x0: Vec<LocalId> = (0..n).map(|i| ctx.local(&format!("_x0_{i}"))).collect();
+        for (x, l) in states.iter().zip(&x0) {
+            out.push(ir::Stmt::Assign(Place::Local(*l), load(x)));
+        }
+        let mut ks: Vec<Vec<Expr>> = vec![];
+        for stage in 0..4 {
+            let f = eval(self, ctx, out);
+            // Keep the stage's slopes in locals: the next stage's block overwrites the captures.
+            let k: Vec<LocalId> = (0..n)
+                .map(|i| ctx.local(&format!("_k{stage}_{i}")))
+                .collect();
+            for (kl, fi) in k.iter().zip(f) {
+                out.push(ir::Stmt::Assign(Place::Local(*kl), fi));
+            }
+            let k: Vec<Expr> = k.iter().map(|l| load(&Place::Local(*l))).collect();
+            let h = if stage < 2 {
+                div(dt.clone(), c(2.0))
+            } else {
+                dt.clone()
+            };
+            if stage < 3 {
+                for i in 0..n {
+                    out.push(ir::Stmt::Assign(
+                        states[i].clone(),
+                        add(load(&Place::Local(x0[i])), mul(h.clone(), k[i].clone())),
+                    ));
+                }
+            }
+            ks.push(k);
+        }
+        for i in 0..n {
+            let sum = add(
+                add(
+                    add(ks[0][i].clone(), mul(c(2.0), ks[1][i].clone())),
+                    mul(c(2.0), ks[2][i].clone()),
+                ),
+                ks[3][i].clone(),
+            );
+            out.push(ir::Stmt::Assign(
+                states[i].clone(),
+                add(
+                    load(&Place::Local(x0[i])),
+                    mul(div(dt.clone(), c(6.0)), sum),
+                ),
+            ));
+        }
+    }
+
+    // ---------------------------------------------------------------- KINETIC
+
+    fn kinetic(&mut self, ctx: &mut Ctx, nb: &ast::NamedBlock, out: &mut Vec<ir::Stmt>) {
+        let mut states = vec![];
+        let mut terms = vec![];
+        visit_reactions(&nb.body, &mut |t| terms.push(t.clone()));
+        for t in terms {
+            if let Some(p) = self.state_of(&t.name, t.index.as_ref())
+                && !states.contains(&p)
+            {
+                states.push(p);
+            }
+        }
+        let n = states.len();
+        if n == 0 {
+            self.error(
+                nb.name.span,
+                "kinetic",
+                "no reactions in KINETIC block",
+                "nothing to solve",
+            );
+            return;
+        }
+        let old: Vec<LocalId> = (0..n).map(|i| ctx.local(&format!("_old{i}"))).collect();
+        for (x, o) in states.iter().zip(&old) {
+            out.push(ir::Stmt::Assign(Place::Local(*o), load(x)));
+        }
+        let rhs: Vec<LocalId> = (0..n).map(|i| ctx.local(&format!("_r{i}"))).collect();
+        let k = Kinetic {
+            states: states.clone(),
+            rhs: rhs.clone(),
+            jac: vec![None; n * n],
+            volume: vec![None; n],
+            conserve: vec![],
+            f_flux: None,
+            b_flux: None,
+        };
+        let mut body = vec![];
+        let DerivSink::Kinetic(k) = self.with_sink(ctx, DerivSink::Kinetic(k), nb, &mut body)
+        else {
+            unreachable!()
+        };
+        let mut reset: Vec<ir::Stmt> = rhs
+            .iter()
+            .map(|r| ir::Stmt::Assign(Place::Local(*r), c(0.0)))
+            .collect();
+        for j in k.jac.iter().flatten() {
+            reset.push(ir::Stmt::Assign(Place::Local(*j), c(0.0)));
+        }
+        reset.extend(body);
+        let dt = ctx.dt.clone();
+        let mut residual = vec![];
+        let mut jacobian = vec![];
+        let mut replaced: HashMap<usize, usize> = HashMap::new();
+        for (ci, (_, _, row)) in k.conserve.iter().enumerate() {
+            replaced.insert(*row, ci);
+        }
+        for i in 0..n {
+            if let Some(&ci) = replaced.get(&i) {
+                let (coefs, total, _) = &k.conserve[ci];
+                let mut g = c(0.0);
+                let mut row = vec![c(0.0); n];
+                for &(j, a) in coefs {
+                    g = add(g, mul(c(a), load(&states[j])));
+                    row[j] = add(row[j].clone(), c(a));
+                }
+                residual.push(sub(g, load(&Place::Local(*total))));
+                jacobian.extend(row);
+                continue;
+            }
+            let vol = k.volume[i]
+                .map(|l| load(&Place::Local(l)))
+                .unwrap_or(c(1.0));
+            residual.push(sub(
+                mul(
+                    vol.clone(),
+                    sub(load(&states[i]), load(&Place::Local(old[i]))),
+                ),
+                mul(dt.clone(), load(&Place::Local(rhs[i]))),
+            ));
+            for j in 0..n {
+                let eye = if i == j { vol.clone() } else { c(0.0) };
+                let dr = k.jac[i * n + j]
+                    .map(|l| load(&Place::Local(l)))
+                    .unwrap_or(c(0.0));
+                jacobian.push(sub(eye, mul(dt.clone(), dr)));
+            }
+        }
+        let sys = newton::System {
+            unknowns: states,
+            body: reset,
+            residual,
+            jacobian,
+        };
+        out.extend(newton::newton_loop(sys, &mut |name| ctx.local(name)));
+    }
+
+    fn term_places(&mut self, terms: &[ast::ReactTerm]) -> Option<Vec<(Place, f64)>> {
+        let mut v = vec![];
+        for t in terms {
+            let p = self.state_of(&t.name, t.index.as_ref())?;
+            v.push((p, t.coefficient.as_ref().map(|c| c.value).unwrap_or(1.0)));
+        }
+        Some(v)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn reaction(
+        &mut self,
+        ctx: &mut Ctx,
+        span: Span,
+        lhs: &[ast::ReactTerm],
+        op: &ast::ReactionOp,
+        rhs: &[ast::ReactTerm],
+        rates: &[ast::Expr],
+        out: &mut Vec<ir::Stmt>,
+    ) {
+        if !matches!(ctx.deriv, DerivSink::Kinetic(_)) {
+            self.error(
+                span,
+                "misplaced",
+                "a reaction outside a KINETIC block",
+                "reactions belong in KINETIC blocks",
+            );
+            return;
+        }
+        let Some(left) = self.term_places(lhs) else {
+            return;
+        };
+        let Some(right) = self.term_places(rhs) else {
+            return;
+        };
+        let rates: Vec<Expr> = rates.iter().map(|r| self.expr(ctx, r)).collect();
+        let mass = |side: &[(Place, f64)]| {
+            side.iter().fold(c(1.0), |acc, (p, k)| {
+                let x = if *k == 1.0 {
+                    load(p)
+                } else {
+                    bin(BinaryOp::Pow, load(p), c(*k))
+                };
+                mul(acc, x)
+            })
+        };
+        // Each reaction's forward/backward fluxes go into locals (f_flux/b_flux read them).
+        let (ff, bf) = (ctx.local("_f_flux"), ctx.local("_b_flux"));
+        let (fwd, bwd) = match op {
+            ast::ReactionOp::Reversible => {
+                if rates.len() != 2 {
+                    self.error(span, "reaction", "`<->` needs two rates (kf, kb)", "here");
+                    return;
+                }
+                (
+                    mul(rates[0].clone(), mass(&left)),
+                    mul(rates[1].clone(), mass(&right)),
+                )
+            }
+            ast::ReactionOp::Forward => (mul(rates[0].clone(), mass(&left)), c(0.0)),
+            ast::ReactionOp::Flux => (rates.first().cloned().unwrap_or(c(0.0)), c(0.0)),
+        };
+        out.push(ir::Stmt::Assign(Place::Local(ff), fwd.clone()));
+        out.push(ir::Stmt::Assign(Place::Local(bf), bwd.clone()));
+        let net = sub(fwd, bwd);
+        let DerivSink::Kinetic(k) = &mut ctx.deriv else {
+            unreachable!()
+        };
+        k.f_flux = Some(ff);
+        k.b_flux = Some(bf);
+        let states = k.states.clone();
+        let n = states.len();
+        // The flux's effect on each species: -coef on the left, +coef on the right (a `<<` flux adds to
+        // its one species).
+        let mut effects: Vec<(usize, f64)> = vec![];
+        let sign = if matches!(op, ast::ReactionOp::Flux) {
+            1.0
+        } else {
+            -1.0
+        };
+        for (p, a) in &left {
+            effects.push((states.iter().position(|s| s == p).unwrap(), sign * a));
+        }
+        for (p, a) in &right {
+            effects.push((states.iter().position(|s| s == p).unwrap(), *a));
+        }
+        let mut partials = vec![];
+        for x in &states {
+            match solve::diff(&net, x) {
+                Ok(d) => partials.push(d),
+                Err(why) => {
+                    self.error(
+                        span,
+                        "jacobian",
+                        format!("cannot differentiate this reaction's rates: {why}"),
+                        "here",
+                    );
+                    return;
+                }
+            }
+        }
+        let netl = ctx.local("_flux");
+        out.push(ir::Stmt::Assign(Place::Local(netl), net));
+        for (i, a) in effects {
+            let r = Place::Local(ctx_rhs(&ctx.deriv, i));
+            out.push(ir::Stmt::Assign(
+                r.clone(),
+                add(load(&r), mul(c(a), load(&Place::Local(netl)))),
+            ));
+            for (j, d) in partials.iter().enumerate() {
+                if solve::is_zero(d) {
+                    continue;
+                }
+                let slot = match &ctx.deriv {
+                    DerivSink::Kinetic(k) => k.jac[i * n + j],
+                    _ => None,
+                };
+                let jl = match slot {
+                    Some(l) => l,
+                    None => {
+                        let l = ctx.local(&format!("_j{i}_{j}"));
+                        if let DerivSink::Kinetic(k) = &mut ctx.deriv {
+                            k.jac[i * n + j] = Some(l);
+                        }
+                        l
+                    }
+                };
+                let jp = Place::Local(jl);
+                out.push(ir::Stmt::Assign(
+                    jp.clone(),
+                    add(load(&jp), mul(c(a), d.clone())),
+                ));
+            }
+        }
+    }
+
+    fn conserve(
+        &mut self,
+        ctx: &mut Ctx,
+        span: Span,
+        lhs: &[ast::ReactTerm],
+        rhs: &ast::Expr,
+        out: &mut Vec<ir::Stmt>,
+    ) {
+        if !matches!(ctx.deriv, DerivSink::Kinetic(_)) {
+            self.error(
+                span,
+                "misplaced",
+                "CONSERVE outside a KINETIC block",
+                "CONSERVE belongs in KINETIC blocks",
+            );
+            return;
+        }
+        let Some(terms) = self.term_places(lhs) else {
+            return;
+        };
+        let total = self.expr(ctx, rhs);
+        let tl = ctx.local("_total");
+        out.push(ir::Stmt::Assign(Place::Local(tl), total));
+        let DerivSink::Kinetic(k) = &mut ctx.deriv else {
+            unreachable!()
+        };
+        let coefs: Vec<(usize, f64)> = terms
+            .iter()
+            .filter_map(|(p, a)| k.states.iter().position(|s| s == p).map(|i| (i, *a)))
+            .collect();
+        if coefs.len() != terms.len() {
+            self.error(
+                span,
+                "conserve",
+                "CONSERVE names a STATE that no reaction of this block uses",
+                "here",
+            );
+            return;
+        }
+        let row = coefs.last().map(|c| c.0).unwrap_or(0);
+        k.conserve.push((coefs, tl, row));
+    }
+
+    /// LINEAR / NONLINEAR: Newton on the `~ lhs = rhs` equations for the SOLVEFOR (or all STATE)
+    /// variables used.
+    fn algebraic(&mut self, ctx: &mut Ctx, nb: &ast::NamedBlock, out: &mut Vec<ir::Stmt>) {
+        let mut unknowns = vec![];
+        if nb.solvefor.is_empty() {
+            for s in self.states.clone() {
+                if block_mentions(&nb.body, &s)
+                    && let Some(p) = self.state_place(&s)
+                {
+                    unknowns.push(p);
+                }
+            }
+        } else {
+            for id in &nb.solvefor {
+                match self.resolve_name_place(&id.name) {
+                    Some(Expr::Load(p)) => unknowns.push(p),
+                    _ => self.error(
+                        id.span,
+                        "undefined-name",
+                        format!("SOLVEFOR `{}` is not a variable", id.name),
+                        "here",
+                    ),
+                }
+            }
+        }
+        let n = unknowns.len();
+        let mut body = vec![];
+        let sink = self.with_sink(
+            ctx,
+            DerivSink::Equations {
+                unknowns: unknowns.clone(),
+                rows: vec![],
+            },
+            nb,
+            &mut body,
+        );
+        let DerivSink::Equations { rows, .. } = sink else {
+            unreachable!()
+        };
+        if rows.len() != n {
+            self.error(
+                nb.name.span,
+                "algebraic",
+                format!("{} equations for {} unknowns", rows.len(), n),
+                "the system must be square",
+            );
+            return;
+        }
+        let residual = rows.iter().map(|(g, _)| load(&Place::Local(*g))).collect();
+        let jacobian = rows
+            .iter()
+            .flat_map(|(_, r)| {
+                r.iter()
+                    .map(|j| j.map(|l| load(&Place::Local(l))).unwrap_or(c(0.0)))
+            })
+            .collect();
+        let sys = newton::System {
+            unknowns,
+            body,
+            residual,
+            jacobian,
+        };
+        out.extend(newton::newton_loop(sys, &mut |name| ctx.local(name)));
+    }
+
+    // ---------------------------------------------------------------- WATCH
+
+    /// WATCH (cond) flag: arming writes internal columns (`_watchK` = 1, `_watchK_flag`); the Watch
+    /// kernel sends the self-event when an armed condition goes from false to true.
+    fn watch(
+        &mut self,
+        ctx: &mut Ctx,
+        span: Span,
+        watches: &[(ast::Expr, ast::Expr)],
+        out: &mut Vec<ir::Stmt>,
+    ) {
+        if !ctx.in_net_receive && !matches!(ctx.deriv, DerivSink::None) {
+            self.error(
+                span,
+                "misplaced",
+                "WATCH inside a solved block",
+                "WATCH belongs in NET_RECEIVE or INITIAL",
+            );
+            return;
+        }
+        for (cond, flag) in watches {
+            let k = self.watch_count;
+            self.watch_count += 1;
+            let armed = self.add_column(
+                &format!("_watch{k}"),
+                VarClass::Internal,
+                false,
+                0.0,
+                None,
+                0,
+            );
+            let flag_col = self.add_column(
+                &format!("_watch{k}_flag"),
+                VarClass::Internal,
+                false,
+                0.0,
+                None,
+                0,
+            );
+            let prev = self.add_column(
+                &format!("_watch{k}_prev"),
+                VarClass::Internal,
+                false,
+                0.0,
+                None,
+                0,
+            );
+            let fv = self.expr(ctx, flag);
+            let cv = self.expr(ctx, cond);
+            out.push(ir::Stmt::Assign(Place::Column(armed), c(1.0)));
+            out.push(ir::Stmt::Assign(Place::Column(flag_col), fv));
+            out.push(ir::Stmt::Assign(Place::Column(prev), cv));
+            // The Watch kernel's test for this WATCH.
+            let mut wctx = self.kernel_ctx();
+            let pro = self.kernel_prologue(&mut wctx, 0.0);
+            let wc = self.expr(&mut wctx, cond);
+            let now = wctx.local("_now");
+            let mut test = pro;
+            test.push(ir::Stmt::Assign(Place::Local(now), wc));
+            test.push(ir::Stmt::If {
+                cond: bin(
+                    BinaryOp::And,
+                    bin(
+                        BinaryOp::And,
+                        load(&Place::Column(armed)),
+                        load(&Place::Local(now)),
+                    ),
+                    bin(BinaryOp::Eq, load(&Place::Column(prev)), c(0.0)),
+                ),
+                then: vec![ir::Stmt::Eval(Expr::Runtime(
+                    RuntimeFn::NetSend,
+                    vec![load(&Place::Time), load(&Place::Column(flag_col))],
+                ))],
+                otherwise: vec![],
+            });
+            test.push(ir::Stmt::Assign(
+                Place::Column(prev),
+                load(&Place::Local(now)),
+            ));
+            match self
+                .mech
+                .kernels
+                .iter_mut()
+                .find(|(k, _)| *k == KernelKind::Watch)
+            {
+                Some((_, kern)) => {
+                    // Renumber this test's locals after the existing kernel's.
+                    let offset = kern.locals.len() as LocalId;
+                    kern.locals.extend(wctx.locals);
+                    let mut test = test;
+                    for s in &mut test {
+                        shift_locals(s, offset);
+                    }
+                    kern.body.extend(test);
+                }
+                None => self.push_kernel(KernelKind::Watch, wctx, test),
+            }
+        }
+    }
+
+    // ---------------------------------------------------------------- names and expressions
+
+    /// A module-level name as an expression (no locals).
+    fn resolve_name_place(&self, name: &str) -> Option<Expr> {
+        match self.syms.get(name)? {
+            Sym::Column { id, .. } => Some(load(&Place::Column(*id))),
+            Sym::Global { id, .. } => Some(load(&Place::Global(*id))),
+            Sym::Const(v) => Some(c(*v)),
+            Sym::Fixed(p) => Some(load(p)),
+            Sym::V => self.v_column.map(|col| load(&Place::Column(col))),
+        }
+    }
+
+    fn name(&mut self, ctx: &mut Ctx, id: &ast::Ident) -> Option<Place> {
+        let name = id.name.as_str();
+        if let Some(l) = ctx.lookup(name) {
+            return Some(Place::Local(l));
+        }
+        if let Some((r, l)) = &ctx.result
+            && r == name
+        {
+            return Some(Place::Local(*l));
+        }
+        if let Some(k) = ctx.net_args.iter().position(|a| a == name) {
+            return Some(Place::NetArg(k as u32));
+        }
+        if name == "flag" && ctx.in_net_receive {
+            return Some(Place::Flag);
+        }
+        if let DerivSink::Kinetic(k) = &ctx.deriv {
+            match name {
+                "f_flux" => return k.f_flux.map(Place::Local).or(Some(Place::Local(0))),
+                "b_flux" => return k.b_flux.map(Place::Local).or(Some(Place::Local(0))),
+                _ => {}
+            }
+        }
+        match self.syms.get(name).cloned() {
+            Some(Sym::Column { id: col, len: 0 }) => Some(Place::Column(col)),
+            Some(Sym::Global { id: g, len: 0 }) => Some(Place::Global(g)),
+            Some(Sym::Column { .. } | Sym::Global { .. }) => {
+                self.error(
+                    id.span,
+                    "array",
+                    format!("`{name}` is an array; give an index"),
+                    "needs [i]",
+                );
+                None
+            }
+            Some(Sym::Fixed(p)) => Some(p),
+            Some(Sym::V) => match &ctx.v {
+                Some(p) => Some(p.clone()),
+                None => {
+                    self.error(
+                        id.span,
+                        "no-voltage",
+                        "an ARTIFICIAL_CELL has no membrane potential `v`",
+                        "v is not available here",
+                    );
+                    None
+                }
+            },
+            Some(Sym::Const(_)) => None,
+            None => {
+                self.error(
+                    id.span,
+                    "undefined-name",
+                    format!("`{name}` is not declared"),
+                    "not a variable of this mechanism",
+                );
+                None
+            }
+        }
+    }
+
+    fn indexed(&mut self, ctx: &mut Ctx, id: &ast::Ident, index: &ast::Expr) -> Option<Place> {
+        let idx = Box::new(self.expr(ctx, index));
+        match self.syms.get(&id.name).cloned() {
+            Some(Sym::Column { id: base, len }) if len > 0 => Some(Place::ColumnIndexed {
+                base,
+                len,
+                index: idx,
+            }),
+            Some(Sym::Global { id: base, len }) if len > 0 => Some(Place::GlobalIndexed {
+                base,
+                len,
+                index: idx,
+            }),
+            _ => {
+                self.error(
+                    id.span,
+                    "array",
+                    format!("`{}` is not an array", id.name),
+                    "cannot be indexed",
+                );
+                None
+            }
+        }
+    }
+
+    fn target(&mut self, ctx: &mut Ctx, t: &ast::Target) -> Option<Place> {
+        if let Some(Sym::Const(_)) = self.syms.get(&t.name.name)
+            && ctx.lookup(&t.name.name).is_none()
+        {
+            self.error(
+                t.name.span,
+                "assign-constant",
+                format!("`{}` is a constant", t.name.name),
+                "cannot be assigned",
+            );
+            return None;
+        }
+        match &t.index {
+            Some(i) => self.indexed(ctx, &t.name, i),
+            None => self.name(ctx, &t.name),
+        }
+    }
+
+    fn expr(&mut self, ctx: &mut Ctx, e: &ast::Expr) -> Expr {
+        match &e.kind {
+            ExprKind::Number { value, .. } => c(value.value),
+            ExprKind::Name(id) => {
+                if ctx.lookup(&id.name).is_none()
+                    && let Some(Sym::Const(v)) = self.syms.get(&id.name)
+                {
+                    return c(*v);
+                }
+                self.name(ctx, id).map(Expr::Load).unwrap_or(c(0.0))
+            }
+            ExprKind::Index { name, index } => self
+                .indexed(ctx, name, index)
+                .map(Expr::Load)
+                .unwrap_or(c(0.0)),
+            ExprKind::Unary { op, operand } => {
+                let a = self.expr(ctx, operand);
+                match op {
+                    ast::UnaryOp::Neg => Expr::Unary(UnaryOp::Neg, Box::new(a)),
+                    ast::UnaryOp::Not => Expr::Unary(UnaryOp::Not, Box::new(a)),
+                }
+            }
+            ExprKind::Binary { op, lhs, rhs } => {
+                let (a, b) = (self.expr(ctx, lhs), self.expr(ctx, rhs));
+                use ast::BinaryOp as A;
+                let op = match op {
+                    A::Or => BinaryOp::Or,
+                    A::And => BinaryOp::And,
+                    A::Lt => BinaryOp::Lt,
+                    A::Le => BinaryOp::Le,
+                    A::Gt => BinaryOp::Gt,
+                    A::Ge => BinaryOp::Ge,
+                    A::Eq => BinaryOp::Eq,
+                    A::Ne => BinaryOp::Ne,
+                    A::Add => BinaryOp::Add,
+                    A::Sub => BinaryOp::Sub,
+                    A::Mul => BinaryOp::Mul,
+                    A::Div => BinaryOp::Div,
+                    A::Pow => BinaryOp::Pow,
+                };
+                bin(op, a, b)
+            }
+            ExprKind::Call { name, args } => self.call(ctx, e.span, name, args),
+            ExprKind::String(_) => {
+                self.error(
+                    e.span,
+                    "string",
+                    "a string is only allowed as a printf argument",
+                    "here",
+                );
+                c(0.0)
+            }
+        }
+    }
+
+    fn call(&mut self, ctx: &mut Ctx, span: Span, name: &ast::Ident, args: &[ast::Expr]) -> Expr {
+        let n = name.name.as_str();
+        if let Some(f) = self.funcs.get(n) {
+            let (id, arity) = (f.id, f.ast.params.len());
+            if args.len() != arity {
+                self.error(
+                    span,
+                    "arity",
+                    format!("`{n}` takes {arity} argument(s), {} given", args.len()),
+                    "here",
+                );
+                return c(0.0);
+            }
+            let a = args.iter().map(|a| self.expr(ctx, a)).collect();
+            return Expr::Call(id, a);
+        }
+        let math = match n {
+            "exp" => Some((MathFn::Exp, 1)),
+            "log" => Some((MathFn::Log, 1)),
+            "log10" => Some((MathFn::Log10, 1)),
+            "sqrt" => Some((MathFn::Sqrt, 1)),
+            "fabs" => Some((MathFn::Fabs, 1)),
+            "floor" => Some((MathFn::Floor, 1)),
+            "ceil" => Some((MathFn::Ceil, 1)),
+            "sin" => Some((MathFn::Sin, 1)),
+            "cos" => Some((MathFn::Cos, 1)),
+            "tan" => Some((MathFn::Tan, 1)),
+            "asin" => Some((MathFn::Asin, 1)),
+            "acos" => Some((MathFn::Acos, 1)),
+            "atan" => Some((MathFn::Atan, 1)),
+            "sinh" => Some((MathFn::Sinh, 1)),
+            "cosh" => Some((MathFn::Cosh, 1)),
+            "tanh" => Some((MathFn::Tanh, 1)),
+            "erf" => Some((MathFn::Erf, 1)),
+            "pow" => Some((MathFn::Pow, 2)),
+            "atan2" => Some((MathFn::Atan2, 2)),
+            "fmod" => Some((MathFn::Fmod, 2)),
+            _ => None,
+        };
+        let rt = match n {
+            "net_send" => Some((RuntimeFn::NetSend, 2)),
+            "net_event" => Some((RuntimeFn::NetEvent, 1)),
+            "net_move" => Some((RuntimeFn::NetMove, 1)),
+            "scop_random" | "unirand" => Some((RuntimeFn::Uniform, 0)),
+            "normrand" => Some((RuntimeFn::Normal, 2)),
+            "exprand" => Some((RuntimeFn::Exponential, 1)),
+            "poisrand" => Some((RuntimeFn::Poisson, 1)),
+            "set_seed" | "setseed" => Some((RuntimeFn::SetSeed, 1)),
+            "at_time" => Some((RuntimeFn::AtTime, 1)),
+            _ => None,
+        };
+        let arity = math
+            .map(|m| m.1)
+            .or(rt.map(|r| r.1))
+            .or((n == "nrn_ghk").then_some(4));
+        let Some(arity) = arity else {
+            self.error(
+                span,
+                "undefined-function",
+                format!("`{n}` is not a FUNCTION, PROCEDURE or supported built-in"),
+                "unknown function",
+            );
+            return c(0.0);
+        };
+        if args.len() != arity {
+            self.error(
+                span,
+                "arity",
+                format!("`{n}` takes {arity} argument(s), {} given", args.len()),
+                "here",
+            );
+            return c(0.0);
+        }
+        let mut a: Vec<Expr> = args.iter().map(|a| self.expr(ctx, a)).collect();
+        if let Some((f, _)) = math {
+            return Expr::Math(f, a);
+        }
+        if let Some((f, _)) = rt {
+            if f == RuntimeFn::NetSend {
+                // net_send(delay, flag) → delivery at the absolute time t + delay.
+                a[0] = bin(BinaryOp::Add, load(&Place::Time), a[0].clone());
+            }
+            return Expr::Runtime(f, a);
+        }
+        let id = self.ghk_function();
+        Expr::Call(id, a)
+    }
+
+    /// `nrn_ghk(v, ci, co, z)`, NEURON's GHK helper, as an IR function of the mechanism:
+    /// `0.001·z·F·(ci·efun(-z·v/ktf) - co·efun(z·v/ktf))`, `ktf = 1000·R·(celsius + 273.15)/F`,
+    /// `efun(x) = x/(e^x - 1)` (`1 - x/2` for |x| < 1e-4).
+    fn ghk_function(&mut self) -> FunctionId {
+        if let Some(id) = self.ghk {
+            return id;
+        }
+        const F: f64 = 96485.33212331001;
+        const R: f64 = 8.31446261815324;
+        let l = |i: LocalId| load(&Place::Local(i));
+        let locals: Vec<String> = ["v", "ci", "co", "z", "_ghk", "_ktf", "_x", "_e1", "_e2"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        let efun = |x: Expr, into: LocalId| ir::Stmt::If {
+            cond: bin(
+                BinaryOp::Lt,
+                Expr::Math(MathFn::Fabs, vec![x.clone()]),
+                c(1e-4),
+            ),
+            then: vec![ir::Stmt::Assign(
+                Place::Local(into),
+                sub(c(1.0), div(x.clone(), c(2.0))),
+            )],
+            otherwise: vec![ir::Stmt::Assign(
+                Place::Local(into),
+                div(x.clone(), sub(Expr::Math(MathFn::Exp, vec![x]), c(1.0))),
+            )],
+        };
+        let body = vec![
+            ir::Stmt::Assign(
+                Place::Local(5),
+                div(
+                    mul(c(1000.0 * R), add(load(&Place::Celsius), c(273.15))),
+                    c(F),
+                ),
+            ),
+            ir::Stmt::Assign(Place::Local(6), div(mul(l(3), l(0)), l(5))),
+            efun(neg(l(6)), 7),
+            efun(l(6), 8),
+            ir::Stmt::Assign(
+                Place::Local(4),
+                mul(
+                    mul(mul(c(0.001), l(3)), c(F)),
+                    sub(mul(l(1), l(7)), mul(l(2), l(8))),
+                ),
+            ),
+        ];
+        let id = self.mech.functions.len() as FunctionId;
+        self.mech.functions.push(Function {
+            name: "nrn_ghk".into(),
+            params: 4,
+            locals,
+            result: Some(4),
+            body,
+        });
+        self.ghk = Some(id);
+        id
+    }
+}
+
+fn ctx_rhs(sink: &DerivSink, i: usize) -> LocalId {
+    match sink {
+        DerivSink::Kinetic(k) => k.rhs[i],
+        _ => unreachable!("only called inside KINETIC"),
+    }
+}
+
+fn loop_limit_check(counter: LocalId) -> ir::Stmt {
+    ir::Stmt::If {
+        cond: bin(BinaryOp::Ge, load(&Place::Local(counter)), c(LOOP_LIMIT)),
+        then: vec![ir::Stmt::Eval(Expr::Runtime(
+            RuntimeFn::Fail,
+            vec![
+                c(FailCode::LoopLimit as u32 as f64),
+                load(&Place::Local(counter)),
+            ],
+        ))],
+        otherwise: vec![],
+    }
+}
+
+trait NameSpan {
+    fn name_span(&self) -> Span;
+}
+
+impl NameSpan for ast::Ident {
+    fn name_span(&self) -> Span {
+        self.span
+    }
+}
+
+/// Calls `f(state, rhs)` for every `x' = rhs` in a block (nested blocks too) and `decl` for LOCALs,
+/// in order.
+fn visit_derivatives(
+    b: &ast::Block,
+    f: &mut dyn FnMut(&ast::Target, &ast::Expr),
+    decl: &mut dyn FnMut(&str),
+) {
+    for s in &b.stmts {
+        match &s.kind {
+            StmtKind::Derivative { state, value, .. } => f(state, value),
+            StmtKind::Local(ds) => ds.iter().for_each(|d| decl(&d.name.name)),
+            StmtKind::If {
+                then, otherwise, ..
+            } => {
+                visit_derivatives(then, f, decl);
+                if let Some(o) = otherwise {
+                    visit_derivatives(o, f, decl);
+                }
+            }
+            StmtKind::Block(b)
+            | StmtKind::While { body: b, .. }
+            | StmtKind::From { body: b, .. } => visit_derivatives(b, f, decl),
+            _ => {}
+        }
+    }
+}
+
+fn visit_reactions(b: &ast::Block, f: &mut dyn FnMut(&ast::ReactTerm)) {
+    for s in &b.stmts {
+        match &s.kind {
+            StmtKind::Reaction { lhs, rhs, .. } => lhs.iter().chain(rhs).for_each(&mut *f),
+            StmtKind::If {
+                then, otherwise, ..
+            } => {
+                visit_reactions(then, f);
+                if let Some(o) = otherwise {
+                    visit_reactions(o, f);
+                }
+            }
+            StmtKind::Block(b)
+            | StmtKind::While { body: b, .. }
+            | StmtKind::From { body: b, .. } => visit_reactions(b, f),
+            _ => {}
+        }
+    }
+}
+
+/// Whether a block uses the name `name` anywhere (as a variable, target or array).
+fn block_mentions(b: &ast::Block, name: &str) -> bool {
+    b.stmts.iter().any(|s| stmt_mentions(s, name))
+}
+
+fn stmt_mentions(s: &ast::Stmt, name: &str) -> bool {
+    let e = |x: &ast::Expr| expr_mentions(x, name);
+    let t = |x: &ast::Target| x.name.name == name || x.index.as_ref().is_some_and(e);
+    match &s.kind {
+        StmtKind::Assign { target, value } => t(target) || e(value),
+        StmtKind::Derivative { state, value, .. } => t(state) || e(value),
+        StmtKind::Expr(x) => e(x),
+        StmtKind::If {
+            cond,
+            then,
+            otherwise,
+        } => {
+            e(cond)
+                || block_mentions(then, name)
+                || otherwise.as_ref().is_some_and(|o| block_mentions(o, name))
+        }
+        StmtKind::While { cond, body } => e(cond) || block_mentions(body, name),
+        StmtKind::From {
+            lo, hi, by, body, ..
+        } => e(lo) || e(hi) || by.as_ref().is_some_and(e) || block_mentions(body, name),
+        StmtKind::Reaction {
+            lhs, rhs, rates, ..
+        } => lhs.iter().chain(rhs).any(|r| r.name.name == name) || rates.iter().any(e),
+        StmtKind::Equation { lhs, rhs } => e(lhs) || e(rhs),
+        StmtKind::Conserve { lhs, rhs } => lhs.iter().any(|r| r.name.name == name) || e(rhs),
+        StmtKind::Compartment { volume, states, .. } => {
+            e(volume) || states.iter().any(|s| s.name == name)
+        }
+        StmtKind::Watch(ws) => ws.iter().any(|(a, b)| e(a) || e(b)),
+        StmtKind::Block(b) | StmtKind::Initial(b) => block_mentions(b, name),
+        StmtKind::Protect(s) => stmt_mentions(s, name),
+        _ => false,
+    }
+}
+
+fn expr_mentions(e: &ast::Expr, name: &str) -> bool {
+    match &e.kind {
+        ExprKind::Name(id) => id.name == name,
+        ExprKind::Index { name: n, index } => n.name == name || expr_mentions(index, name),
+        ExprKind::Call { args, .. } => args.iter().any(|a| expr_mentions(a, name)),
+        ExprKind::Unary { operand, .. } => expr_mentions(operand, name),
+        ExprKind::Binary { lhs, rhs, .. } => expr_mentions(lhs, name) || expr_mentions(rhs, name),
+        ExprKind::Number { .. } | ExprKind::String(_) => false,
+    }
+}
+
+/// Renumbers `Place::Local`s by `offset` (when kernel fragments are merged).
+fn shift_locals(s: &mut ir::Stmt, offset: LocalId) {
+    fn place(p: &mut Place, o: LocalId) {
+        match p {
+            Place::Local(l) => *l += o,
+            Place::ColumnIndexed { index, .. } | Place::GlobalIndexed { index, .. } => {
+                expr(index, o)
+            }
+            _ => {}
+        }
+    }
+    fn expr(e: &mut Expr, o: LocalId) {
+        match e {
+            Expr::Const(_) => {}
+            Expr::Load(p) => place(p, o),
+            Expr::Unary(_, a) => expr(a, o),
+            Expr::Binary(_, a, b) => {
+                expr(a, o);
+                expr(b, o);
+            }
+            Expr::Math(_, a) | Expr::Call(_, a) | Expr::Runtime(_, a) => {
+                a.iter_mut().for_each(|x| expr(x, o))
+            }
+            Expr::Select(a, b, d) => {
+                expr(a, o);
+                expr(b, o);
+                expr(d, o);
+            }
+        }
+    }
+    match s {
+        ir::Stmt::Assign(p, e) => {
+            place(p, offset);
+            expr(e, offset);
+        }
+        ir::Stmt::If {
+            cond,
+            then,
+            otherwise,
+        } => {
+            expr(cond, offset);
+            then.iter_mut()
+                .chain(otherwise.iter_mut())
+                .for_each(|s| shift_locals(s, offset));
+        }
+        ir::Stmt::While { cond, body } => {
+            expr(cond, offset);
+            body.iter_mut().for_each(|s| shift_locals(s, offset));
+        }
+        ir::Stmt::Eval(e) => expr(e, offset),
+        ir::Stmt::SolveDense { a, b, out, .. } => {
+            a.iter_mut()
+                .chain(b.iter_mut())
+                .for_each(|e| expr(e, offset));
+            out.iter_mut().for_each(|l| *l += offset);
+        }
+        ir::Stmt::Return => {}
+    }
+}

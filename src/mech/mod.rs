@@ -2,9 +2,13 @@
 //! (`lower`, with the solvers and TABLEs), executed by the reference interpreter (`interp`) or by the
 //! Cranelift back end (`crate::jit`), both through the ABI in `runtime`.
 
+pub mod compile;
 pub mod interp;
 pub mod ir;
 pub mod lower;
+pub mod print;
 pub mod runtime;
+pub mod solve;
+pub mod table;
 
 pub use runtime::{Executable, KernelData, Runtime, solve_dense};

@@ -1,0 +1,120 @@
+//! One call from a .mod path to a lowered [`Mechanism`]: load → parse (INCLUDE, DEFINE) → check →
+//! lower. Used by `sinew compile` and by the simulator.
+//!
+//! ```ignore
+//! let (mech, warnings, sources) = sinew::mech::compile::load_mechanism(path, &include_paths)?;
+//! ```
+//! On success the diagnostics are warnings/notes only; on failure they include at least one error.
+//! Either way the [`SourceMap`] comes back so they can be rendered with
+//! [`crate::nmodl::diag::render`].
+
+use super::ir::Mechanism;
+use super::lower::{LowerOptions, lower};
+use crate::nmodl::ast::Module;
+use crate::nmodl::check::{CheckOptions, check};
+use crate::nmodl::diag::Diagnostic;
+use crate::nmodl::parse::{ParseOptions, parse};
+use crate::nmodl::source::SourceMap;
+use std::path::{Path, PathBuf};
+
+/// A compiled mechanism with its sources and the non-error diagnostics.
+pub struct Loaded {
+    pub mechanism: Mechanism,
+    pub diagnostics: Vec<Diagnostic>,
+    pub sources: SourceMap,
+}
+
+/// Why a file did not compile: the sources (for rendering) and every diagnostic.
+pub struct Failed {
+    pub sources: SourceMap,
+    pub diagnostics: Vec<Diagnostic>,
+}
+
+/// Parses, checks and lowers the .mod file at `path`. INCLUDE looks in the file's folder, then in
+/// `include_paths`. The mechanism's default name (no SUFFIX) is the file stem, as in NEURON.
+pub fn load_mechanism(path: &Path, include_paths: &[PathBuf]) -> Result<Loaded, Failed> {
+    let mut sources = SourceMap::new();
+    let file = match sources.load(path) {
+        Ok(f) => f,
+        Err(msg) => {
+            return Err(Failed {
+                sources,
+                diagnostics: vec![Diagnostic::error("io", msg)],
+            });
+        }
+    };
+    let options = ParseOptions {
+        include_paths: include_paths.to_vec(),
+    };
+    let module = match parse(&mut sources, file, &options) {
+        Ok(m) => m,
+        Err(diagnostics) => {
+            return Err(Failed {
+                sources,
+                diagnostics,
+            });
+        }
+    };
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "mechanism".into());
+    lower_module(sources, &module, &stem)
+}
+
+/// Compiles .mod text held in memory (tests, tools); `name` is the file name used in diagnostics.
+pub fn compile_str(name: &str, text: &str) -> Result<Loaded, Failed> {
+    let mut sources = SourceMap::new();
+    let file = sources.add(name, text);
+    let module = match parse(&mut sources, file, &ParseOptions::default()) {
+        Ok(m) => m,
+        Err(diagnostics) => {
+            return Err(Failed {
+                sources,
+                diagnostics,
+            });
+        }
+    };
+    let stem = Path::new(name)
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    lower_module(sources, &module, &stem)
+}
+
+fn lower_module(sources: SourceMap, module: &Module, stem: &str) -> Result<Loaded, Failed> {
+    let checked = check(
+        &sources,
+        module,
+        &CheckOptions {
+            units: false,
+            default_name: Some(stem.to_string()),
+        },
+    );
+    let mut diagnostics: Vec<Diagnostic> = checked.diagnostics;
+    if diagnostics.iter().any(|d| d.is_error()) {
+        return Err(Failed {
+            sources,
+            diagnostics,
+        });
+    }
+    // The checker reports what nocmodl would reject; lowering adds what sinew cannot compile. Both
+    // may mention VERBATIM (the checker as a note): keep the lowering's error only.
+    match lower(module, stem, &LowerOptions::default()) {
+        Ok((mechanism, more)) => {
+            diagnostics.extend(more);
+            Ok(Loaded {
+                mechanism,
+                diagnostics,
+                sources,
+            })
+        }
+        Err(more) => {
+            diagnostics.extend(more);
+            Err(Failed {
+                sources,
+                diagnostics,
+            })
+        }
+    }
+}
