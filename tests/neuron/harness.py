@@ -728,7 +728,14 @@ def parse_args(argv):
 def main(argv=None):
     args = parse_args(argv)
     try:
-        file, data = load_model(args.model)
+        file, data = load_model(Path(args.model).resolve())
+        args.sinew = str(Path(args.sinew).resolve())
+        if args.out:
+            args.out = str(Path(args.out).resolve())
+        # `import neuron` loads x86_64/libnrnmech.so from the working directory if there is one,
+        # which would make compiled mechanisms look built in: import from a folder without one
+        BUILD_CACHE.mkdir(parents=True, exist_ok=True)
+        os.chdir(BUILD_CACHE)
         from neuron import h
 
         h.load_file("stdrun.hoc")
