@@ -1,1 +1,291 @@
-//! jit
+//! The Cranelift back end: kernel IR → machine code.
+//!
+//! [`compile`] turns a [`Mechanism`] into a [`JitMechanism`]: each kernel one
+//! `extern "C" fn(*mut KernelData)` looping over the instances (`codegen`), with an f64x2 loop in front
+//! when the kernel's instances cannot interfere (`vector`, `math` for its exp), each IR function a
+//! real Cranelift function (recursion works). The scalar path is bit-identical to the reference
+//! interpreter; the f64x2 path differs only where its vector `exp` is used (≤ 1e-15 relative).
+
+pub mod codegen;
+pub mod math;
+pub mod module;
+pub mod vector;
+
+use crate::mech::ir::{KernelKind, Mechanism};
+use crate::mech::runtime::{Executable, KernelData};
+use codegen::{Shared, build_function, build_kernel, function_signature};
+use cranelift_codegen::Context;
+use cranelift_frontend::{FunctionBuilder, FunctionBuilderContext};
+use cranelift_jit::JITModule;
+use cranelift_module::{FuncId, Linkage, Module};
+use std::fmt;
+use std::time::{Duration, Instant};
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum JitError {
+    /// The host target or the JIT module could not be set up.
+    Setup(String),
+    /// The IR uses something this back end cannot compile (malformed IR, mostly).
+    Unsupported(String),
+    /// Cranelift rejected the generated code (a back-end bug).
+    Cranelift(String),
+}
+
+impl fmt::Display for JitError {
+    fn fmt(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        match self {
+            JitError::Setup(m) => write!(f, "JIT set-up failed: {m}"),
+            JitError::Unsupported(m) => write!(f, "cannot compile {m}"),
+            JitError::Cranelift(m) => write!(f, "code generation failed: {m}"),
+        }
+    }
+}
+
+impl std::error::Error for JitError {}
+
+/// Whether kernels may use the f64x2 path.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum VectorMode {
+    /// f64x2 for every kernel that qualifies ([`vector::eligible`]).
+    #[default]
+    Auto,
+    /// Scalar code only (bit-identical to the interpreter everywhere).
+    ScalarOnly,
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct JitOptions {
+    pub vector: VectorMode,
+    /// Keep the CLIF text of every function ([`JitMechanism::clif`]).
+    pub emit_clif: bool,
+}
+
+impl JitOptions {
+    pub fn scalar() -> JitOptions {
+        JitOptions {
+            vector: VectorMode::ScalarOnly,
+            emit_clif: false,
+        }
+    }
+}
+
+type KernelFn = unsafe extern "C" fn(*mut KernelData);
+
+/// A mechanism compiled to machine code. Keeps the JIT module (the code's memory) alive.
+pub struct JitMechanism {
+    ir: Mechanism,
+    module: Option<JITModule>,
+    kernels: Vec<(KernelKind, KernelFn)>,
+    /// The kernels that got the f64x2 loop.
+    pub vectorised: Vec<KernelKind>,
+    /// CLIF of every function and kernel, before optimisation (with `JitOptions::emit_clif`).
+    pub clif: String,
+    /// Wall time of [`compile`].
+    pub compile_time: Duration,
+}
+
+impl JitMechanism {
+    pub fn kernel_count(&self) -> usize {
+        self.kernels.len()
+    }
+
+    pub fn function_count(&self) -> usize {
+        self.ir.functions.len()
+    }
+}
+
+impl Executable for JitMechanism {
+    fn ir(&self) -> &Mechanism {
+        &self.ir
+    }
+
+    unsafe fn run(&self, kind: KernelKind, data: &mut KernelData) {
+        if let Some((_, f)) = self.kernels.iter().find(|(k, _)| *k == kind) {
+            // SAFETY: the caller guarantees `data` matches the mechanism's layout; the code lives as
+            // long as `self.module`.
+            unsafe { f(data as *mut KernelData) }
+        }
+    }
+}
+
+impl Drop for JitMechanism {
+    fn drop(&mut self) {
+        if let Some(m) = self.module.take() {
+            // SAFETY: the kernel pointers die with `self`; nothing else refers to this module's code.
+            unsafe { m.free_memory() };
+        }
+    }
+}
+
+impl fmt::Debug for JitMechanism {
+    fn fmt(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        f.debug_struct("JitMechanism")
+            .field("name", &self.ir.name)
+            .field(
+                "kernels",
+                &self.kernels.iter().map(|(k, _)| *k).collect::<Vec<_>>(),
+            )
+            .field("vectorised", &self.vectorised)
+            .finish()
+    }
+}
+
+fn kernel_symbol(kind: KernelKind) -> String {
+    format!("kernel_{kind:?}").to_lowercase()
+}
+
+/// Compiles every function and kernel of `ir` to machine code.
+pub fn compile(ir: &Mechanism, options: &JitOptions) -> Result<JitMechanism, JitError> {
+    let started = Instant::now();
+    let mut env = module::new_env()?;
+    let ptr = env.module.target_config().pointer_type();
+    let mut function_ids = Vec::with_capacity(ir.functions.len());
+    for (k, f) in ir.functions.iter().enumerate() {
+        let sig = function_signature(&env.module, f.params);
+        let id = env
+            .module
+            .declare_function(&format!("f{k}_{}", f.name), Linkage::Local, &sig)
+            .map_err(|e| JitError::Cranelift(format!("declaring {}: {e}", f.name)))?;
+        function_ids.push(id);
+    }
+    let mut kernel_sig = env.module.make_signature();
+    kernel_sig
+        .params
+        .push(cranelift_codegen::ir::AbiParam::new(ptr));
+    let mut kernel_ids: Vec<(KernelKind, FuncId)> = Vec::new();
+    for (kind, _) in &ir.kernels {
+        if kernel_ids.iter().any(|(k, _)| k == kind) {
+            return Err(JitError::Unsupported(format!(
+                "mechanism {}: two {kind:?} kernels",
+                ir.name
+            )));
+        }
+        let id = env
+            .module
+            .declare_function(&kernel_symbol(*kind), Linkage::Export, &kernel_sig)
+            .map_err(|e| JitError::Cranelift(format!("declaring kernel {kind:?}: {e}")))?;
+        kernel_ids.push((*kind, id));
+    }
+
+    let mut ctx = env.module.make_context();
+    let mut fctx = FunctionBuilderContext::new();
+    let mut clif = String::new();
+    let imports = std::mem::take(&mut env.imports);
+    let has_fma = env.has_fma;
+    let frontend = env.module.isa().frontend_config();
+
+    for (k, f) in ir.functions.iter().enumerate() {
+        ctx.func.signature = function_signature(&env.module, f.params);
+        let mut sh = Shared {
+            module: &mut env.module,
+            imports: &imports,
+            functions: &function_ids,
+            mech: ir,
+            refs: Default::default(),
+            ptr,
+            what: format!("function {}", f.name),
+        };
+        let mut b = FunctionBuilder::new(&mut ctx.func, &mut fctx);
+        build_function(&mut sh, &mut b, f)?;
+        b.finalize(frontend);
+        define(
+            &mut env.module,
+            &mut ctx,
+            function_ids[k],
+            &mut clif,
+            options,
+            &format!("function {}", f.name),
+        )?;
+    }
+
+    let mut vectorised = Vec::new();
+    for (kind, kernel) in &ir.kernels {
+        let id = kernel_ids.iter().find(|(k, _)| k == kind).unwrap().1;
+        let want_vector =
+            options.vector == VectorMode::Auto && vector::eligible(ir, *kind, kernel).is_ok();
+        let mut done = false;
+        for vector in [true, false] {
+            if vector && !want_vector {
+                continue;
+            }
+            ctx.func.signature = kernel_sig.clone();
+            let mut sh = Shared {
+                module: &mut env.module,
+                imports: &imports,
+                functions: &function_ids,
+                mech: ir,
+                refs: Default::default(),
+                ptr,
+                what: format!("kernel {kind:?}"),
+            };
+            let mut b = FunctionBuilder::new(&mut ctx.func, &mut fctx);
+            let built = build_kernel(&mut sh, &mut b, *kind, kernel, vector, has_fma);
+            if let Err(e) = built {
+                // FunctionBuilder must be finalised before the context is reused.
+                drop(b);
+                env.module.clear_context(&mut ctx);
+                fctx = FunctionBuilderContext::new();
+                if vector {
+                    continue;
+                }
+                return Err(e);
+            }
+            b.finalize(frontend);
+            let label = format!("kernel {kind:?}{}", if vector { " (f64x2)" } else { "" });
+            match define(&mut env.module, &mut ctx, id, &mut clif, options, &label) {
+                Ok(()) => {
+                    if vector {
+                        vectorised.push(*kind);
+                    }
+                    done = true;
+                    break;
+                }
+                // A vector instruction the host lacks: fall back to the scalar loop.
+                Err(_) if vector => continue,
+                Err(e) => return Err(e),
+            }
+        }
+        debug_assert!(done);
+    }
+
+    env.module
+        .finalize_definitions()
+        .map_err(|e| JitError::Cranelift(format!("finalising: {e}")))?;
+    let kernels = kernel_ids
+        .iter()
+        .map(|&(kind, id)| {
+            let code = env.module.get_finalized_function(id);
+            // SAFETY: the function was defined with the kernel signature `fn(*mut KernelData)`.
+            let f: KernelFn = unsafe { std::mem::transmute::<*const u8, KernelFn>(code) };
+            (kind, f)
+        })
+        .collect();
+    Ok(JitMechanism {
+        ir: ir.clone(),
+        module: Some(env.module),
+        kernels,
+        vectorised,
+        clif,
+        compile_time: started.elapsed(),
+    })
+}
+
+fn define(
+    module: &mut JITModule,
+    ctx: &mut Context,
+    id: FuncId,
+    clif: &mut String,
+    options: &JitOptions,
+    label: &str,
+) -> Result<(), JitError> {
+    let text = options.emit_clif.then(|| ctx.func.display().to_string());
+    let r = module
+        .define_function(id, ctx)
+        .map_err(|e| JitError::Cranelift(format!("{label}: {e:?}")));
+    module.clear_context(ctx);
+    r?;
+    if let Some(text) = text {
+        clif.push_str(&format!("; {label}\n{text}\n"));
+    }
+    Ok(())
+}
