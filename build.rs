@@ -8,7 +8,10 @@ fn main() {
     );
     let so = Path::new(&dir).join("libmujoco.so");
     if !so.exists() {
-        panic!("{} not found: run `scripts/setup-mujoco.sh` first", so.display());
+        panic!(
+            "{} not found: run `scripts/setup-mujoco.sh` first",
+            so.display()
+        );
     }
     println!("cargo::rerun-if-changed={}", so.display());
     println!("cargo::rustc-link-arg=-Wl,-rpath,{dir}");
