@@ -81,3 +81,34 @@ fn models_agree_with_neuron() {
         failures.join("\n")
     );
 }
+
+/// The validation models' own mechanisms get through sinew's front end (parse, check, lower), so a
+/// failure of the differential test above is about numbers, not about a file sinew cannot read.
+#[test]
+fn validation_mechanisms_lower() {
+    let mut mods = Vec::new();
+    for model in model_folders(&repo().join("models/validation")) {
+        let entries = std::fs::read_dir(&model)
+            .unwrap_or_else(|e| panic!("cannot list {}: {e}", model.display()));
+        mods.extend(
+            entries
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| p.extension().is_some_and(|e| e == "mod")),
+        );
+    }
+    mods.sort();
+    assert!(
+        mods.len() >= 7,
+        "expected the validation models' .mod files, found {}",
+        mods.len()
+    );
+    let failures: Vec<String> = mods
+        .iter()
+        .filter_map(|path| {
+            sinew::mech::compile::load_mechanism(path, &[])
+                .err()
+                .map(|f| sinew::nmodl::diag::render(&f.sources, &f.diagnostics, false))
+        })
+        .collect();
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
