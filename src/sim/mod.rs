@@ -1,1 +1,312 @@
-//! sim
+//! The simulator: a model file (`model`) becomes cells (`build`: sections and nodes in `cable`,
+//! mechanism instances in structure-of-arrays storage, `ions`, `events`), advanced by NEURON's exact
+//! fixed step (`step`), with recordings (`record`).
+//!
+//! The public entry point is [`Simulation`]: `from_model_file`, `finitialize`, `step`, `resolve` /
+//! `get` / `set`, and the recorded traces and spikes. Mechanisms come from `.mod` files compiled by
+//! `crate::mech` and run by the JIT or the interpreter (a [`Backend`]), or from a [`Library`] of ready
+//! [`Executable`]s supplied by the caller.
+
+pub mod build;
+pub mod cable;
+pub mod events;
+pub mod ions;
+pub mod model;
+pub mod record;
+pub mod step;
+
+use crate::mech::Executable;
+use crate::mech::ir::{IonField, KernelKind, MechanismKind};
+use std::collections::{BTreeMap, HashMap};
+use std::fmt;
+use std::path::PathBuf;
+use std::time::Duration;
+
+pub use model::ModelError;
+
+/// Which back end runs the kernels of mechanisms compiled from `.mod` files.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Backend {
+    /// Cranelift machine code (the default).
+    #[default]
+    Jit,
+    /// The reference interpreter over the kernel IR.
+    Interp,
+}
+
+/// Ready-made executable mechanisms by name; they take precedence over `.mod` files of that name.
+#[derive(Default)]
+pub struct Library {
+    entries: BTreeMap<String, Box<dyn Executable>>,
+}
+
+impl Library {
+    pub fn new() -> Library {
+        Library::default()
+    }
+
+    /// Adds a mechanism under its IR name.
+    pub fn insert(&mut self, exe: Box<dyn Executable>) {
+        self.entries.insert(exe.ir().name.clone(), exe);
+    }
+
+    pub fn names(&self) -> impl Iterator<Item = &String> {
+        self.entries.keys()
+    }
+
+    pub(crate) fn take(&mut self, name: &str) -> Option<Box<dyn Executable>> {
+        self.entries.remove(name)
+    }
+}
+
+/// How to build a simulation.
+#[derive(Default)]
+pub struct SimOptions {
+    pub backend: Backend,
+    /// Mechanisms to use instead of compiling `.mod` files of the same name.
+    pub library: Library,
+    /// More folders to search for `.mod` files (after the model file's own `mechanisms`).
+    pub mechanism_dirs: Vec<PathBuf>,
+}
+
+/// A run-time failure: NaN/Inf in a state, a kernel failure, …
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimError {
+    pub t: f64,
+    pub message: String,
+}
+
+impl fmt::Display for SimError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "at t = {} ms: {}", self.t, self.message)
+    }
+}
+
+impl std::error::Error for SimError {}
+
+/// A resolved variable (see docs/model-format.md, "Names of places and variables").
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum VarRef {
+    Time,
+    /// Membrane potential of a node.
+    V(u32),
+    /// Column `column` of instance `instance` of mechanism `mech`.
+    Column {
+        mech: u32,
+        column: u32,
+        instance: u32,
+    },
+    Global {
+        mech: u32,
+        global: u32,
+    },
+    Ion {
+        ion: u32,
+        entry: u32,
+        field: IonField,
+    },
+}
+
+/// One mechanism's instances and storage.
+pub struct MechSet {
+    pub exe: Box<dyn Executable>,
+    pub count: usize,
+    /// Column c of all instances.
+    pub columns: Vec<Vec<f64>>,
+    pub globals: Vec<f64>,
+    /// Node of each instance (empty for artificial cells).
+    pub node_index: Vec<u32>,
+    /// For each of the mechanism's ion slots: index into `Simulation::ions` and each instance's entry.
+    pub ion_of_slot: Vec<u32>,
+    pub ion_index: Vec<Vec<u32>>,
+    /// For each POINTER slot: the bound address of each instance.
+    pub pointers: Vec<Vec<*mut f64>>,
+    /// Where each instance is, for messages: `soma(0.5)` or the point process name.
+    pub labels: Vec<String>,
+    /// NET_RECEIVE arguments for self-events sent without a NetCon.
+    pub scratch_args: Vec<f64>,
+}
+
+impl MechSet {
+    pub fn name(&self) -> &str {
+        &self.exe.ir().name
+    }
+
+    pub fn kind(&self) -> MechanismKind {
+        self.exe.ir().kind
+    }
+}
+
+/// Time spent in kernels, by kind, and step counts: the `time_in_kernels` counters.
+#[derive(Clone, Debug, Default)]
+pub struct Counters {
+    pub steps: u64,
+    pub kernel_calls: u64,
+    pub kernel_time: HashMap<KernelKind, Duration>,
+    pub events_delivered: u64,
+}
+
+impl Counters {
+    pub fn time_in_kernels(&self) -> Duration {
+        self.kernel_time.values().sum()
+    }
+}
+
+/// Spikes recorded for a `[[spikes]]` entry (or a NetCon source).
+#[derive(Clone, Debug, Default)]
+pub struct SpikeRecord {
+    pub name: String,
+    pub times: Vec<f64>,
+}
+
+/// The simulation: cells, mechanisms, ions, events, recordings and the clock.
+pub struct Simulation {
+    pub(crate) file: PathBuf,
+    pub(crate) dt: f64,
+    pub(crate) tstop: f64,
+    pub(crate) celsius: f64,
+    pub(crate) v_init: f64,
+    pub(crate) secondorder: u32,
+    pub(crate) t: f64,
+    pub(crate) cable: cable::Cable,
+    pub(crate) ions: Vec<ions::Ion>,
+    pub(crate) mechs: Vec<MechSet>,
+    /// Point processes and artificial cells by name.
+    pub(crate) named: BTreeMap<String, events::Target>,
+    pub(crate) events: step::EventState,
+    /// NET_RECEIVE arguments of each NetCon (kept apart from `events` because kernels write them
+    /// while the runtime holds the queue).
+    pub(crate) netcon_args: Vec<Vec<f64>>,
+    pub(crate) recorder: record::Recorder,
+    pub(crate) counters: Counters,
+    pub(crate) initialized: bool,
+}
+
+impl Simulation {
+    pub fn t(&self) -> f64 {
+        self.t
+    }
+
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    pub fn tstop(&self) -> f64 {
+        self.tstop
+    }
+
+    pub fn celsius(&self) -> f64 {
+        self.celsius
+    }
+
+    pub fn secondorder(&self) -> u32 {
+        self.secondorder
+    }
+
+    /// The model file this simulation was built from.
+    pub fn file(&self) -> &std::path::Path {
+        &self.file
+    }
+
+    pub fn counters(&self) -> &Counters {
+        &self.counters
+    }
+
+    /// Total wall time spent inside mechanism kernels.
+    pub fn time_in_kernels(&self) -> Duration {
+        self.counters.time_in_kernels()
+    }
+
+    /// Number of nodes (segment centres and section ends).
+    pub fn node_count(&self) -> usize {
+        self.cable.len()
+    }
+
+    /// Names of the mechanisms in use, in the order they run.
+    pub fn mechanism_names(&self) -> Vec<String> {
+        self.mechs.iter().map(|m| m.name().to_string()).collect()
+    }
+
+    /// The recorded traces (`[[record]]`), sampled every `record_interval`.
+    pub fn traces(&self) -> crate::out::Traces {
+        self.recorder.traces()
+    }
+
+    /// Spike times per `[[spikes]]` entry.
+    pub fn spike_records(&self) -> &[SpikeRecord] {
+        &self.events.spike_records
+    }
+
+    /// All spikes, ordered by time, for `spikes.csv`.
+    pub fn spikes(&self) -> Vec<crate::out::Spike> {
+        let mut all: Vec<crate::out::Spike> = self
+            .events
+            .spike_records
+            .iter()
+            .flat_map(|r| {
+                r.times.iter().map(|&t| crate::out::Spike {
+                    source: r.name.clone(),
+                    t,
+                })
+            })
+            .collect();
+        all.sort_by(|a, b| a.t.total_cmp(&b.t));
+        all
+    }
+
+    /// Reads a variable.
+    pub fn get(&self, r: VarRef) -> f64 {
+        match r {
+            VarRef::Time => self.t,
+            VarRef::V(n) => self.cable.v[n as usize],
+            VarRef::Column {
+                mech,
+                column,
+                instance,
+            } => self.mechs[mech as usize].columns[column as usize][instance as usize],
+            VarRef::Global { mech, global } => self.mechs[mech as usize].globals[global as usize],
+            VarRef::Ion { ion, entry, field } => {
+                self.ions[ion as usize].fields[field as usize][entry as usize]
+            }
+        }
+    }
+
+    /// Writes a variable (setting `t` moves the clock).
+    pub fn set(&mut self, r: VarRef, value: f64) {
+        *self.slot(r) = value;
+    }
+
+    /// The storage of a variable; its address stays valid for the simulation's lifetime (the arrays
+    /// are never resized after building).
+    pub(crate) fn slot(&mut self, r: VarRef) -> &mut f64 {
+        match r {
+            VarRef::Time => &mut self.t,
+            VarRef::V(n) => &mut self.cable.v[n as usize],
+            VarRef::Column {
+                mech,
+                column,
+                instance,
+            } => &mut self.mechs[mech as usize].columns[column as usize][instance as usize],
+            VarRef::Global { mech, global } => {
+                &mut self.mechs[mech as usize].globals[global as usize]
+            }
+            VarRef::Ion { ion, entry, field } => {
+                &mut self.ions[ion as usize].fields[field as usize][entry as usize]
+            }
+        }
+    }
+
+    /// Runs `finitialize` and steps until `tstop` (the last step ends within dt/2 of it).
+    pub fn run(&mut self) -> Result<(), SimError> {
+        self.finitialize()?;
+        self.run_until(self.tstop)
+    }
+
+    /// Steps until t reaches `until` (to within dt/2).
+    pub fn run_until(&mut self, until: f64) -> Result<(), SimError> {
+        while self.t < until - 0.5 * self.dt {
+            self.step()?;
+        }
+        Ok(())
+    }
+}

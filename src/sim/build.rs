@@ -1,0 +1,1014 @@
+//! Model file → cells: mechanisms found and compiled, sections laid out, instances created with their
+//! parameters, ions with their styles, NetCons, pointers and recordings bound. Also the reference
+//! resolver (`Simulation::resolve`).
+
+use super::cable::{Cable, SectionGeometry};
+use super::events::{NetCon, Source, Stream, Target};
+use super::ions::{self, Ion, IonUsage};
+use super::model::{self, ModelError, ModelFile, parse_location, unknown};
+use super::record::Recorder;
+use super::step::{self, EventState};
+use super::{Backend, Library, MechSet, SimOptions, Simulation, SpikeRecord, VarRef};
+use crate::mech::Executable;
+use crate::mech::ir::{IonField, KernelKind, MechanismKind, VarClass};
+use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::path::{Path, PathBuf};
+
+/// sinew's own `mechanisms/` folders: next to the crate, and next to (or one or two levels above) the
+/// binary.
+pub fn builtin_mechanism_dirs() -> Vec<PathBuf> {
+    let mut dirs = vec![Path::new(env!("CARGO_MANIFEST_DIR")).join("mechanisms")];
+    if let Ok(exe) = std::env::current_exe() {
+        let mut dir = exe.parent().map(Path::to_path_buf);
+        for _ in 0..3 {
+            if let Some(d) = dir {
+                dirs.push(d.join("mechanisms"));
+                dir = d.parent().map(Path::to_path_buf);
+            }
+        }
+    }
+    let mut seen = BTreeSet::new();
+    dirs.retain(|d| d.is_dir() && seen.insert(d.canonicalize().unwrap_or(d.clone())));
+    dirs
+}
+
+/// Compiles one `.mod` file with the chosen back end.
+///
+/// The .mod front end (`crate::mech::compile`) and the back ends are built by other parts of the
+/// project; until they are in place this reports that a ready-made mechanism is needed.
+pub fn compile_mod_file(path: &Path, backend: Backend) -> Result<Box<dyn Executable>, String> {
+    let _ = backend;
+    Err(format!(
+        "cannot compile `{}`: the .mod compiler is not available in this build yet",
+        path.display()
+    ))
+}
+
+/// The mechanism names a .mod file defines (SUFFIX, POINT_PROCESS or ARTIFICIAL_CELL), found by a
+/// quick scan of its NEURON block, so that files need only be compiled when used.
+fn declared_names(text: &str) -> Vec<String> {
+    let mut names = Vec::new();
+    let mut in_comment = false;
+    let mut words = Vec::new();
+    for line in text.lines() {
+        let trimmed = line.trim_start();
+        if trimmed.starts_with("COMMENT") {
+            in_comment = true;
+            continue;
+        }
+        if trimmed.starts_with("ENDCOMMENT") {
+            in_comment = false;
+            continue;
+        }
+        if in_comment {
+            continue;
+        }
+        let code = line.split(':').next().unwrap_or("");
+        words.extend(
+            code.split(|c: char| !(c.is_alphanumeric() || c == '_'))
+                .filter(|w| !w.is_empty()),
+        );
+    }
+    for w in words.windows(2) {
+        if matches!(w[0], "SUFFIX" | "POINT_PROCESS" | "ARTIFICIAL_CELL") && w[1] != "nothing" {
+            names.push(w[1].to_string());
+        }
+    }
+    names
+}
+
+/// Finds the .mod files of the search path: name → file (the first folder wins).
+fn scan_mod_files(dirs: &[PathBuf]) -> BTreeMap<String, PathBuf> {
+    let mut found = BTreeMap::new();
+    for dir in dirs {
+        let Ok(entries) = std::fs::read_dir(dir) else {
+            continue;
+        };
+        let mut files: Vec<PathBuf> = entries
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|e| e == "mod"))
+            .collect();
+        files.sort();
+        for f in files {
+            let Ok(text) = std::fs::read_to_string(&f) else {
+                continue;
+            };
+            let mut names = declared_names(&text);
+            if names.is_empty()
+                && let Some(stem) = f.file_stem().and_then(|s| s.to_str())
+            {
+                names.push(stem.to_string());
+            }
+            for n in names {
+                found.entry(n).or_insert(f.clone());
+            }
+        }
+    }
+    found
+}
+
+impl Simulation {
+    /// Reads `path` (a model.toml, or a folder holding one) and builds the simulation with the JIT.
+    pub fn from_model_file(path: &Path) -> Result<Simulation, ModelError> {
+        Simulation::from_model_file_with(path, SimOptions::default())
+    }
+
+    pub fn from_model_file_with(
+        path: &Path,
+        options: SimOptions,
+    ) -> Result<Simulation, ModelError> {
+        let file = if path.is_dir() {
+            path.join("model.toml")
+        } else {
+            path.to_path_buf()
+        };
+        let model = model::load(&file)?;
+        Simulation::from_model(&file, &model, options)
+    }
+
+    /// Builds from a parsed model; `file` names it in errors and anchors relative paths.
+    pub fn from_model(
+        file: &Path,
+        model: &ModelFile,
+        mut options: SimOptions,
+    ) -> Result<Simulation, ModelError> {
+        let err = |key: String, msg: String| ModelError::new(file, key, msg);
+        let base = file.parent().unwrap_or(Path::new("."));
+        let mut dirs: Vec<PathBuf> = model
+            .simulation
+            .mechanisms
+            .iter()
+            .map(|d| base.join(d))
+            .collect();
+        for (i, d) in dirs.iter().enumerate() {
+            if !d.is_dir() {
+                return Err(err(
+                    format!("simulation.mechanisms[{i}]"),
+                    format!("`{}` is not a folder", d.display()),
+                ));
+            }
+        }
+        dirs.extend(options.mechanism_dirs.iter().cloned());
+        dirs.extend(builtin_mechanism_dirs());
+
+        // Which mechanisms are needed, and where each is first used (for errors).
+        let mut wanted: BTreeMap<String, String> = BTreeMap::new();
+        for (i, s) in model.sections.iter().enumerate() {
+            for name in s.insert.keys() {
+                wanted
+                    .entry(name.clone())
+                    .or_insert(format!("section[{i}].insert.{name}"));
+            }
+        }
+        for (i, p) in model.points.iter().enumerate() {
+            wanted
+                .entry(p.mechanism.clone())
+                .or_insert(format!("point[{i}].mechanism"));
+        }
+        for (i, a) in model.artificials.iter().enumerate() {
+            wanted
+                .entry(a.mechanism.clone())
+                .or_insert(format!("artificial[{i}].mechanism"));
+        }
+        let mut files: Option<BTreeMap<String, PathBuf>> = None;
+        let mut loaded: Vec<Box<dyn Executable>> = Vec::new();
+        for (name, key) in &wanted {
+            let exe = match options.library.take(name) {
+                Some(exe) => exe,
+                None => {
+                    let files = files.get_or_insert_with(|| scan_mod_files(&dirs));
+                    let Some(path) = files.get(name) else {
+                        let mut known: Vec<String> = files.keys().cloned().collect();
+                        known.extend(options.library.names().cloned());
+                        known.sort();
+                        let searched: Vec<String> =
+                            dirs.iter().map(|d| d.display().to_string()).collect();
+                        return Err(err(
+                            key.clone(),
+                            format!(
+                                "{}; searched {}",
+                                unknown("mechanism", name, &known),
+                                if searched.is_empty() {
+                                    "no folders".into()
+                                } else {
+                                    searched.join(", ")
+                                }
+                            ),
+                        ));
+                    };
+                    compile_mod_file(path, options.backend).map_err(|e| err(key.clone(), e))?
+                }
+            };
+            let kind = exe.ir().kind;
+            let expected = if key.starts_with("section") {
+                MechanismKind::Density
+            } else if key.starts_with("point") {
+                MechanismKind::PointProcess
+            } else {
+                MechanismKind::ArtificialCell
+            };
+            if kind != expected {
+                return Err(err(
+                    key.clone(),
+                    format!(
+                        "`{name}` is a {}, but here a {} is expected",
+                        kind_name(kind),
+                        kind_name(expected)
+                    ),
+                ));
+            }
+            loaded.push(exe);
+        }
+        // Mechanism order: concentration writers first (their INITIAL runs before readers), then
+        // density mechanisms, point processes, artificial cells; by name within each group.
+        loaded.sort_by_key(|exe| {
+            let ir = exe.ir();
+            let writes_conc = ir.ions.iter().any(|u| {
+                u.writes
+                    .iter()
+                    .any(|f| matches!(f, IonField::Ci | IonField::Co))
+            });
+            let rank = match ir.kind {
+                MechanismKind::Density => 0,
+                MechanismKind::PointProcess => 1,
+                MechanismKind::ArtificialCell => 2,
+            };
+            (!writes_conc, rank, ir.name.clone())
+        });
+        let mech_index: HashMap<String, usize> = loaded
+            .iter()
+            .enumerate()
+            .map(|(i, e)| (e.ir().name.clone(), i))
+            .collect();
+
+        // Sections.
+        let section_index: HashMap<&str, usize> = model
+            .sections
+            .iter()
+            .enumerate()
+            .map(|(i, s)| (s.name.as_str(), i))
+            .collect();
+        let section_names: Vec<String> = model.sections.iter().map(|s| s.name.clone()).collect();
+        let mut geometry = Vec::new();
+        for (i, s) in model.sections.iter().enumerate() {
+            let parent = match &s.parent {
+                None => None,
+                Some(p) => {
+                    let key = format!("section[{i}].parent");
+                    let loc = match parse_location(p) {
+                        Some(Ok(loc)) => loc,
+                        Some(Err(e)) => return Err(err(key, e)),
+                        None => {
+                            return Err(err(
+                                key,
+                                format!("expected `section(x)`, e.g. `soma(1)`, got `{p}`"),
+                            ));
+                        }
+                    };
+                    let Some(&pi) = section_index.get(loc.section.as_str()) else {
+                        return Err(err(key, unknown("section", &loc.section, &section_names)));
+                    };
+                    if pi == i {
+                        return Err(err(key, "a section cannot be its own parent".into()));
+                    }
+                    Some((pi, loc.x))
+                }
+            };
+            geometry.push(SectionGeometry {
+                name: s.name.clone(),
+                length: s.length,
+                diam: s.diam,
+                nseg: s.nseg,
+                ra: s.ra,
+                cm: s.cm,
+                parent,
+            });
+        }
+        let cable = Cable::build(&geometry).map_err(|i| {
+            err(
+                format!("section[{i}].parent"),
+                "the parent links form a loop; a cell must be a tree".into(),
+            )
+        })?;
+
+        // Instances.
+        let mut sets: Vec<MechSet> = loaded
+            .into_iter()
+            .map(|exe| {
+                let ir = exe.ir();
+                let ncols = ir.columns.len();
+                let nslots = ir.ions.len();
+                let nptr = ir.pointers.len();
+                let globals = ir.globals.iter().map(|g| g.value).collect();
+                let scratch = vec![0.0; ir.net_receive_args.max(1) as usize];
+                MechSet {
+                    exe,
+                    count: 0,
+                    columns: vec![Vec::new(); ncols],
+                    globals,
+                    node_index: Vec::new(),
+                    ion_of_slot: Vec::new(),
+                    ion_index: vec![Vec::new(); nslots],
+                    pointers: vec![Vec::new(); nptr],
+                    labels: Vec::new(),
+                    scratch_args: scratch,
+                }
+            })
+            .collect();
+        let add_instance = |set: &mut MechSet,
+                            node: Option<u32>,
+                            label: String,
+                            params: &BTreeMap<String, f64>,
+                            key: &str|
+         -> Result<u32, ModelError> {
+            let ir = set.exe.ir();
+            for (c, col) in ir.columns.iter().enumerate() {
+                set.columns[c].push(col.default);
+            }
+            let instance = set.count as u32;
+            for (pname, &value) in params {
+                let settable =
+                    |c: &crate::mech::ir::Column| c.class != VarClass::Internal && c.range;
+                match ir
+                    .columns
+                    .iter()
+                    .position(|c| &c.name == pname && settable(c))
+                {
+                    Some(c) => set.columns[c][instance as usize] = value,
+                    None => {
+                        let known: Vec<String> = ir
+                            .columns
+                            .iter()
+                            .filter(|c| settable(c))
+                            .map(|c| c.name.clone())
+                            .collect();
+                        let hint = if ir.globals.iter().any(|g| &g.name == pname) {
+                            format!(
+                                "; `{pname}` is a GLOBAL of `{}`: set it under [globals] as `{pname}_{}`",
+                                ir.name, ir.name
+                            )
+                        } else {
+                            String::new()
+                        };
+                        return Err(ModelError::new(
+                            file,
+                            format!("{key}.{pname}"),
+                            format!(
+                                "{}{hint}",
+                                unknown(&format!("parameter of `{}`", ir.name), pname, &known)
+                            ),
+                        ));
+                    }
+                }
+            }
+            if let Some(n) = node {
+                set.node_index.push(n);
+            }
+            set.labels.push(label);
+            set.count += 1;
+            Ok(instance)
+        };
+        for (si, s) in model.sections.iter().enumerate() {
+            let sec = &cable.sections[si];
+            for (name, params) in &s.insert {
+                let m = mech_index[name];
+                for (j, node) in sec.segment_nodes().enumerate() {
+                    let x = (j as f64 + 0.5) / sec.nseg as f64;
+                    let label = format!("{}({})", sec.name, x);
+                    add_instance(
+                        &mut sets[m],
+                        Some(node),
+                        label,
+                        params,
+                        &format!("section[{si}].insert.{name}"),
+                    )?;
+                }
+            }
+        }
+        let mut named: BTreeMap<String, Target> = BTreeMap::new();
+        for (i, p) in model.points.iter().enumerate() {
+            let key = format!("point[{i}].at");
+            let (_, node) = locate(file, &key, &p.at, &cable, &section_names)?;
+            let m = mech_index[&p.mechanism];
+            let instance = add_instance(
+                &mut sets[m],
+                Some(node),
+                p.name.clone(),
+                &p.params,
+                &format!("point[{i}].params"),
+            )?;
+            named.insert(
+                p.name.clone(),
+                Target {
+                    mech: m as u32,
+                    instance,
+                },
+            );
+        }
+        for (i, a) in model.artificials.iter().enumerate() {
+            let m = mech_index[&a.mechanism];
+            let instance = add_instance(
+                &mut sets[m],
+                None,
+                a.name.clone(),
+                &a.params,
+                &format!("artificial[{i}].params"),
+            )?;
+            named.insert(
+                a.name.clone(),
+                Target {
+                    mech: m as u32,
+                    instance,
+                },
+            );
+        }
+
+        // Ions: an entry wherever a mechanism instance uses the ion; styles per section.
+        let mut ions: Vec<Ion> = Vec::new();
+        let mut ion_index: HashMap<String, usize> = HashMap::new();
+        let mut usage: HashMap<(usize, u32), IonUsage> = HashMap::new();
+        for set in &mut sets {
+            let ir = set.exe.ir();
+            for (slot, u) in ir.ions.iter().enumerate() {
+                let ii = *ion_index.entry(u.ion.clone()).or_insert_with(|| {
+                    let spec = model.ions.get(&u.ion).cloned().unwrap_or_default();
+                    let (z, ci0, co0, e0) =
+                        ions::defaults(&u.ion).unwrap_or((u.valence, 1.0, 1.0, 0.0));
+                    let z = spec.valence.unwrap_or(z);
+                    let ci0 = spec.ci0.unwrap_or(ci0);
+                    let co0 = spec.co0.unwrap_or(co0);
+                    let e0 = match (spec.e, u.ion.as_str()) {
+                        (Some(e), _) => e,
+                        // NEURON's default eca follows its ci0/co0.
+                        (None, "ca") => 12.5 * (co0 / ci0).ln(),
+                        (None, _) => e0,
+                    };
+                    ions.push(Ion::new(&u.ion, z, ci0, co0, e0));
+                    ions.len() - 1
+                });
+                set.ion_of_slot.push(ii as u32);
+                for &node in &set.node_index {
+                    let entry = ions[ii].entry(node);
+                    set.ion_index[slot].push(entry);
+                    let section = cable.section_of[node as usize];
+                    usage
+                        .entry((ii, section))
+                        .or_default()
+                        .add(&u.reads, &u.writes);
+                }
+            }
+        }
+        for name in model.ions.keys() {
+            if !ion_index.contains_key(name) {
+                let used: Vec<String> = ion_index.keys().cloned().collect();
+                return Err(err(
+                    format!("ions.{name}"),
+                    format!(
+                        "{} (an ion exists only where a mechanism uses it)",
+                        unknown("ion", name, &used)
+                    ),
+                ));
+            }
+        }
+        for (ii, ion) in ions.iter_mut().enumerate() {
+            for k in 0..ion.node.len() {
+                let section = cable.section_of[ion.node[k] as usize];
+                let u = usage.get(&(ii, section)).copied().unwrap_or_default();
+                ion.style[k] = u.style();
+                ion.conc_written[k] = u.conc_written;
+            }
+        }
+
+        // Globals, by NEURON's name `<name>_<mechanism>` (or the IR's own name).
+        for (gname, &value) in &model.globals {
+            let mut hit = None;
+            for (m, set) in sets.iter().enumerate() {
+                let ir = set.exe.ir();
+                let suffix = format!("_{}", ir.name);
+                let bare = gname.strip_suffix(&suffix);
+                let found = ir
+                    .globals
+                    .iter()
+                    .position(|g| g.class != VarClass::Internal && &g.name == gname)
+                    .or_else(|| {
+                        bare.and_then(|b| {
+                            ir.globals
+                                .iter()
+                                .position(|g| g.name == b || g.name == *gname)
+                        })
+                    });
+                if let Some(g) = found {
+                    hit = Some((m, g));
+                    break;
+                }
+            }
+            match hit {
+                Some((m, g)) => sets[m].globals[g] = value,
+                None => {
+                    let mut known = Vec::new();
+                    for set in &sets {
+                        let ir = set.exe.ir();
+                        for g in &ir.globals {
+                            if g.class == VarClass::Internal {
+                                continue;
+                            }
+                            if g.name.ends_with(&format!("_{}", ir.name)) {
+                                known.push(g.name.clone());
+                            } else {
+                                known.push(format!("{}_{}", g.name, ir.name));
+                            }
+                        }
+                    }
+                    return Err(err(
+                        format!("globals.{gname}"),
+                        unknown("global", gname, &known),
+                    ));
+                }
+            }
+        }
+
+        let mut streams = Vec::new();
+        for (m, set) in sets.iter().enumerate() {
+            streams.push(
+                (0..set.count)
+                    .map(|i| Stream::new(((m as u64) << 32) | i as u64))
+                    .collect(),
+            );
+        }
+        let every = match model.simulation.record_interval {
+            None => 1,
+            Some(ri) => {
+                let k = (ri / model.simulation.dt).round();
+                if k < 1.0 || ((k * model.simulation.dt) - ri).abs() > 1e-9 * ri.max(1.0) {
+                    return Err(err(
+                        "simulation.record_interval".into(),
+                        format!(
+                            "expected a whole multiple of dt = {} ms, got {ri}",
+                            model.simulation.dt
+                        ),
+                    ));
+                }
+                k as u64
+            }
+        };
+        let mut sim = Simulation {
+            file: file.to_path_buf(),
+            dt: model.simulation.dt,
+            tstop: model.simulation.tstop,
+            celsius: model.simulation.celsius,
+            v_init: model.simulation.v_init,
+            secondorder: model.simulation.secondorder,
+            t: 0.0,
+            cable,
+            ions,
+            mechs: sets,
+            named,
+            events: EventState {
+                streams,
+                ..EventState::default()
+            },
+            netcon_args: Vec::new(),
+            recorder: Recorder::new(every),
+            counters: Default::default(),
+            initialized: false,
+        };
+        sim.cable.v.fill(sim.v_init);
+
+        // NetCons.
+        for (i, nc) in model.netcons.iter().enumerate() {
+            let key = format!("netcon[{i}]");
+            let source = sim.source(file, &format!("{key}.source"), &nc.source, nc.threshold)?;
+            let target = match &nc.target {
+                None => None,
+                Some(t) => {
+                    let Some(&target) = sim.named.get(t) else {
+                        let known: Vec<String> = sim.named.keys().cloned().collect();
+                        return Err(err(
+                            format!("{key}.target"),
+                            unknown("point process or artificial cell", t, &known),
+                        ));
+                    };
+                    let ir = sim.mechs[target.mech as usize].exe.ir();
+                    if ir.kernel(KernelKind::NetReceive).is_none() {
+                        return Err(err(
+                            format!("{key}.target"),
+                            format!(
+                                "`{t}` ({}) has no NET_RECEIVE block, so it cannot receive events",
+                                ir.name
+                            ),
+                        ));
+                    }
+                    Some(target)
+                }
+            };
+            let nargs = match target {
+                Some(tg) => sim.mechs[tg.mech as usize].exe.ir().net_receive_args as usize,
+                None => nc.weight.len(),
+            };
+            if nc.weight.len() > nargs.max(1) {
+                return Err(err(
+                    format!("{key}.weight"),
+                    format!(
+                        "expected at most {nargs} values (the NET_RECEIVE arguments), got {}",
+                        nc.weight.len()
+                    ),
+                ));
+            }
+            let mut args = vec![0.0; nargs.max(1)];
+            args[..nc.weight.len()].copy_from_slice(&nc.weight);
+            let detector = step::source_detector(&mut sim.events, source);
+            let index = sim.events.netcons.len() as u32;
+            match (source, detector) {
+                (_, Some(d)) => sim.events.netcons_of_detector[d as usize].push(index),
+                (Source::Cell(cell), None) => sim
+                    .events
+                    .netcons_of_cell
+                    .entry(cell)
+                    .or_default()
+                    .push(index),
+                _ => {}
+            }
+            sim.events.netcons.push(NetCon {
+                source,
+                target,
+                delay: nc.delay,
+                args: args.clone(),
+                initial_args: args.clone(),
+                detector,
+            });
+            sim.netcon_args.push(args);
+        }
+
+        // Spike records.
+        for (i, s) in model.spikes.iter().enumerate() {
+            let key = format!("spikes[{i}].source");
+            let source = sim.source(file, &key, &s.source, s.threshold)?;
+            let r = sim.events.spike_records.len() as u32;
+            sim.events.spike_records.push(SpikeRecord {
+                name: s.name.clone(),
+                times: Vec::new(),
+            });
+            match source {
+                Source::Voltage { .. } => {
+                    let d = step::source_detector(&mut sim.events, source).unwrap_or(0);
+                    sim.events.records_of_detector[d as usize].push(r);
+                }
+                Source::Cell(cell) => sim.events.records_of_cell.entry(cell).or_default().push(r),
+            }
+        }
+
+        // POINTER bindings; unbound pointers see a shared 0 (NEURON would fail when one is used).
+        let mut bound: Vec<Vec<Vec<bool>>> = sim
+            .mechs
+            .iter()
+            .map(|s| s.pointers.iter().map(|_| vec![false; s.count]).collect())
+            .collect();
+        for set in &mut sim.mechs {
+            let count = set.count;
+            for p in &mut set.pointers {
+                *p = vec![std::ptr::null_mut(); count];
+            }
+        }
+        for (i, p) in model.pointers.iter().enumerate() {
+            let key = format!("pointer[{i}]");
+            let owner = sim.pointer_owner(file, &format!("{key}.owner"), &p.owner)?;
+            let ir = sim.mechs[owner.mech as usize].exe.ir();
+            let Some(slot) = ir.pointers.iter().position(|s| s.name == p.pointer) else {
+                let known: Vec<String> = ir.pointers.iter().map(|s| s.name.clone()).collect();
+                return Err(err(
+                    format!("{key}.pointer"),
+                    unknown(&format!("POINTER of `{}`", ir.name), &p.pointer, &known),
+                ));
+            };
+            let target = sim
+                .resolve(&p.target)
+                .map_err(|e| err(format!("{key}.target"), e))?;
+            if target == VarRef::Time {
+                return Err(err(
+                    format!("{key}.target"),
+                    "a POINTER cannot point to `t`".into(),
+                ));
+            }
+            let addr: *mut f64 = sim.slot(target);
+            sim.mechs[owner.mech as usize].pointers[slot][owner.instance as usize] = addr;
+            bound[owner.mech as usize][slot][owner.instance as usize] = true;
+        }
+        let zero: *mut f64 = Box::leak(Box::new(0.0f64));
+        for set in &mut sim.mechs {
+            for p in &mut set.pointers {
+                for a in p.iter_mut().filter(|a| a.is_null()) {
+                    *a = zero;
+                }
+            }
+        }
+
+        // Recordings.
+        for (i, r) in model.records.iter().enumerate() {
+            let v = sim
+                .resolve(&r.var)
+                .map_err(|e| err(format!("record[{i}].var"), e))?;
+            sim.recorder.add(r.name.clone(), v);
+        }
+        Ok(sim)
+    }
+
+    fn source(
+        &self,
+        file: &Path,
+        key: &str,
+        text: &str,
+        threshold: Option<f64>,
+    ) -> Result<Source, ModelError> {
+        if parse_location(text).is_some() {
+            let names: Vec<String> = self.cable.sections.iter().map(|s| s.name.clone()).collect();
+            let (_, node) = locate(file, key, text, &self.cable, &names)?;
+            return Ok(Source::Voltage {
+                node,
+                threshold: threshold.unwrap_or(10.0),
+            });
+        }
+        match self.named.get(text) {
+            Some(&cell) => {
+                if threshold.is_some() {
+                    return Err(ModelError::new(
+                        file,
+                        key.replace("source", "threshold"),
+                        format!(
+                            "`{text}` is a cell that calls net_event; a threshold applies only to a voltage `sec(x)`"
+                        ),
+                    ));
+                }
+                Ok(Source::Cell(cell))
+            }
+            None => {
+                let mut known: Vec<String> = self.named.keys().cloned().collect();
+                known.extend(
+                    self.cable
+                        .sections
+                        .iter()
+                        .map(|s| format!("{}(0.5)", s.name)),
+                );
+                Err(ModelError::new(
+                    file,
+                    key,
+                    unknown("spike source (a cell name or `sec(x)`)", text, &known),
+                ))
+            }
+        }
+    }
+
+    fn pointer_owner(&self, file: &Path, key: &str, text: &str) -> Result<Target, ModelError> {
+        if let Some(&t) = self.named.get(text) {
+            return Ok(t);
+        }
+        if let Some(close) = text.find(')')
+            && let Some(mech) = text[close + 1..].strip_prefix('.')
+        {
+            let names: Vec<String> = self.cable.sections.iter().map(|s| s.name.clone()).collect();
+            let (si, _) = locate(file, key, &text[..=close], &self.cable, &names)?;
+            let loc = parse_location(&text[..=close])
+                .and_then(Result::ok)
+                .map(|l| l.x)
+                .unwrap_or(0.5);
+            let node = self.cable.sections[si].segment_node(loc);
+            return self
+                .density_instance(si, node, mech)
+                .map_err(|e| ModelError::new(file, key, e));
+        }
+        let known: Vec<String> = self.named.keys().cloned().collect();
+        Err(ModelError::new(
+            file,
+            key,
+            unknown(
+                "pointer owner (a point process name or `sec(x).mech`)",
+                text,
+                &known,
+            ),
+        ))
+    }
+
+    fn density_instance(&self, section: usize, node: u32, mech: &str) -> Result<Target, String> {
+        let here: Vec<String> = self
+            .mechs
+            .iter()
+            .filter(|s| s.kind() == MechanismKind::Density && s.node_index.contains(&node))
+            .map(|s| s.name().to_string())
+            .collect();
+        for (m, set) in self.mechs.iter().enumerate() {
+            if set.name() == mech
+                && set.kind() == MechanismKind::Density
+                && let Some(i) = set.node_index.iter().position(|&n| n == node)
+            {
+                return Ok(Target {
+                    mech: m as u32,
+                    instance: i as u32,
+                });
+            }
+        }
+        Err(format!(
+            "{} in section `{}`",
+            unknown("mechanism", mech, &here),
+            self.cable.sections[section].name
+        ))
+    }
+
+    /// Resolves a reference (`t`, `soma(0.5).v`, `soma(0.5).hh.m`, `soma(0.5).ina`, `stim.i`, or a
+    /// global `usetable_hh`); the error lists what exists and suggests the closest.
+    pub fn resolve(&self, reference: &str) -> Result<VarRef, String> {
+        let r = reference.trim();
+        if r == "t" {
+            return Ok(VarRef::Time);
+        }
+        if let Some(close) = r.find(')') {
+            let loc_text = &r[..=close];
+            let rest = r[close + 1..].strip_prefix('.').ok_or_else(|| {
+                format!("expected `{loc_text}.<variable>` (e.g. `{loc_text}.v`), got `{r}`")
+            })?;
+            let loc = match parse_location(loc_text) {
+                Some(Ok(l)) => l,
+                Some(Err(e)) => return Err(e),
+                None => return Err(format!("expected `section(x)` before `.{rest}` in `{r}`")),
+            };
+            let Some(si) = self
+                .cable
+                .sections
+                .iter()
+                .position(|s| s.name == loc.section)
+            else {
+                let names: Vec<String> =
+                    self.cable.sections.iter().map(|s| s.name.clone()).collect();
+                return Err(unknown("section", &loc.section, &names));
+            };
+            let sec = &self.cable.sections[si];
+            if rest == "v" {
+                return Ok(VarRef::V(sec.node_at(loc.x)));
+            }
+            let seg = sec.segment_node(loc.x);
+            if let Some((mech, var)) = rest.split_once('.') {
+                let target = self.density_instance(si, seg, mech)?;
+                return self.column_ref(target, var);
+            }
+            // An ion variable at this place, or NEURON's `var_mech` spelling.
+            for node in [sec.node_at(loc.x), seg] {
+                for (ii, ion) in self.ions.iter().enumerate() {
+                    for f in [IonField::E, IonField::Ci, IonField::Co, IonField::I] {
+                        if ion.field_name(f) == rest
+                            && let Some(&entry) = ion.entry_of_node.get(&node)
+                        {
+                            return Ok(VarRef::Ion {
+                                ion: ii as u32,
+                                entry,
+                                field: f,
+                            });
+                        }
+                    }
+                }
+            }
+            if let Some((var, mech)) = rest.rsplit_once('_')
+                && let Ok(target) = self.density_instance(si, seg, mech)
+            {
+                return self.column_ref(target, var);
+            }
+            let mut known = vec!["v".to_string()];
+            for set in &self.mechs {
+                if set.kind() == MechanismKind::Density && set.node_index.contains(&seg) {
+                    for c in set
+                        .exe
+                        .ir()
+                        .columns
+                        .iter()
+                        .filter(|c| c.range && c.class != VarClass::Internal)
+                    {
+                        known.push(format!("{}.{}", set.name(), c.name));
+                    }
+                }
+            }
+            for ion in &self.ions {
+                if ion.entry_of_node.contains_key(&seg) {
+                    for f in [IonField::E, IonField::Ci, IonField::Co, IonField::I] {
+                        known.push(ion.field_name(f));
+                    }
+                }
+            }
+            return Err(unknown(&format!("variable at {loc_text}"), rest, &known));
+        }
+        if let Some((name, var)) = r.split_once('.') {
+            if let Some(&target) = self.named.get(name) {
+                return self.column_ref(target, var);
+            }
+            let mut known: Vec<String> = self.named.keys().cloned().collect();
+            known.extend(
+                self.cable
+                    .sections
+                    .iter()
+                    .map(|s| format!("{}(0.5)", s.name)),
+            );
+            return Err(unknown("point process or artificial cell", name, &known));
+        }
+        // A global, by NEURON's name.
+        let mut known = vec!["t".to_string()];
+        for (m, set) in self.mechs.iter().enumerate() {
+            let ir = set.exe.ir();
+            for (g, gl) in ir.globals.iter().enumerate() {
+                if gl.class == VarClass::Internal {
+                    continue;
+                }
+                let full = if gl.name.ends_with(&format!("_{}", ir.name)) {
+                    gl.name.clone()
+                } else {
+                    format!("{}_{}", gl.name, ir.name)
+                };
+                if full == r {
+                    return Ok(VarRef::Global {
+                        mech: m as u32,
+                        global: g as u32,
+                    });
+                }
+                known.push(full);
+            }
+        }
+        known.extend(self.named.keys().map(|n| format!("{n}.<variable>")));
+        known.extend(
+            self.cable
+                .sections
+                .iter()
+                .map(|s| format!("{}(0.5).v", s.name)),
+        );
+        Err(unknown("variable", r, &known))
+    }
+
+    fn column_ref(&self, target: Target, var: &str) -> Result<VarRef, String> {
+        let ir = self.mechs[target.mech as usize].exe.ir();
+        let visible = |c: &crate::mech::ir::Column| c.class != VarClass::Internal;
+        if let Some(c) = ir.columns.iter().position(|c| c.name == var && visible(c)) {
+            return Ok(VarRef::Column {
+                mech: target.mech,
+                column: c as u32,
+                instance: target.instance,
+            });
+        }
+        if let Some(g) = ir
+            .globals
+            .iter()
+            .position(|g| g.name == var && g.class != VarClass::Internal)
+        {
+            return Ok(VarRef::Global {
+                mech: target.mech,
+                global: g as u32,
+            });
+        }
+        let known: Vec<String> = ir
+            .columns
+            .iter()
+            .filter(|c| visible(c))
+            .map(|c| c.name.clone())
+            .collect();
+        Err(unknown(&format!("variable of `{}`", ir.name), var, &known))
+    }
+}
+
+/// `sec(x)` → (section index, node) for a point process or a voltage.
+fn locate(
+    file: &Path,
+    key: &str,
+    text: &str,
+    cable: &Cable,
+    names: &[String],
+) -> Result<(usize, u32), ModelError> {
+    let loc = match parse_location(text) {
+        Some(Ok(l)) => l,
+        Some(Err(e)) => return Err(ModelError::new(file, key, e)),
+        None => {
+            return Err(ModelError::new(
+                file,
+                key,
+                format!("expected `section(x)`, e.g. `soma(0.5)`, got `{text}`"),
+            ));
+        }
+    };
+    let Some(si) = cable.sections.iter().position(|s| s.name == loc.section) else {
+        return Err(ModelError::new(
+            file,
+            key,
+            unknown("section", &loc.section, names),
+        ));
+    };
+    Ok((si, cable.sections[si].node_at(loc.x)))
+}
+
+fn kind_name(k: MechanismKind) -> &'static str {
+    match k {
+        MechanismKind::Density => "density mechanism (SUFFIX; goes under [section.insert])",
+        MechanismKind::PointProcess => "point process (POINT_PROCESS; goes under [[point]])",
+        MechanismKind::ArtificialCell => {
+            "artificial cell (ARTIFICIAL_CELL; goes under [[artificial]])"
+        }
+    }
+}
+
+impl Library {
+    /// Whether the library has a mechanism of this name.
+    pub fn contains(&self, name: &str) -> bool {
+        self.names().any(|n| n == name)
+    }
+}

@@ -1,0 +1,474 @@
+//! The model file (`model.toml`, docs/model-format.md): serde structures, parsing and the checks that
+//! need no mechanism (the ones that do are in `build`). Every error names the file and the key.
+
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// A mistake in a model file: which file, which key, and what was expected.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelError {
+    pub file: PathBuf,
+    /// Dotted key path (`section[0].insert.hh.gnabar`), or empty when the whole file is at fault.
+    pub key: String,
+    pub message: String,
+}
+
+impl fmt::Display for ModelError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.key.is_empty() {
+            write!(f, "{}: {}", self.file.display(), self.message)
+        } else {
+            write!(
+                f,
+                "{}: `{}`: {}",
+                self.file.display(),
+                self.key,
+                self.message
+            )
+        }
+    }
+}
+
+impl std::error::Error for ModelError {}
+
+impl ModelError {
+    pub fn new(file: &Path, key: impl Into<String>, message: impl Into<String>) -> ModelError {
+        ModelError {
+            file: file.to_path_buf(),
+            key: key.into(),
+            message: message.into(),
+        }
+    }
+}
+
+/// The parsed `model.toml`.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelFile {
+    #[serde(default)]
+    pub simulation: SimulationSpec,
+    /// Mechanism globals by NEURON's name `<name>_<suffix>` (`usetable_hh`).
+    #[serde(default)]
+    pub globals: BTreeMap<String, f64>,
+    #[serde(default)]
+    pub ions: BTreeMap<String, IonSpec>,
+    #[serde(default, rename = "section")]
+    pub sections: Vec<SectionSpec>,
+    #[serde(default, rename = "point")]
+    pub points: Vec<PointSpec>,
+    #[serde(default, rename = "artificial")]
+    pub artificials: Vec<ArtificialSpec>,
+    #[serde(default, rename = "netcon")]
+    pub netcons: Vec<NetConSpec>,
+    #[serde(default, rename = "pointer")]
+    pub pointers: Vec<PointerSpec>,
+    #[serde(default, rename = "record")]
+    pub records: Vec<RecordSpec>,
+    #[serde(default)]
+    pub spikes: Vec<SpikeSpec>,
+}
+
+fn default_dt() -> f64 {
+    0.025
+}
+fn default_celsius() -> f64 {
+    6.3
+}
+fn default_v_init() -> f64 {
+    -65.0
+}
+fn default_l() -> f64 {
+    100.0
+}
+fn default_diam() -> f64 {
+    500.0
+}
+fn default_nseg() -> u32 {
+    1
+}
+fn default_ra() -> f64 {
+    35.4
+}
+fn default_cm() -> f64 {
+    1.0
+}
+fn default_delay() -> f64 {
+    1.0
+}
+fn default_weight() -> Vec<f64> {
+    vec![0.0]
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimulationSpec {
+    /// ms; required for `sinew run`, 0 when omitted (a library user steps by hand).
+    #[serde(default)]
+    pub tstop: f64,
+    #[serde(default = "default_dt")]
+    pub dt: f64,
+    #[serde(default = "default_celsius")]
+    pub celsius: f64,
+    #[serde(default = "default_v_init")]
+    pub v_init: f64,
+    #[serde(default)]
+    pub secondorder: u32,
+    /// Extra folders searched for .mod files (relative to the model file's folder).
+    #[serde(default)]
+    pub mechanisms: Vec<String>,
+    /// ms between trace samples (default dt).
+    #[serde(default)]
+    pub record_interval: Option<f64>,
+}
+
+impl Default for SimulationSpec {
+    fn default() -> Self {
+        SimulationSpec {
+            tstop: 0.0,
+            dt: default_dt(),
+            celsius: default_celsius(),
+            v_init: default_v_init(),
+            secondorder: 0,
+            mechanisms: Vec::new(),
+            record_interval: None,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IonSpec {
+    pub valence: Option<f64>,
+    /// Initial inside concentration (mM), NEURON's `<ion>i0_<ion>_ion`.
+    pub ci0: Option<f64>,
+    /// Initial outside concentration (mM), NEURON's `<ion>o0_<ion>_ion`.
+    pub co0: Option<f64>,
+    /// Reversal potential (mV) where it is a parameter.
+    pub e: Option<f64>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SectionSpec {
+    pub name: String,
+    #[serde(rename = "L", default = "default_l")]
+    pub length: f64,
+    #[serde(default = "default_diam")]
+    pub diam: f64,
+    #[serde(default = "default_nseg")]
+    pub nseg: u32,
+    #[serde(rename = "Ra", default = "default_ra")]
+    pub ra: f64,
+    #[serde(default = "default_cm")]
+    pub cm: f64,
+    /// `parent(x)`: this section's 0 end connects to x of the parent.
+    pub parent: Option<String>,
+    /// Density mechanisms with their parameter overrides.
+    #[serde(default)]
+    pub insert: BTreeMap<String, BTreeMap<String, f64>>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PointSpec {
+    pub name: String,
+    pub mechanism: String,
+    /// `sec(x)`.
+    pub at: String,
+    #[serde(default)]
+    pub params: BTreeMap<String, f64>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ArtificialSpec {
+    pub name: String,
+    pub mechanism: String,
+    #[serde(default)]
+    pub params: BTreeMap<String, f64>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NetConSpec {
+    /// A point process or artificial cell name (calls net_event), or `sec(x)` (a voltage).
+    pub source: String,
+    /// mV, for voltage sources (default 10).
+    pub threshold: Option<f64>,
+    pub target: Option<String>,
+    #[serde(default = "default_delay")]
+    pub delay: f64,
+    #[serde(default = "default_weight")]
+    pub weight: Vec<f64>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PointerSpec {
+    /// A point process name, or `sec(x).mech` for a density mechanism.
+    pub owner: String,
+    pub pointer: String,
+    /// Any variable reference.
+    pub target: String,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RecordSpec {
+    pub name: String,
+    pub var: String,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpikeSpec {
+    pub name: String,
+    pub source: String,
+    pub threshold: Option<f64>,
+}
+
+/// Reads and parses a model file, then checks what can be checked without mechanisms.
+pub fn load(path: &Path) -> Result<ModelFile, ModelError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| ModelError::new(path, "", format!("cannot read the model file: {e}")))?;
+    parse(path, &text)
+}
+
+/// Parses model-file text (`path` names the file in errors) and checks it.
+pub fn parse(path: &Path, text: &str) -> Result<ModelFile, ModelError> {
+    let model: ModelFile = toml::from_str(text).map_err(|e| toml_error(path, text, &e))?;
+    check(path, &model)?;
+    Ok(model)
+}
+
+fn toml_error(path: &Path, text: &str, e: &toml::de::Error) -> ModelError {
+    let message = e.message().trim().to_string();
+    let place = match e.span() {
+        Some(span) => {
+            let before = &text[..span.start.min(text.len())];
+            let line = before.matches('\n').count() + 1;
+            let col = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+            format!("line {line}, column {col}: ")
+        }
+        None => String::new(),
+    };
+    ModelError::new(path, "", format!("{place}{message}"))
+}
+
+fn check(path: &Path, m: &ModelFile) -> Result<(), ModelError> {
+    let err = |key: String, msg: String| Err(ModelError::new(path, key, msg));
+    let s = &m.simulation;
+    if !(s.dt > 0.0 && s.dt.is_finite()) {
+        return err(
+            "simulation.dt".into(),
+            format!("expected a positive time step in ms, got {}", s.dt),
+        );
+    }
+    if !(s.tstop >= 0.0 && s.tstop.is_finite()) {
+        return err(
+            "simulation.tstop".into(),
+            format!("expected a stop time ≥ 0 ms, got {}", s.tstop),
+        );
+    }
+    if s.secondorder != 0 && s.secondorder != 2 {
+        return err(
+            "simulation.secondorder".into(),
+            format!(
+                "expected 0 (backward Euler) or 2 (Crank–Nicolson), got {}",
+                s.secondorder
+            ),
+        );
+    }
+    if let Some(ri) = s.record_interval
+        && !(ri > 0.0 && ri.is_finite())
+    {
+        return err(
+            "simulation.record_interval".into(),
+            format!("expected a positive interval in ms, got {ri}"),
+        );
+    }
+    let mut names: BTreeMap<String, String> = BTreeMap::new();
+    let mut claim = |name: &str, key: String| -> Result<(), ModelError> {
+        if !is_identifier(name) {
+            return Err(ModelError::new(
+                path,
+                key,
+                format!(
+                    "`{name}` is not a valid name (letters, digits and `_`, not starting with a digit)"
+                ),
+            ));
+        }
+        if let Some(first) = names.get(name) {
+            return Err(ModelError::new(
+                path,
+                key,
+                format!("the name `{name}` is already used by {first}"),
+            ));
+        }
+        names.insert(name.to_string(), key);
+        Ok(())
+    };
+    for (i, sec) in m.sections.iter().enumerate() {
+        let key = format!("section[{i}]");
+        claim(&sec.name, format!("{key}.name"))?;
+        let positive = |v: f64, k: &str, what: &str| {
+            if v > 0.0 && v.is_finite() {
+                Ok(())
+            } else {
+                Err(ModelError::new(
+                    path,
+                    format!("{key}.{k}"),
+                    format!("expected a positive {what}, got {v}"),
+                ))
+            }
+        };
+        positive(sec.length, "L", "length in µm")?;
+        positive(sec.diam, "diam", "diameter in µm")?;
+        positive(sec.ra, "Ra", "axial resistivity in Ω·cm")?;
+        if !(sec.cm >= 0.0 && sec.cm.is_finite()) {
+            return err(
+                format!("{key}.cm"),
+                format!("expected a capacitance ≥ 0 µF/cm², got {}", sec.cm),
+            );
+        }
+        if sec.nseg == 0 || sec.nseg > 32767 {
+            return err(
+                format!("{key}.nseg"),
+                format!("expected 1 to 32767 segments, got {}", sec.nseg),
+            );
+        }
+    }
+    for (i, p) in m.points.iter().enumerate() {
+        claim(&p.name, format!("point[{i}].name"))?;
+    }
+    for (i, a) in m.artificials.iter().enumerate() {
+        claim(&a.name, format!("artificial[{i}].name"))?;
+    }
+    let mut record_names: BTreeMap<&str, usize> = BTreeMap::new();
+    for (i, r) in m.records.iter().enumerate() {
+        if r.name == "t" {
+            return err(
+                format!("record[{i}].name"),
+                "`t` is the time column; choose another name".into(),
+            );
+        }
+        if let Some(j) = record_names.insert(&r.name, i) {
+            return err(
+                format!("record[{i}].name"),
+                format!("`{}` is already the name of record[{j}]", r.name),
+            );
+        }
+    }
+    for (i, nc) in m.netcons.iter().enumerate() {
+        if !(nc.delay >= 0.0 && nc.delay.is_finite()) {
+            return err(
+                format!("netcon[{i}].delay"),
+                format!("expected a delay ≥ 0 ms, got {}", nc.delay),
+            );
+        }
+    }
+    Ok(())
+}
+
+fn is_identifier(s: &str) -> bool {
+    let mut chars = s.chars();
+    matches!(chars.next(), Some(c) if c.is_ascii_alphabetic() || c == '_')
+        && chars.all(|c| c.is_ascii_alphanumeric() || c == '_')
+}
+
+/// Levenshtein distance, for "did you mean" suggestions.
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut prev = row[0];
+        row[0] = i + 1;
+        for (j, cb) in b.iter().enumerate() {
+            let cur = row[j + 1];
+            row[j + 1] = if ca == *cb {
+                prev
+            } else {
+                1 + prev.min(cur).min(row[j])
+            };
+            prev = cur;
+        }
+    }
+    row[b.len()]
+}
+
+/// "`x` is not a … ; did you mean `y`? (… are: a, b, c)": the tail of an unknown-name message.
+pub fn unknown(what: &str, name: &str, known: &[String]) -> String {
+    let mut msg = format!("unknown {what} `{name}`");
+    let closest = known
+        .iter()
+        .map(|k| (edit_distance(&name.to_lowercase(), &k.to_lowercase()), k))
+        .min_by_key(|(d, _)| *d);
+    if let Some((d, k)) = closest
+        && d <= (name.len().max(3) / 2).max(2)
+    {
+        msg.push_str(&format!("; did you mean `{k}`?"));
+    }
+    if known.is_empty() {
+        msg.push_str(" (there are none)");
+    } else {
+        const SHOWN: usize = 40;
+        let list: Vec<&str> = known.iter().take(SHOWN).map(String::as_str).collect();
+        msg.push_str(&format!(" (known: {}", list.join(", ")));
+        if known.len() > SHOWN {
+            msg.push_str(&format!(", … {} more", known.len() - SHOWN));
+        }
+        msg.push(')');
+    }
+    msg
+}
+
+/// A parsed `sec(x)` location.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Location {
+    pub section: String,
+    pub x: f64,
+}
+
+/// Splits `sec(x)` (the whole string) into section name and x; None when it is not of that form.
+pub fn parse_location(s: &str) -> Option<Result<Location, String>> {
+    let s = s.trim();
+    let open = s.find('(')?;
+    let inner = s[open + 1..].strip_suffix(')')?;
+    let section = s[..open].trim().to_string();
+    Some(match inner.trim().parse::<f64>() {
+        Ok(x) if (0.0..=1.0).contains(&x) => Ok(Location { section, x }),
+        Ok(x) => Err(format!("x = {x} is outside [0, 1] in `{s}`")),
+        Err(_) => Err(format!(
+            "expected a number in [0, 1] between the parentheses of `{s}`"
+        )),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn suggestions_pick_the_closest_name() {
+        let known = vec!["gnabar".to_string(), "gkbar".to_string(), "gl".to_string()];
+        let msg = unknown("parameter", "gnbar", &known);
+        assert!(msg.contains("did you mean `gnabar`"), "{msg}");
+        assert!(msg.contains("gkbar, gl"), "{msg}");
+        assert!(!unknown("parameter", "zzzzzzzz", &known).contains("did you mean"));
+    }
+
+    #[test]
+    fn locations_parse() {
+        assert_eq!(
+            parse_location("soma(0.5)"),
+            Some(Ok(Location {
+                section: "soma".into(),
+                x: 0.5
+            }))
+        );
+        assert!(matches!(parse_location("soma(1.5)"), Some(Err(_))));
+        assert_eq!(parse_location("stim"), None);
+    }
+}

@@ -1,0 +1,57 @@
+//! Recordings: variables sampled after finitialize and every `record_interval` (as NEURON's
+//! `Vector.record`, after the state update of a step).
+
+use super::VarRef;
+
+#[derive(Debug, Clone, Default)]
+pub struct Recorder {
+    pub names: Vec<String>,
+    pub refs: Vec<VarRef>,
+    /// Sample every this many steps.
+    pub every: u64,
+    pub t: Vec<f64>,
+    pub columns: Vec<Vec<f64>>,
+}
+
+impl Recorder {
+    pub fn new(every: u64) -> Recorder {
+        Recorder {
+            every: every.max(1),
+            ..Recorder::default()
+        }
+    }
+
+    pub fn add(&mut self, name: String, r: VarRef) {
+        self.names.push(name);
+        self.refs.push(r);
+        self.columns.push(Vec::new());
+    }
+
+    pub fn clear(&mut self) {
+        self.t.clear();
+        for c in &mut self.columns {
+            c.clear();
+        }
+    }
+
+    /// Whether step number `step` (1 for the first step after finitialize; 0 for finitialize) is
+    /// sampled.
+    pub fn due(&self, step: u64) -> bool {
+        step.is_multiple_of(self.every)
+    }
+
+    pub fn sample(&mut self, t: f64, get: impl Fn(VarRef) -> f64) {
+        self.t.push(t);
+        for (col, r) in self.columns.iter_mut().zip(&self.refs) {
+            col.push(get(*r));
+        }
+    }
+
+    pub fn traces(&self) -> crate::out::Traces {
+        crate::out::Traces {
+            names: self.names.clone(),
+            t: self.t.clone(),
+            columns: self.columns.clone(),
+        }
+    }
+}

@@ -1,0 +1,508 @@
+//! finitialize and fadvance exactly as NEURON's fixed step (docs/neuron-semantics.md §2.2, §2.3), and the
+//! kernel calls with the [`Runtime`] the kernels call back into.
+
+use super::events::{Detector, EventQueue, NetCon, Source, Stream, Target};
+use super::ions::Ion;
+use super::{MechSet, SimError, Simulation, SpikeRecord};
+use crate::mech::ir::{FailCode, ION_FIELDS, KernelKind, MechanismKind, VarClass};
+use crate::mech::runtime::RuntimeRef;
+use crate::mech::{KernelData, Runtime};
+use std::collections::HashMap;
+use std::time::Instant;
+
+/// Events, NetCons, threshold detectors, random streams and spike records.
+#[derive(Debug, Default)]
+pub struct EventState {
+    pub queue: EventQueue,
+    pub netcons: Vec<NetCon>,
+    pub detectors: Vec<Detector>,
+    /// NetCons whose source is a cell, by that cell.
+    pub netcons_of_cell: HashMap<Target, Vec<u32>>,
+    /// NetCons whose source is a detector, by detector.
+    pub netcons_of_detector: Vec<Vec<u32>>,
+    pub spike_records: Vec<SpikeRecord>,
+    /// Spike records fed by a detector / by a cell.
+    pub records_of_detector: Vec<Vec<u32>>,
+    pub records_of_cell: HashMap<Target, Vec<u32>>,
+    /// Random streams, `streams[mech][instance]`.
+    pub streams: Vec<Vec<Stream>>,
+}
+
+impl EventState {
+    /// A spike of `cell` at `t` (net_event): NetCon events and spike records.
+    fn cell_spike(&mut self, cell: Target, t: f64) {
+        if let Some(ncs) = self.netcons_of_cell.get(&cell) {
+            for &nc in ncs {
+                let n = &self.netcons[nc as usize];
+                if let Some(target) = n.target {
+                    self.queue.push(t + n.delay, target, 0.0, Some(nc), false);
+                }
+            }
+        }
+        if let Some(recs) = self.records_of_cell.get(&cell) {
+            for &r in recs {
+                self.spike_records[r as usize].times.push(t);
+            }
+        }
+    }
+
+    fn detector_spike(&mut self, detector: usize, t: f64) {
+        for &nc in &self.netcons_of_detector[detector] {
+            let n = &self.netcons[nc as usize];
+            if let Some(target) = n.target {
+                self.queue.push(t + n.delay, target, 0.0, Some(nc), false);
+            }
+        }
+        for &r in &self.records_of_detector[detector] {
+            self.spike_records[r as usize].times.push(t);
+        }
+    }
+}
+
+/// What kernels of one mechanism reach through `RuntimeFn` calls.
+struct Calls<'a> {
+    mech: u32,
+    events: &'a mut EventState,
+    /// The NetCon of the event being delivered (self-events sent now keep it).
+    netcon: Option<u32>,
+    t: f64,
+    dt: f64,
+    failure: Option<(u64, u32, f64)>,
+}
+
+impl Runtime for Calls<'_> {
+    fn net_send(&mut self, instance: u64, t_deliver: f64, flag: f64) {
+        let target = Target {
+            mech: self.mech,
+            instance: instance as u32,
+        };
+        self.events
+            .queue
+            .push(t_deliver, target, flag, self.netcon, true);
+    }
+
+    fn net_event(&mut self, instance: u64, t: f64) {
+        self.events.cell_spike(
+            Target {
+                mech: self.mech,
+                instance: instance as u32,
+            },
+            t,
+        );
+    }
+
+    fn net_move(&mut self, instance: u64, t_deliver: f64) {
+        self.events.queue.move_self_event(
+            Target {
+                mech: self.mech,
+                instance: instance as u32,
+            },
+            t_deliver,
+        );
+    }
+
+    fn uniform(&mut self, instance: u64) -> f64 {
+        self.events.streams[self.mech as usize][instance as usize].uniform()
+    }
+
+    fn normal(&mut self, instance: u64, mean: f64, sd: f64) -> f64 {
+        self.events.streams[self.mech as usize][instance as usize].normal(mean, sd)
+    }
+
+    fn exponential(&mut self, instance: u64, mean: f64) -> f64 {
+        self.events.streams[self.mech as usize][instance as usize].exponential(mean)
+    }
+
+    fn poisson(&mut self, instance: u64, mean: f64) -> f64 {
+        self.events.streams[self.mech as usize][instance as usize].poisson(mean)
+    }
+
+    fn set_seed(&mut self, instance: u64, seed: f64) {
+        self.events.streams[self.mech as usize][instance as usize] = Stream::new(seed.to_bits());
+    }
+
+    fn at_time(&mut self, _instance: u64, te: f64) -> f64 {
+        // The fixed step passes te during the step whose midpoint is within dt/2 of it.
+        if (self.t - te).abs() <= 0.5 * self.dt {
+            1.0
+        } else {
+            0.0
+        }
+    }
+
+    fn fail(&mut self, instance: u64, code: u32, value: f64) {
+        if self.failure.is_none() {
+            self.failure = Some((instance, code, value));
+        }
+    }
+}
+
+/// One kernel call's non-default inputs.
+#[derive(Clone, Copy)]
+pub(crate) struct Call {
+    pub kind: KernelKind,
+    pub t: f64,
+    pub dt: f64,
+    pub instance: u64,
+    pub flag: f64,
+    pub netcon: Option<u32>,
+}
+
+impl Call {
+    pub fn looping(kind: KernelKind, t: f64, dt: f64) -> Call {
+        Call {
+            kind,
+            t,
+            dt,
+            instance: 0,
+            flag: 0.0,
+            netcon: None,
+        }
+    }
+}
+
+/// Runs one kernel of one mechanism over its instances (or one instance for NET_RECEIVE kinds).
+#[allow(clippy::too_many_arguments)]
+fn run_kernel(
+    m: u32,
+    set: &mut MechSet,
+    cable: &mut super::cable::Cable,
+    ions: &mut [Ion],
+    events: &mut EventState,
+    netcon_args: &mut [Vec<f64>],
+    celsius: f64,
+    counters: &mut super::Counters,
+    call: Call,
+) -> Result<(), SimError> {
+    if set.count == 0 || !set.exe.has(call.kind) {
+        return Ok(());
+    }
+    let mut column_ptrs: Vec<*mut f64> = set.columns.iter_mut().map(|c| c.as_mut_ptr()).collect();
+    let ion_index_ptrs: Vec<*const u32> = set.ion_index.iter().map(|v| v.as_ptr()).collect();
+    let mut ion_field_ptrs: Vec<*mut f64> = Vec::with_capacity(set.ion_of_slot.len() * ION_FIELDS);
+    for &ion in &set.ion_of_slot {
+        for f in ions[ion as usize].fields.iter_mut() {
+            ion_field_ptrs.push(f.as_mut_ptr());
+        }
+    }
+    let pointer_ptrs: Vec<*const *mut f64> = set.pointers.iter().map(|v| v.as_ptr()).collect();
+    let net_args = match call.netcon {
+        Some(nc) => netcon_args[nc as usize].as_mut_ptr(),
+        None => set.scratch_args.as_mut_ptr(),
+    };
+    let has_nodes = set.kind() != MechanismKind::ArtificialCell;
+    let mut calls = Calls {
+        mech: m,
+        events,
+        netcon: call.netcon,
+        t: call.t,
+        dt: call.dt,
+        failure: None,
+    };
+    let mut rref = RuntimeRef {
+        runtime: &mut calls,
+    };
+    let mut data = KernelData {
+        count: set.count as u64,
+        instance: call.instance,
+        columns: column_ptrs.as_mut_ptr() as *const *mut f64,
+        globals: set.globals.as_mut_ptr(),
+        node_index: if has_nodes {
+            set.node_index.as_ptr()
+        } else {
+            std::ptr::null()
+        },
+        node_v: cable.v.as_mut_ptr(),
+        node_rhs: cable.rhs.as_mut_ptr(),
+        node_d: cable.d.as_mut_ptr(),
+        node_area: cable.area.as_ptr(),
+        node_diam: cable.diam.as_ptr(),
+        ion_index: ion_index_ptrs.as_ptr(),
+        ion_fields: ion_field_ptrs.as_ptr(),
+        pointers: pointer_ptrs.as_ptr(),
+        net_args,
+        t: call.t,
+        dt: call.dt,
+        celsius,
+        flag: call.flag,
+        runtime: &mut rref as *mut RuntimeRef<'_> as *mut std::ffi::c_void,
+    };
+    let start = Instant::now();
+    // SAFETY: every array above was laid out by `build` for this mechanism's IR (one column per IR
+    // column, one ion slot per USEION, one pointer array per POINTER, `count` entries each, node and
+    // ion indices in range), and none is resized while the kernel runs.
+    unsafe { set.exe.run(call.kind, &mut data) };
+    *counters.kernel_time.entry(call.kind).or_default() += start.elapsed();
+    counters.kernel_calls += 1;
+    if let Some((instance, code, value)) = calls.failure {
+        let what = match code {
+            c if c == FailCode::IndexOutOfRange as u32 => {
+                format!("array index {value} out of range")
+            }
+            c if c == FailCode::NoConvergence as u32 => {
+                "Newton iteration did not converge".to_string()
+            }
+            c if c == FailCode::SingularMatrix as u32 => "singular matrix".to_string(),
+            c if c == FailCode::LoopLimit as u32 => {
+                "a while loop exceeded the iteration limit".to_string()
+            }
+            _ => format!("failure code {code} (value {value})"),
+        };
+        let label = set
+            .labels
+            .get(instance as usize)
+            .cloned()
+            .unwrap_or_default();
+        return Err(SimError {
+            t: call.t,
+            message: format!(
+                "mechanism `{}` at {label}, {:?} kernel: {what}",
+                set.name(),
+                call.kind
+            ),
+        });
+    }
+    Ok(())
+}
+
+impl Simulation {
+    fn kernel(&mut self, m: usize, call: Call) -> Result<(), SimError> {
+        run_kernel(
+            m as u32,
+            &mut self.mechs[m],
+            &mut self.cable,
+            &mut self.ions,
+            &mut self.events,
+            &mut self.netcon_args,
+            self.celsius,
+            &mut self.counters,
+            call,
+        )
+    }
+
+    /// Runs a looping kernel kind for all mechanisms, in mechanism order.
+    fn all(&mut self, kind: KernelKind, t: f64) -> Result<(), SimError> {
+        for m in 0..self.mechs.len() {
+            self.kernel(m, Call::looping(kind, t, self.dt))?;
+        }
+        Ok(())
+    }
+
+    /// NEURON's finitialize(v_init) (§2.3).
+    pub fn finitialize(&mut self) -> Result<(), SimError> {
+        self.t = 0.0;
+        self.events.queue.clear();
+        for r in &mut self.events.spike_records {
+            r.times.clear();
+        }
+        self.recorder.clear();
+        self.counters.steps = 0;
+        self.cable.v.fill(self.v_init);
+        for ion in &mut self.ions {
+            ion.initialize(self.celsius);
+        }
+        for (args, nc) in self.netcon_args.iter_mut().zip(&self.events.netcons) {
+            args.copy_from_slice(&nc.initial_args);
+        }
+        self.all(KernelKind::BeforeInitial, 0.0)?;
+        // Mechanisms with membrane first (they are ordered with concentration writers first), then
+        // artificial cells, as NEURON does.
+        for artificial in [false, true] {
+            for m in 0..self.mechs.len() {
+                if (self.mechs[m].kind() == MechanismKind::ArtificialCell) == artificial {
+                    self.kernel(m, Call::looping(KernelKind::Init, 0.0, self.dt))?;
+                }
+            }
+        }
+        for nc in 0..self.events.netcons.len() {
+            if let Some(target) = self.events.netcons[nc].target {
+                let call = Call {
+                    kind: KernelKind::NetReceiveInit,
+                    t: 0.0,
+                    dt: self.dt,
+                    instance: target.instance as u64,
+                    flag: 0.0,
+                    netcon: Some(nc as u32),
+                };
+                self.kernel(target.mech as usize, call)?;
+            }
+        }
+        self.all(KernelKind::AfterInitial, 0.0)?;
+        for d in &mut self.events.detectors {
+            d.above = self.cable.v[d.node as usize] > d.threshold;
+        }
+        self.deliver(0.0)?;
+        self.setup_tree_matrix(0.0)?;
+        self.all(KernelKind::BeforeStep, 0.0)?;
+        self.check_finite()?;
+        self.initialized = true;
+        self.sample();
+        Ok(())
+    }
+
+    /// Delivers every queued event due at or before `until`, each with t set to its own time.
+    fn deliver(&mut self, until: f64) -> Result<(), SimError> {
+        while let Some(e) = self.events.queue.pop_due(until) {
+            self.counters.events_delivered += 1;
+            let call = Call {
+                kind: KernelKind::NetReceive,
+                t: e.t,
+                dt: self.dt,
+                instance: e.target.instance as u64,
+                flag: e.flag,
+                netcon: e.netcon,
+            };
+            self.kernel(e.target.mech as usize, call)?;
+        }
+        Ok(())
+    }
+
+    /// rhs and d from the mechanisms' currents at `t`, then capacitance and axial terms (§2.2 step 3).
+    fn setup_tree_matrix(&mut self, t: f64) -> Result<(), SimError> {
+        self.cable.rhs.fill(0.0);
+        self.cable.d.fill(0.0);
+        for ion in &mut self.ions {
+            ion.before_currents(self.celsius);
+        }
+        self.all(KernelKind::BeforeBreakpoint, t)?;
+        self.all(KernelKind::Current, t)?;
+        let cj = if self.secondorder > 0 {
+            2.0 / self.dt
+        } else {
+            1.0 / self.dt
+        };
+        self.cable.add_capacitance_and_axial(cj);
+        Ok(())
+    }
+
+    /// One fadvance (§2.2).
+    pub fn step(&mut self) -> Result<(), SimError> {
+        if !self.initialized {
+            self.finitialize()?;
+        }
+        let dt = self.dt;
+        self.deliver(self.t + 0.5 * dt)?;
+        self.t += 0.5 * dt;
+        let t_mid = self.t;
+        self.setup_tree_matrix(t_mid)?;
+        self.cable.solve();
+        if self.secondorder == 2 {
+            for ion in &mut self.ions {
+                let [_, _, _, i, didv] = &mut ion.fields;
+                for (k, &node) in ion.node.iter().enumerate() {
+                    i[k] += didv[k] * self.cable.rhs[node as usize];
+                }
+            }
+        }
+        let factor = if self.secondorder > 0 { 2.0 } else { 1.0 };
+        for (v, dv) in self.cable.v.iter_mut().zip(&self.cable.rhs) {
+            *v += factor * dv;
+        }
+        self.t += 0.5 * dt;
+        let t = self.t;
+        for m in 0..self.mechs.len() {
+            let halve = self.secondorder > 0 && self.mechs[m].exe.ir().halve_dt_for_second_order;
+            let state_dt = if halve { 0.5 * dt } else { dt };
+            self.kernel(m, Call::looping(KernelKind::State, t, state_dt))?;
+        }
+        self.all(KernelKind::AfterSolve, t)?;
+        self.all(KernelKind::BeforeStep, t)?;
+        self.counters.steps += 1;
+        self.check_finite()?;
+        if self.recorder.due(self.counters.steps) {
+            self.sample();
+        }
+        self.detect(t)?;
+        self.deliver(t + 0.5 * dt)?;
+        Ok(())
+    }
+
+    /// Threshold detection and armed WATCH conditions at the end of a step.
+    fn detect(&mut self, t: f64) -> Result<(), SimError> {
+        for k in 0..self.events.detectors.len() {
+            let v = self.cable.v[self.events.detectors[k].node as usize];
+            if self.events.detectors[k].check(v) {
+                self.events.detector_spike(k, t);
+            }
+        }
+        self.all(KernelKind::Watch, t)
+    }
+
+    fn sample(&mut self) {
+        let t = self.t;
+        let recorder = std::mem::take(&mut self.recorder);
+        let mut recorder = recorder;
+        recorder.sample(t, |r| self.get(r));
+        self.recorder = recorder;
+    }
+
+    /// NaN or Inf in a voltage or a state stops the run, naming the mechanism, variable, place and
+    /// time.
+    fn check_finite(&self) -> Result<(), SimError> {
+        if let Some(n) = self.cable.v.iter().position(|v| !v.is_finite()) {
+            let sec = &self.cable.sections[self.cable.section_of[n] as usize];
+            return Err(SimError {
+                t: self.t,
+                message: format!(
+                    "membrane potential became {} in section `{}` (node {n})",
+                    self.cable.v[n], sec.name
+                ),
+            });
+        }
+        for set in &self.mechs {
+            for (c, col) in set.exe.ir().columns.iter().enumerate() {
+                if col.class != VarClass::State {
+                    continue;
+                }
+                if let Some(i) = set.columns[c].iter().position(|x| !x.is_finite()) {
+                    return Err(SimError {
+                        t: self.t,
+                        message: format!(
+                            "state `{}` of mechanism `{}` at {} became {}",
+                            col.name,
+                            set.name(),
+                            set.labels[i],
+                            set.columns[c][i]
+                        ),
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Adds a spike record of a voltage (for the co-simulation or tests).
+    pub fn spike_count(&self) -> usize {
+        self.events
+            .spike_records
+            .iter()
+            .map(|r| r.times.len())
+            .sum()
+    }
+}
+
+/// Detector bookkeeping used by `build`.
+pub(crate) fn add_detector(events: &mut EventState, node: u32, threshold: f64) -> u32 {
+    if let Some(k) = events
+        .detectors
+        .iter()
+        .position(|d| d.node == node && d.threshold == threshold)
+    {
+        return k as u32;
+    }
+    events.detectors.push(Detector {
+        node,
+        threshold,
+        above: false,
+    });
+    events.netcons_of_detector.push(Vec::new());
+    events.records_of_detector.push(Vec::new());
+    (events.detectors.len() - 1) as u32
+}
+
+pub(crate) fn source_detector(events: &mut EventState, source: Source) -> Option<u32> {
+    match source {
+        Source::Voltage { node, threshold } => Some(add_detector(events, node, threshold)),
+        Source::Cell(_) => None,
+    }
+}
