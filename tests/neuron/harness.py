@@ -433,10 +433,13 @@ class NeuronModel:
 
     def make_netcon(self, source, target, threshold, where):
         h = self.h
-        if source in self.cells:
-            return h.NetCon(self.cells[source], target)
-        ref, sec = self.voltage_source(source, where)
-        nc = h.NetCon(ref, target, sec=sec)
+        try:
+            if source in self.cells:
+                return h.NetCon(self.cells[source], target)
+            ref, sec = self.voltage_source(source, where)
+            nc = h.NetCon(ref, target, sec=sec)
+        except RuntimeError as err:
+            raise ModelError(f"{where}: NEURON refused the NetCon: {err}") from None
         nc.threshold = threshold
         return nc
 
@@ -782,6 +785,9 @@ def main(argv=None):
         return 0 if ok else 1
     except ModelError as err:
         print(f"error: {err}", file=sys.stderr)
+        return 2
+    except RuntimeError as err:  # NEURON's hoc errors arrive as RuntimeError
+        print(f"error: {args.model}: NEURON failed: {err}", file=sys.stderr)
         return 2
 
 
