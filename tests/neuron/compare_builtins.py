@@ -246,6 +246,31 @@ def run(h, build, settings):
     return worst, rows
 
 
+def noisy_netstim_statistics(h):
+    """With noise our NetStim draws from exprand, not NEURON's stream, so compare statistics only:
+    the mean interval must be `interval`, the smallest at least (1 - noise)*interval."""
+    stim = getattr(h, f"NetStim{RENAMED_SUFFIX}")()
+    stim.start, stim.interval, stim.number, stim.noise = 0, 5, 4000, 0.6
+    dummy = h.Section(name="clock")
+    times = h.Vector()
+    nc = h.NetCon(stim, None)
+    nc.record(times)
+    h.dt = 0.025
+    h.finitialize(-65)
+    h.continuerun(4000 * 5 * 1.5)
+    t = list(times)
+    intervals = [b - a for a, b in zip(t, t[1:])]
+    mean = sum(intervals) / len(intervals)
+    ok = len(t) == 4000 and abs(mean - 5) < 0.2 and min(intervals) >= 0.4 * 5 - 1e-9
+    print(
+        f"{'ok' if ok else 'FAIL':4} NetStim noise 0.6 (statistics): {len(t)} events, mean interval"
+        f" {mean:.4f} (expected 5), smallest {min(intervals):.4f} (at least 2)"
+    )
+    del stim, dummy, nc
+    h("forall delete_section()")
+    return ok
+
+
 def main():
     from neuron import h
 
@@ -262,6 +287,7 @@ def main():
             print(f"{status:4} {title}: max |diff| = {worst:.3e}")
             for label, diff, note in rows:
                 print(f"       {label:24} {diff:.3e}  ({note})")
+        failed |= not noisy_netstim_statistics(h)
         shutil.rmtree(Path(tmp) / "x86_64", ignore_errors=True)
     print("all traces agree" if not failed else f"some traces differ by more than {TOLERANCE}")
     return 1 if failed else 0
