@@ -1,12 +1,13 @@
 //! The simulator against NEURON 9.0.2 (docs/neuron-semantics.md §2.7): the golden models in
-//! models/golden/, run with the hand-written mechanisms of `sim_support` (so the solver is tested on its
-//! own), compared with every number NEURON printed. The NEURON drivers and their outputs are in
+//! models/golden/, compared with every number NEURON printed, three ways: with the hand-written
+//! mechanisms of `sim_support` (the solver on its own), and with sinew's mechanisms/*.mod compiled and
+//! run by the interpreter and by the JIT. The NEURON drivers and their outputs are in
 //! tests/data/neuron/.
 
 mod sim_support;
 
 use sinew::sim::model::{self, ModelFile};
-use sinew::sim::{SimOptions, Simulation};
+use sinew::sim::{Backend, SimOptions, Simulation};
 use std::path::{Path, PathBuf};
 
 const TOL: f64 = 1e-6;
@@ -18,12 +19,27 @@ fn golden(name: &str) -> PathBuf {
         .join("model.toml")
 }
 
-fn build(file: &Path, edit: impl FnOnce(&mut ModelFile)) -> Simulation {
+/// Where the mechanisms come from.
+#[derive(Clone, Copy, Debug)]
+enum Mechs {
+    Native,
+    Interp,
+    Jit,
+}
+
+fn build(mechs: Mechs, file: &Path, edit: impl FnOnce(&mut ModelFile)) -> Simulation {
     let mut m = model::load(file).unwrap();
     edit(&mut m);
-    let options = SimOptions {
-        library: sim_support::library(),
-        ..SimOptions::default()
+    let options = match mechs {
+        Mechs::Native => SimOptions {
+            library: sim_support::library(),
+            ..SimOptions::default()
+        },
+        Mechs::Interp => SimOptions {
+            backend: Backend::Interp,
+            ..SimOptions::default()
+        },
+        Mechs::Jit => SimOptions::default(),
     };
     Simulation::from_model(file, &m, options).unwrap_or_else(|e| panic!("{e}"))
 }
@@ -115,12 +131,12 @@ const HH_SOMA: [HhCase; 3] = [
     },
 ];
 
-fn run_hh_soma(case: &HhCase) {
+fn run_hh_soma(mechs: Mechs, case: &HhCase) {
     let label = format!(
-        "usetable={} secondorder={}",
+        "{mechs:?} usetable={} secondorder={}",
         case.usetable, case.secondorder
     );
-    let mut sim = build(&golden("hh_soma"), |m| {
+    let mut sim = build(mechs, &golden("hh_soma"), |m| {
         m.globals.insert("usetable_hh".into(), case.usetable);
         m.simulation.secondorder = case.secondorder;
     });
@@ -156,24 +172,8 @@ fn run_hh_soma(case: &HhCase) {
     }
 }
 
-#[test]
-fn hh_soma_usetable_1() {
-    run_hh_soma(&HH_SOMA[0]);
-}
-
-#[test]
-fn hh_soma_usetable_0() {
-    run_hh_soma(&HH_SOMA[1]);
-}
-
-#[test]
-fn hh_soma_secondorder_2() {
-    run_hh_soma(&HH_SOMA[2]);
-}
-
-#[test]
-fn hh_axon_conduction() {
-    let mut sim = build(&golden("hh_axon"), |_| {});
+fn hh_axon_conduction(mechs: Mechs) {
+    let mut sim = build(mechs, &golden("hh_axon"), |_| {});
     sim.run().unwrap();
     let tr = sim.traces();
     // axon_and_synapse.out (first 0 mV up-crossings) and axon_v20.out (v at t = 20), printed by
@@ -201,9 +201,8 @@ fn hh_axon_conduction() {
     assert_close("velocity", velocity, 0.3343, 5e-5);
 }
 
-#[test]
-fn pas_expsyn_netstim() {
-    let mut sim = build(&golden("pas_expsyn"), |_| {});
+fn pas_expsyn_netstim(mechs: Mechs) {
+    let mut sim = build(mechs, &golden("pas_expsyn"), |_| {});
     sim.run().unwrap();
     let tr = sim.traces();
     let (v, g) = (tr.column("v").unwrap(), tr.column("g").unwrap());
@@ -238,3 +237,40 @@ fn pas_expsyn_netstim() {
         "NetStim spikes"
     );
 }
+
+macro_rules! golden_tests {
+    ($module:ident, $mechs:expr) => {
+        mod $module {
+            use super::*;
+
+            #[test]
+            fn hh_soma_usetable_1() {
+                run_hh_soma($mechs, &HH_SOMA[0]);
+            }
+
+            #[test]
+            fn hh_soma_usetable_0() {
+                run_hh_soma($mechs, &HH_SOMA[1]);
+            }
+
+            #[test]
+            fn hh_soma_secondorder_2() {
+                run_hh_soma($mechs, &HH_SOMA[2]);
+            }
+
+            #[test]
+            fn hh_axon() {
+                hh_axon_conduction($mechs);
+            }
+
+            #[test]
+            fn pas_expsyn() {
+                pas_expsyn_netstim($mechs);
+            }
+        }
+    };
+}
+
+golden_tests!(native, Mechs::Native);
+golden_tests!(interp, Mechs::Interp);
+golden_tests!(jit, Mechs::Jit);

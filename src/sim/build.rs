@@ -32,16 +32,31 @@ pub fn builtin_mechanism_dirs() -> Vec<PathBuf> {
     dirs
 }
 
-/// Compiles one `.mod` file with the chosen back end.
-///
-/// The .mod front end (`crate::mech::compile`) and the back ends are built by other parts of the
-/// project; until they are in place this reports that a ready-made mechanism is needed.
-pub fn compile_mod_file(path: &Path, backend: Backend) -> Result<Box<dyn Executable>, String> {
-    let _ = backend;
-    Err(format!(
-        "cannot compile `{}`: the .mod compiler is not available in this build yet",
-        path.display()
-    ))
+/// Compiles one `.mod` file with the chosen back end; the error is the rendered diagnostics.
+/// INCLUDE files are searched in the file's folder, then in `include_paths`.
+pub fn compile_mod_file(
+    path: &Path,
+    include_paths: &[PathBuf],
+    backend: Backend,
+) -> Result<Box<dyn Executable>, String> {
+    let loaded = crate::mech::compile::load_mechanism(path, include_paths).map_err(|f| {
+        format!(
+            "`{}` does not compile:\n{}",
+            path.display(),
+            crate::nmodl::diag::render(&f.sources, &f.diagnostics, false)
+        )
+    })?;
+    match backend {
+        Backend::Interp => Ok(Box::new(crate::mech::interp::Interpreted::new(
+            loaded.mechanism,
+        ))),
+        Backend::Jit => {
+            let options = crate::jit::JitOptions::default();
+            let compiled = crate::jit::compile(&loaded.mechanism, &options)
+                .map_err(|e| format!("`{}`: the JIT failed: {e}", path.display()))?;
+            Ok(Box::new(compiled))
+        }
+    }
 }
 
 /// The mechanism names a .mod file defines (SUFFIX, POINT_PROCESS or ARTIFICIAL_CELL), found by a
@@ -196,7 +211,8 @@ impl Simulation {
                             ),
                         ));
                     };
-                    compile_mod_file(path, options.backend).map_err(|e| err(key.clone(), e))?
+                    compile_mod_file(path, &dirs, options.backend)
+                        .map_err(|e| err(key.clone(), e))?
                 }
             };
             let kind = exe.ir().kind;
