@@ -3,7 +3,7 @@
 //! celsius 6.3), with and without TABLE.
 use sinew::mech::compile::load_mechanism;
 use sinew::mech::interp::Interpreted;
-use sinew::mech::ir::{IonField, KernelKind, ION_FIELDS};
+use sinew::mech::ir::{ION_FIELDS, IonField, KernelKind};
 use sinew::mech::runtime::{Executable, KernelData, Runtime, RuntimeRef};
 use std::path::Path;
 
@@ -63,7 +63,9 @@ impl Cell {
                 ion_fields.push(f as *mut f64);
             }
         }
-        let mut rref = RuntimeRef { runtime: &mut self.rt };
+        let mut rref = RuntimeRef {
+            runtime: &mut self.rt,
+        };
         let mut data = KernelData {
             count: 1,
             instance: 0,
@@ -108,7 +110,18 @@ fn hh_run(usetable: bool, times: &[f64]) -> Vec<f64> {
         ions.push(f);
     }
     let area = std::f64::consts::PI * 10.0 * 10.0;
-    let mut cell = Cell { exe: Interpreted::new(mech), columns, globals, v: -65.0, rhs: 0.0, d: 0.0, area, diam: 10.0, ions, rt: NoEvents { failures: vec![] } };
+    let mut cell = Cell {
+        exe: Interpreted::new(mech),
+        columns,
+        globals,
+        v: -65.0,
+        rhs: 0.0,
+        d: 0.0,
+        area,
+        diam: 10.0,
+        ions,
+        rt: NoEvents { failures: vec![] },
+    };
     let dt = 0.025;
     cell.run(KernelKind::Init, 0.0, dt);
     let mut t = 0.0;
@@ -134,7 +147,11 @@ fn hh_run(usetable: bool, times: &[f64]) -> Vec<f64> {
             out.push(cell.v);
         }
     }
-    assert!(cell.rt.failures.is_empty(), "kernel failures: {:?}", cell.rt.failures);
+    assert!(
+        cell.rt.failures.is_empty(),
+        "kernel failures: {:?}",
+        cell.rt.failures
+    );
     out
 }
 
@@ -142,7 +159,13 @@ const TIMES: [f64; 5] = [0.025, 1.0, 2.0, 5.0, 10.0];
 
 #[test]
 fn hh_with_table_matches_neuron() {
-    let neuron = [-64.9992545291, -64.9755479341, 2.6771685427, -72.7511983284, -58.6121766368];
+    let neuron = [
+        -64.9992545291,
+        -64.9755479341,
+        2.6771685427,
+        -72.7511983284,
+        -58.6121766368,
+    ];
     let v = hh_run(true, &TIMES);
     for ((t, a), b) in TIMES.iter().zip(&v).zip(neuron) {
         assert!((a - b).abs() < 1e-9, "t={t}: sinew {a:.10} NEURON {b:.10}");
@@ -151,7 +174,13 @@ fn hh_with_table_matches_neuron() {
 
 #[test]
 fn hh_without_table_matches_neuron() {
-    let neuron = [-64.9992545291, -64.9757129767, 2.5873184506, -72.7513911524, -58.6162666180];
+    let neuron = [
+        -64.9992545291,
+        -64.9757129767,
+        2.5873184506,
+        -72.7513911524,
+        -58.6162666180,
+    ];
     let v = hh_run(false, &TIMES);
     for ((t, a), b) in TIMES.iter().zip(&v).zip(neuron) {
         assert!((a - b).abs() < 1e-9, "t={t}: sinew {a:.10} NEURON {b:.10}");

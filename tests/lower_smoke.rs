@@ -33,3 +33,17 @@ fn all_project_mechanisms_lower() {
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
+
+/// The IR of every mechanism in mechanisms/ is pinned by a snapshot.
+#[test]
+fn ir_snapshots_of_std_mechanisms() {
+    for path in mod_files("mechanisms") {
+        let loaded = load_mechanism(&path, &[])
+            .unwrap_or_else(|f| panic!("{}", render(&f.sources, &f.diagnostics, false)));
+        let name = path.file_stem().unwrap().to_string_lossy().to_string();
+        insta::assert_snapshot!(
+            format!("lower_{name}"),
+            sinew::mech::print::print_mechanism(&loaded.mechanism)
+        );
+    }
+}

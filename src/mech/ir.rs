@@ -123,6 +123,9 @@ pub enum Place {
     /// Column of the current instance.
     Column(ColumnId),
     /// Element `index` (0-based, checked against `len`) of the array starting at `base`.
+    /// (Added by lowering, documenting what both back ends do:) the index value is truncated toward
+    /// zero like C's `(int)`; NaN, < 0 or ≥ len records `FailCode::IndexOutOfRange` with the value,
+    /// reads 0.0 and skips the write. Same for `GlobalIndexed`.
     ColumnIndexed { base: ColumnId, len: u32, index: Box<Expr> },
     Global(GlobalId),
     GlobalIndexed { base: GlobalId, len: u32, index: Box<Expr> },
@@ -262,7 +265,8 @@ pub enum Stmt {
     Eval(Expr),
     /// Solve the dense system `a · x = b` (row-major `n × n`), with partial pivoting, into locals
     /// `out` (Gaussian elimination in [`crate::mech::solve_dense`], shared by both back ends so the
-    /// results are bit-identical). A singular matrix records `FailCode::SingularMatrix`.
+    /// results are bit-identical). A singular matrix records `FailCode::SingularMatrix` and (added by
+    /// lowering, so both back ends agree) sets every `out` local to NaN.
     SolveDense { n: u32, a: Vec<Expr>, b: Vec<Expr>, out: Vec<LocalId> },
     /// Leave the current FUNCTION/PROCEDURE (its result is its result local).
     Return,

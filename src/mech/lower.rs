@@ -1481,7 +1481,9 @@ impl<'m> Lowerer<'m> {
         match (bk, method) {
             (BlockKind::Derivative, Some("cnexp")) if !steady => {
                 if self.cnexp_ok(ctx, nb) {
-                    self.mech.halve_dt_for_second_order = true;
+                    // nocmodl's cnexp nrn_state keeps the full dt under secondorder (checked in its
+                    // generated C++; hh_soma secondorder=2 matches NEURON only so).
+                    self.mech.halve_dt_for_second_order = false;
                     self.with_sink(ctx, DerivSink::Cnexp, nb, out);
                 } else {
                     self.diags.push(
