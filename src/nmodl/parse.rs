@@ -984,12 +984,16 @@ impl Ctx<'_> {
         self.placeholder(span)
     }
 
-    /// An `expr` pair at nesting `depth`: operands and operators in a flat list, combined here by
-    /// precedence climbing.
+    /// An `expr` pair at nesting `depth`, with the height of the tree built: operands and operators come
+    /// in a flat list and are combined here by precedence climbing.
     fn expr_at(&mut self, p: &P<'_>, depth: usize) -> Expr {
+        self.expr_h(p, depth).0
+    }
+
+    fn expr_h(&mut self, p: &P<'_>, depth: usize) -> (Expr, usize) {
         let span = self.span(p);
         if depth > MAX_EXPR_DEPTH {
-            return self.too_deep(span);
+            return (self.too_deep(span), 1);
         }
         let mut toks = Vec::new();
         for c in kids(p) {
@@ -1018,37 +1022,47 @@ impl Ctx<'_> {
                     toks.push(Tok::Infix(op));
                 }
                 _ => {
-                    let e = self.primary(&c, depth + 1);
-                    toks.push(Tok::Operand(Box::new(e)));
+                    if toks.len() > 4 * MAX_EXPR_DEPTH {
+                        return (self.too_deep(span), 1);
+                    }
+                    let (e, h) = self.primary_h(&c, depth + 1);
+                    toks.push(Tok::Operand(Box::new(e), h));
                 }
             }
         }
         if toks.len() > 4 * MAX_EXPR_DEPTH {
-            return self.too_deep(span);
+            return (self.too_deep(span), 1);
         }
         let mut climb = Climb {
             toks,
             pos: 0,
-            depth,
+            calls: 0,
+            base: depth,
             span,
         };
         match climb.expr(0, self) {
-            Some(e) => e,
-            None => self.placeholder(span),
+            Some(eh) => eh,
+            None => (self.placeholder(span), 1),
         }
     }
 
     fn primary(&mut self, p: &P<'_>, depth: usize) -> Expr {
+        self.primary_h(p, depth).0
+    }
+
+    /// An operand and the height of its tree.
+    fn primary_h(&mut self, p: &P<'_>, depth: usize) -> (Expr, usize) {
         let span = self.span(p);
         if depth > MAX_EXPR_DEPTH {
-            return self.too_deep(span);
+            return (self.too_deep(span), 1);
         }
         let k = kids(p);
+        let mut height = 1;
         let kind = match p.as_rule() {
-            Rule::expr => return self.expr_at(p, depth + 1),
+            Rule::expr => return self.expr_h(p, depth + 1),
             Rule::number_lit => {
                 let Some(n) = k.first() else {
-                    return self.placeholder(span);
+                    return (self.placeholder(span), 1);
                 };
                 ExprKind::Number {
                     value: self.number(n),
@@ -1058,36 +1072,43 @@ impl Ctx<'_> {
             Rule::string => ExprKind::String(string_text(p)),
             Rule::call => {
                 let Some(n) = k.first() else {
-                    return self.placeholder(span);
+                    return (self.placeholder(span), 1);
                 };
                 let name = self.ident(n);
-                let args = k[1..].iter().map(|a| self.primary(a, depth + 1)).collect();
+                let mut args = Vec::new();
+                for a in &k[1..] {
+                    let (e, h) = self.primary_h(a, depth + 1);
+                    height = height.max(h + 1);
+                    args.push(e);
+                }
                 ExprKind::Call { name, args }
             }
             Rule::index_expr => {
                 let (Some(n), Some(i)) = (k.first(), k.get(1)) else {
-                    return self.placeholder(span);
+                    return (self.placeholder(span), 1);
                 };
                 let name = self.ident(n);
+                let (index, h) = self.expr_h(i, depth + 1);
+                height = h + 1;
                 ExprKind::Index {
                     name,
-                    index: Box::new(self.expr_at(i, depth + 1)),
+                    index: Box::new(index),
                 }
             }
             Rule::name => {
                 let Some(n) = k.first() else {
-                    return self.placeholder(span);
+                    return (self.placeholder(span), 1);
                 };
                 let name = self.ident(n);
                 if let Some(def) = self.defines.get(&name.name) {
                     let def = def.clone();
-                    return define_expr(&def, span);
+                    return (define_expr(&def, span), 2);
                 }
                 ExprKind::Name(name)
             }
-            _ => return self.placeholder(span),
+            _ => return (self.placeholder(span), 1),
         };
-        Expr { kind, span }
+        (Expr { kind, span }, height)
     }
 
     // ------------------------------------------------------------------------------------------------
@@ -1225,25 +1246,36 @@ fn string_text(p: &P<'_>) -> String {
 enum Tok {
     Prefix(UnaryOp, Span),
     Infix(BinaryOp),
-    Operand(Box<Expr>),
+    /// An operand and the height of its tree.
+    Operand(Box<Expr>, usize),
 }
 
 /// Precedence climbing over a flat operand/operator list (`||` loosest … `^` tightest, `^` right-assoc,
-/// unary `-`/`!` between `*` and `^`).
+/// unary `-`/`!` between `*` and `^`). Trees taller than [`MAX_EXPR_DEPTH`] are refused, so that
+/// everything walking the AST recursively (including dropping it) stays within the stack.
 struct Climb {
     toks: Vec<Tok>,
     pos: usize,
-    depth: usize,
+    /// Current recursion depth of `expr`.
+    calls: usize,
+    /// Depth of this expression inside enclosing ones.
+    base: usize,
     span: Span,
 }
 
 impl Climb {
-    fn expr(&mut self, min: u8, ctx: &mut Ctx<'_>) -> Option<Expr> {
-        self.depth += 1;
-        if self.depth > MAX_EXPR_DEPTH {
-            return Some(ctx.too_deep(self.span));
+    fn expr(&mut self, min: u8, ctx: &mut Ctx<'_>) -> Option<(Expr, usize)> {
+        self.calls += 1;
+        let result = self.expr_inner(min, ctx);
+        self.calls -= 1;
+        result
+    }
+
+    fn expr_inner(&mut self, min: u8, ctx: &mut Ctx<'_>) -> Option<(Expr, usize)> {
+        if self.base + self.calls > MAX_EXPR_DEPTH {
+            return Some((ctx.too_deep(self.span), 1));
         }
-        let mut lhs = self.unary(ctx)?;
+        let (mut lhs, mut height) = self.unary(ctx)?;
         while let Some(Tok::Infix(op)) = self.toks.get(self.pos) {
             let op = *op;
             let prec = op.precedence();
@@ -1252,7 +1284,11 @@ impl Climb {
             }
             self.pos += 1;
             let next_min = if op == BinaryOp::Pow { prec } else { prec + 1 };
-            let rhs = self.expr(next_min, ctx)?;
+            let (rhs, rh) = self.expr(next_min, ctx)?;
+            height = height.max(rh) + 1;
+            if self.base + height > MAX_EXPR_DEPTH {
+                return Some((ctx.too_deep(self.span), 1));
+            }
             let span = lhs.span.to(rhs.span);
             lhs = Expr {
                 kind: ExprKind::Binary {
@@ -1262,33 +1298,33 @@ impl Climb {
                 },
                 span,
             };
-            self.depth += 1;
-            if self.depth > MAX_EXPR_DEPTH + 16 {
-                return Some(ctx.too_deep(self.span));
-            }
         }
-        Some(lhs)
+        Some((lhs, height))
     }
 
-    fn unary(&mut self, ctx: &mut Ctx<'_>) -> Option<Expr> {
+    fn unary(&mut self, ctx: &mut Ctx<'_>) -> Option<(Expr, usize)> {
         match self.toks.get_mut(self.pos) {
             Some(Tok::Prefix(op, span)) => {
                 let (op, span) = (*op, *span);
                 self.pos += 1;
-                let operand = self.expr(UNARY_PRECEDENCE, ctx)?;
+                let (operand, h) = self.expr(UNARY_PRECEDENCE, ctx)?;
                 let span = span.to(operand.span);
-                Some(Expr {
-                    kind: ExprKind::Unary {
-                        op,
-                        operand: Box::new(operand),
+                Some((
+                    Expr {
+                        kind: ExprKind::Unary {
+                            op,
+                            operand: Box::new(operand),
+                        },
+                        span,
                     },
-                    span,
-                })
+                    h + 1,
+                ))
             }
-            Some(Tok::Operand(e)) => {
+            Some(Tok::Operand(e, h)) => {
+                let h = *h;
                 let e = std::mem::replace(e.as_mut(), ctx.placeholder(self.span));
                 self.pos += 1;
-                Some(e)
+                Some((e, h))
             }
             _ => None,
         }
@@ -1338,6 +1374,12 @@ fn closing_line(text: &str, from: usize, keyword: &str) -> Option<usize> {
         }
         at = line_end + 1;
     }
+}
+
+/// The `{` still open at `pos` (offsets, outermost first).
+fn scan_prefix(text: &str, pos: usize) -> Vec<usize> {
+    let pos = floor_char(text, pos.min(text.len()));
+    scan(&text[..pos]).unclosed
 }
 
 fn scan(text: &str) -> Scan {
@@ -1492,21 +1534,33 @@ impl Ctx<'_> {
         };
         let mut d = Diagnostic::error("syntax", message).with_label(span, label_for(&expected));
         let found_word = text.get(span.range()).unwrap_or("");
-        // A block keyword where a statement or `}` was expected: most likely a `}` is missing above.
         let wants_close = literals.iter().any(|l| l == "}");
-        if let Some(&open) = scan
-            .unclosed
-            .first()
-            .filter(|_| wants_close || pos >= text.trim_end().len())
-        {
+        let at_end = pos >= text.trim_end().len();
+        // The `{` still open where the error is: the innermost one is most likely the one missing its `}`.
+        let open_here = scan_prefix(text, pos);
+        let block_head = |open: usize| {
             let line_start = text[..open].rfind('\n').map_or(0, |n| n + 1);
             let head = text[line_start..open].trim_start();
-            let head_start = open - head.len();
+            Span::new(self.file, open - head.len(), open + 1)
+        };
+        if at_end && let Some(&open) = scan.unclosed.first() {
+            d = d
+                .with_label(block_head(open), "this block is never closed")
+                .with_help("add the missing `}` that closes the block opened here");
+        } else if TOP_KEYWORDS.contains(&found_word)
+            && let Some(&open) = open_here.last()
+        {
             d = d
                 .with_label(
-                    Span::new(self.file, head_start, open + 1),
-                    "this block is never closed",
+                    block_head(open),
+                    "this block is not closed before the next block starts",
                 )
+                .with_help(format!(
+                    "{found_word} starts a new block: add the missing `}}` before it"
+                ));
+        } else if wants_close && let Some(&open) = scan.unclosed.first() {
+            d = d
+                .with_label(block_head(open), "this block is never closed")
                 .with_help("add the missing `}` that closes the block opened here");
         } else if let Some(at) = scan.stray_close.filter(|&at| at <= pos) {
             d = d
@@ -1685,6 +1739,17 @@ fn describe_expected(rules: &[Rule], literals: &[String]) -> String {
     }
     for l in literals {
         push(&format!("`{l}`"));
+    }
+    // Drop the parts that a broader word already covers.
+    let has = |out: &[String], w: &str| out.iter().any(|o| o == w);
+    if has(&out, "an expression") {
+        out.retain(|o| !matches!(o.as_str(), "a name" | "a number" | "`(`"));
+    }
+    if has(&out, "a statement") {
+        out.retain(|o| o != "a name" && o != "`~`" && o != "`{`");
+    }
+    if has(&out, "an operator") {
+        out.retain(|o| o != "a unit in parentheses such as (mV)" && o != "`[index]`" && o != "`(`");
     }
     match out.len() {
         0 => String::new(),

@@ -269,15 +269,12 @@ impl Printer {
             StmtKind::If { .. } => {
                 let mut cur = stmt;
                 let mut head = String::from("if");
-                loop {
-                    let StmtKind::If {
-                        cond,
-                        then,
-                        otherwise,
-                    } = &cur.kind
-                    else {
-                        break;
-                    };
+                while let StmtKind::If {
+                    cond,
+                    then,
+                    otherwise,
+                } = &cur.kind
+                {
                     self.line(&format!("{head} ({}) {{", print_expr(cond)));
                     self.body(then);
                     match otherwise {
