@@ -1,0 +1,595 @@
+//! The linking file `link.toml`: which MJCF to load, which mechanism variables drive which actuators
+//! (`[[drive]]`), which body quantities are written into which mechanism variables (`[[sense]]`),
+//! extra body traces (`[[record]]`) and the coupling rate (`[coupling]`). Format: docs/link-format.md.
+//!
+//! Parsing ([`LinkFile::parse`]) only checks the file's shape; [`LinkFile::resolve`] then looks every
+//! name up in the loaded body and the neural simulation and checks the time steps agree.
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+use toml::Spanned;
+
+use super::cosim::NeuralSide;
+use super::mujoco::{Body, ObjectKind, Probe};
+use super::names;
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct LinkError {
+    pub file: PathBuf,
+    /// 1-based line and column of the offending value, when known.
+    pub line_col: Option<(usize, usize)>,
+    pub message: String,
+}
+
+impl fmt::Display for LinkError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.line_col {
+            Some((l, c)) => write!(f, "{}:{l}:{c}: {}", self.file.display(), self.message),
+            None => write!(f, "{}: {}", self.file.display(), self.message),
+        }
+    }
+}
+
+impl std::error::Error for LinkError {}
+
+fn default_one() -> f64 {
+    1.0
+}
+fn default_every() -> usize {
+    1
+}
+
+/// The file as written.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkFile {
+    /// The MJCF file, relative to the linking file's folder.
+    pub mjcf: Spanned<String>,
+    #[serde(default)]
+    pub coupling: CouplingSpec,
+    #[serde(default, rename = "drive")]
+    pub drives: Vec<DriveSpec>,
+    #[serde(default, rename = "sense")]
+    pub senses: Vec<SenseSpec>,
+    #[serde(default, rename = "record")]
+    pub records: Vec<RecordSpec>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CouplingSpec {
+    /// MuJoCo steps once every this many neural steps (1 = lockstep); its timestep must be k·dt.
+    #[serde(default = "default_every")]
+    pub mujoco_every: usize,
+}
+
+impl Default for CouplingSpec {
+    fn default() -> Self {
+        CouplingSpec { mujoco_every: 1 }
+    }
+}
+
+/// `ctrl = clamp(sign · scale · value + offset, lo, hi)`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DriveSpec {
+    /// A mechanism variable reference, e.g. `extensor_force.F` or `extensor(0.5).yt_muscle.F`.
+    pub from: Spanned<String>,
+    pub actuator: Spanned<String>,
+    #[serde(default = "default_one")]
+    pub scale: f64,
+    #[serde(default)]
+    pub offset: f64,
+    #[serde(default = "default_one")]
+    pub sign: f64,
+    #[serde(default)]
+    pub clamp: Option<Spanned<[f64; 2]>>,
+}
+
+/// `variable = scale · (quantity − reference) + offset`, written into every variable of `to`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SenseSpec {
+    #[serde(default)]
+    pub tendon: Option<Spanned<String>>,
+    #[serde(default)]
+    pub joint: Option<Spanned<String>>,
+    #[serde(default)]
+    pub actuator: Option<Spanned<String>>,
+    #[serde(default)]
+    pub sensor: Option<Spanned<String>>,
+    /// tendon: `length` (default) or `velocity`; joint: `angle` (default) or `velocity`;
+    /// actuator: `force`; sensor: not used.
+    #[serde(default)]
+    pub quantity: Option<Spanned<String>>,
+    /// Which scalar of a multi-dimensional sensor (0-based, default 0).
+    #[serde(default)]
+    pub index: usize,
+    /// One variable reference or a list of them.
+    pub to: Spanned<toml::Value>,
+    #[serde(default = "default_one")]
+    pub scale: f64,
+    #[serde(default)]
+    pub offset: f64,
+    /// Subtract the quantity's value at the initial configuration (after `mj_forward`).
+    #[serde(default)]
+    pub reference: bool,
+}
+
+/// An extra trace of a body quantity (`name` is its column in traces.csv).
+/// `value = scale · (quantity − reference) + offset`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RecordSpec {
+    pub name: Spanned<String>,
+    #[serde(default)]
+    pub tendon: Option<Spanned<String>>,
+    #[serde(default)]
+    pub joint: Option<Spanned<String>>,
+    #[serde(default)]
+    pub actuator: Option<Spanned<String>>,
+    #[serde(default)]
+    pub sensor: Option<Spanned<String>>,
+    #[serde(default)]
+    pub quantity: Option<Spanned<String>>,
+    #[serde(default)]
+    pub index: usize,
+    #[serde(default = "default_one")]
+    pub scale: f64,
+    #[serde(default)]
+    pub offset: f64,
+    #[serde(default)]
+    pub reference: bool,
+}
+
+/// A drive with its names looked up.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Drive<V> {
+    pub from: String,
+    pub var: V,
+    pub actuator_name: String,
+    pub actuator: usize,
+    pub scale: f64,
+    pub offset: f64,
+    pub sign: f64,
+    pub clamp: Option<(f64, f64)>,
+}
+
+impl<V> Drive<V> {
+    /// The control written for a neural value.
+    #[inline]
+    pub fn ctrl(&self, value: f64) -> f64 {
+        let c = self.sign * self.scale * value + self.offset;
+        match self.clamp {
+            Some((lo, hi)) => c.clamp(lo, hi),
+            None => c,
+        }
+    }
+}
+
+/// A body quantity mapped linearly: `scale · (read − reference) + offset`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Mapped {
+    pub probe: Probe,
+    pub scale: f64,
+    pub offset: f64,
+    /// 0 unless `reference = true`, then the quantity at the initial configuration.
+    pub reference: f64,
+}
+
+impl Mapped {
+    #[inline]
+    pub fn value(&self, body: &Body) -> f64 {
+        self.scale * (body.read(self.probe) - self.reference) + self.offset
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sense<V> {
+    /// e.g. `tendon extensor length`.
+    pub label: String,
+    pub source: Mapped,
+    pub targets: Vec<V>,
+    pub target_names: Vec<String>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Record {
+    pub name: String,
+    pub source: Mapped,
+}
+
+/// A linking file with every name resolved.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Link<V> {
+    pub file: PathBuf,
+    pub mjcf: PathBuf,
+    pub mujoco_every: usize,
+    pub drives: Vec<Drive<V>>,
+    pub senses: Vec<Sense<V>>,
+    pub records: Vec<Record>,
+}
+
+/// 1-based (line, column) of a byte offset.
+fn line_col(text: &str, offset: usize) -> (usize, usize) {
+    let before = &text[..offset.min(text.len())];
+    let line = before.matches('\n').count() + 1;
+    let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line, col)
+}
+
+/// The parsed file together with its text (for line numbers in later errors).
+#[derive(Debug, Clone)]
+pub struct ParsedLink {
+    pub path: PathBuf,
+    pub text: String,
+    pub file: LinkFile,
+}
+
+impl LinkFile {
+    /// Parses `text` (`path` is used in messages and to find the MJCF).
+    pub fn parse(text: &str, path: &Path) -> Result<ParsedLink, LinkError> {
+        let file: LinkFile = toml::from_str(text).map_err(|e| LinkError {
+            file: path.to_path_buf(),
+            line_col: e.span().map(|s| line_col(text, s.start)),
+            message: e.message().trim().to_string(),
+        })?;
+        let parsed = ParsedLink {
+            path: path.to_path_buf(),
+            text: text.to_string(),
+            file,
+        };
+        parsed.check_shape()?;
+        Ok(parsed)
+    }
+
+    /// Reads and parses a linking file.
+    pub fn load(path: &Path) -> Result<ParsedLink, LinkError> {
+        let text = std::fs::read_to_string(path).map_err(|e| LinkError {
+            file: path.to_path_buf(),
+            line_col: None,
+            message: format!("cannot read the linking file: {e}"),
+        })?;
+        LinkFile::parse(&text, path)
+    }
+}
+
+/// Which body quantity a `[[sense]]` or `[[record]]` entry reads, before lookup.
+struct SourceFields<'a> {
+    tendon: &'a Option<Spanned<String>>,
+    joint: &'a Option<Spanned<String>>,
+    actuator: &'a Option<Spanned<String>>,
+    sensor: &'a Option<Spanned<String>>,
+    quantity: &'a Option<Spanned<String>>,
+    index: usize,
+    scale: f64,
+    offset: f64,
+    reference: bool,
+}
+
+impl ParsedLink {
+    fn err_at<T>(&self, span: std::ops::Range<usize>, message: String) -> Result<T, LinkError> {
+        Err(LinkError {
+            file: self.path.clone(),
+            line_col: Some(line_col(&self.text, span.start)),
+            message,
+        })
+    }
+
+    fn err<T>(&self, message: String) -> Result<T, LinkError> {
+        Err(LinkError {
+            file: self.path.clone(),
+            line_col: None,
+            message,
+        })
+    }
+
+    /// The MJCF path, relative to the linking file's folder.
+    pub fn mjcf_path(&self) -> PathBuf {
+        let dir = self.path.parent().unwrap_or(Path::new("."));
+        dir.join(self.file.mjcf.get_ref())
+    }
+
+    /// Checks what can be checked without the body and the neural model.
+    fn check_shape(&self) -> Result<(), LinkError> {
+        let f = &self.file;
+        if f.coupling.mujoco_every == 0 {
+            return self.err("[coupling] mujoco_every must be at least 1 (1 = lockstep)".into());
+        }
+        for (i, d) in f.drives.iter().enumerate() {
+            if d.sign != 1.0 && d.sign != -1.0 {
+                return self.err_at(
+                    d.from.span(),
+                    format!("drive #{}: sign must be 1 or -1, not {}", i + 1, d.sign),
+                );
+            }
+            if let Some(c) = &d.clamp {
+                let [lo, hi] = *c.get_ref();
+                if !(lo <= hi) {
+                    return self.err_at(
+                        c.span(),
+                        format!(
+                            "drive #{}: clamp = [lo, hi] needs lo <= hi, got [{lo}, {hi}]",
+                            i + 1
+                        ),
+                    );
+                }
+            }
+        }
+        for (i, s) in f.senses.iter().enumerate() {
+            self.target_names(i, s)?;
+        }
+        Ok(())
+    }
+
+    fn target_names(&self, i: usize, s: &SenseSpec) -> Result<Vec<String>, LinkError> {
+        let bad = || {
+            self.err_at(
+                s.to.span(),
+                format!("sense #{}: `to` must be a variable reference or a list of them, e.g. \"extensor(0.5).yt_muscle.L\"", i + 1),
+            )
+        };
+        match s.to.get_ref() {
+            toml::Value::String(v) => Ok(vec![v.clone()]),
+            toml::Value::Array(items) if !items.is_empty() => {
+                let mut out = Vec::new();
+                for it in items {
+                    match it {
+                        toml::Value::String(v) => out.push(v.clone()),
+                        _ => return bad(),
+                    }
+                }
+                Ok(out)
+            }
+            _ => bad(),
+        }
+    }
+
+    /// Looks up one body quantity; `what` names the entry in messages (`sense #2`).
+    fn source(
+        &self,
+        body: &Body,
+        what: &str,
+        s: &SourceFields,
+    ) -> Result<(String, Probe), LinkError> {
+        let given: Vec<(&str, &Spanned<String>)> = [
+            ("tendon", s.tendon),
+            ("joint", s.joint),
+            ("actuator", s.actuator),
+            ("sensor", s.sensor),
+        ]
+        .into_iter()
+        .filter_map(|(k, v)| v.as_ref().map(|v| (k, v)))
+        .collect();
+        let (key, name) = match given.as_slice() {
+            [one] => *one,
+            [] => {
+                return self.err(format!(
+                    "{what}: give one of `tendon`, `joint`, `actuator` or `sensor`"
+                ));
+            }
+            [_, second, ..] => {
+                return self.err_at(
+                    second.1.span(),
+                    format!("{what}: give only one of `tendon`, `joint`, `actuator` or `sensor`"),
+                );
+            }
+        };
+        let quantity = s
+            .quantity
+            .as_ref()
+            .map(|q| (q.get_ref().as_str(), q.span()));
+        let allowed: &[&str] = match key {
+            "tendon" => &["length", "velocity"],
+            "joint" => &["angle", "velocity"],
+            "actuator" => &["force"],
+            _ => &["value"],
+        };
+        let q = match quantity {
+            None => allowed[0],
+            Some((q, span)) => {
+                if !allowed.contains(&q) {
+                    let mut msg = format!(
+                        "{what}: a {key} has no quantity `{q}`; use {}",
+                        allowed
+                            .iter()
+                            .map(|a| format!("`{a}`"))
+                            .collect::<Vec<_>>()
+                            .join(" or ")
+                    );
+                    if let Some(c) = names::closest(q, allowed.iter().copied()) {
+                        msg = format!(
+                            "{what}: a {key} has no quantity `{q}`; did you mean `{c}`? (use {})",
+                            allowed
+                                .iter()
+                                .map(|a| format!("`{a}`"))
+                                .collect::<Vec<_>>()
+                                .join(" or ")
+                        );
+                    }
+                    return self.err_at(span, msg);
+                }
+                q
+            }
+        };
+        let n = name.get_ref().as_str();
+        let probe = match (key, q) {
+            ("tendon", "length") => body.tendon_length_probe(n),
+            ("tendon", _) => body.tendon_velocity_probe(n),
+            ("joint", "angle") => body.joint_position_probe(n),
+            ("joint", _) => body.joint_velocity_probe(n),
+            ("actuator", _) => body.actuator_force_probe(n),
+            _ => body.sensor_probe(n, s.index),
+        };
+        match probe {
+            Ok(p) => Ok((format!("{key} {n} {q}"), p)),
+            Err(e) => self.err_at(
+                name.span(),
+                format!("{what}: {e} (in {})", body.path().display()),
+            ),
+        }
+    }
+
+    fn mapped(
+        &self,
+        body: &mut Body,
+        what: &str,
+        s: &SourceFields,
+    ) -> Result<(String, Mapped), LinkError> {
+        let (label, probe) = self.source(body, what, s)?;
+        // the reference configuration: the model's initial state, after mj_forward
+        let reference = if s.reference {
+            body.reset();
+            body.forward();
+            body.read(probe)
+        } else {
+            0.0
+        };
+        Ok((
+            label,
+            Mapped {
+                probe,
+                scale: s.scale,
+                offset: s.offset,
+                reference,
+            },
+        ))
+    }
+
+    fn neural_var<N: NeuralSide>(
+        &self,
+        neural: &N,
+        name: &str,
+        span: std::ops::Range<usize>,
+        what: &str,
+    ) -> Result<N::Var, LinkError> {
+        neural.resolve(name).or_else(|msg| {
+            let mut msg = format!("{what}: {msg}");
+            if !msg.contains("did you mean") {
+                let known = neural.known_variables();
+                if let Some(c) = names::closest(name, known.iter().map(String::as_str)) {
+                    msg.push_str(&format!("; did you mean `{c}`?"));
+                }
+            }
+            self.err_at(span, msg)
+        })
+    }
+
+    /// Resolves every name against the body and the neural model, and checks the time steps:
+    /// MuJoCo's timestep (s) must equal `mujoco_every` × the neural dt (ms).
+    pub fn resolve<N: NeuralSide>(
+        &self,
+        body: &mut Body,
+        neural: &N,
+    ) -> Result<Link<N::Var>, LinkError> {
+        let f = &self.file;
+        let k = f.coupling.mujoco_every;
+        let want = k as f64 * neural.dt() * 1e-3;
+        let have = body.timestep();
+        if (have - want).abs() > 1e-9 * want.abs() {
+            let how = if k == 1 {
+                format!(
+                    "lockstep coupling needs MuJoCo's timestep to equal the neural dt ({} ms = {want:e} s)",
+                    neural.dt()
+                )
+            } else {
+                format!(
+                    "mujoco_every = {k} needs MuJoCo's timestep to be {k} × the neural dt ({} ms), i.e. {want:e} s",
+                    neural.dt()
+                )
+            };
+            return self.err_at(
+                f.mjcf.span(),
+                format!("{how}, but {} has <option timestep=\"{have:e}\"> (s); change the MJCF's timestep, the model's dt or [coupling] mujoco_every", body.path().display()),
+            );
+        }
+        let mut drives = Vec::new();
+        for (i, d) in f.drives.iter().enumerate() {
+            let what = format!("drive #{}", i + 1);
+            let var = self.neural_var(neural, d.from.get_ref(), d.from.span(), &what)?;
+            let actuator = match body.id(ObjectKind::Actuator, d.actuator.get_ref()) {
+                Ok(a) => a,
+                Err(e) => {
+                    return self.err_at(
+                        d.actuator.span(),
+                        format!("{what}: {e} (in {})", body.path().display()),
+                    );
+                }
+            };
+            drives.push(Drive {
+                from: d.from.get_ref().clone(),
+                var,
+                actuator_name: d.actuator.get_ref().clone(),
+                actuator,
+                scale: d.scale,
+                offset: d.offset,
+                sign: d.sign,
+                clamp: d.clamp.as_ref().map(|c| (c.get_ref()[0], c.get_ref()[1])),
+            });
+        }
+        let mut senses = Vec::new();
+        for (i, s) in f.senses.iter().enumerate() {
+            let what = format!("sense #{}", i + 1);
+            let fields = SourceFields {
+                tendon: &s.tendon,
+                joint: &s.joint,
+                actuator: &s.actuator,
+                sensor: &s.sensor,
+                quantity: &s.quantity,
+                index: s.index,
+                scale: s.scale,
+                offset: s.offset,
+                reference: s.reference,
+            };
+            let (label, source) = self.mapped(body, &what, &fields)?;
+            let target_names = self.target_names(i, s)?;
+            let mut targets = Vec::new();
+            for t in &target_names {
+                targets.push(self.neural_var(neural, t, s.to.span(), &what)?);
+            }
+            senses.push(Sense {
+                label,
+                source,
+                targets,
+                target_names,
+            });
+        }
+        let mut records = Vec::new();
+        for (i, r) in f.records.iter().enumerate() {
+            let what = format!("record #{} (`{}`)", i + 1, r.name.get_ref());
+            let fields = SourceFields {
+                tendon: &r.tendon,
+                joint: &r.joint,
+                actuator: &r.actuator,
+                sensor: &r.sensor,
+                quantity: &r.quantity,
+                index: r.index,
+                scale: r.scale,
+                offset: r.offset,
+                reference: r.reference,
+            };
+            let (_, source) = self.mapped(body, &what, &fields)?;
+            if records.iter().any(|x: &Record| x.name == *r.name.get_ref()) {
+                return self.err_at(
+                    r.name.span(),
+                    format!("{what}: a second record with this name"),
+                );
+            }
+            records.push(Record {
+                name: r.name.get_ref().clone(),
+                source,
+            });
+        }
+        body.reset();
+        Ok(Link {
+            file: self.path.clone(),
+            mjcf: self.mjcf_path(),
+            mujoco_every: k,
+            drives,
+            senses,
+            records,
+        })
+    }
+}

@@ -1,0 +1,298 @@
+//! A thin wrapper over mujoco-rs: load an MJCF file with a clear error, look objects up by name (an
+//! unknown name lists what exists and suggests the closest), read tendon lengths and velocities,
+//! joint angles and velocities, actuator forces and sensor values, write actuator controls, step and
+//! run `mj_forward`.
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use mujoco_rs::mujoco_c::mjtJoint;
+use mujoco_rs::prelude::*;
+
+use super::names;
+
+/// The kinds of named MuJoCo objects the linking file refers to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ObjectKind {
+    Actuator,
+    Tendon,
+    Joint,
+    Sensor,
+}
+
+impl ObjectKind {
+    fn obj(self) -> MjtObjBase {
+        match self {
+            ObjectKind::Actuator => MjtObjBase::mjOBJ_ACTUATOR,
+            ObjectKind::Tendon => MjtObjBase::mjOBJ_TENDON,
+            ObjectKind::Joint => MjtObjBase::mjOBJ_JOINT,
+            ObjectKind::Sensor => MjtObjBase::mjOBJ_SENSOR,
+        }
+    }
+
+    pub fn noun(self) -> &'static str {
+        match self {
+            ObjectKind::Actuator => "actuator",
+            ObjectKind::Tendon => "tendon",
+            ObjectKind::Joint => "joint",
+            ObjectKind::Sensor => "sensor",
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum BodyError {
+    /// The MJCF file could not be read or compiled.
+    Load { path: PathBuf, message: String },
+    /// A name the model does not have (the message lists what it has).
+    UnknownName {
+        kind: ObjectKind,
+        name: String,
+        message: String,
+    },
+    /// A name that exists but cannot be used the way asked (for instance the angle of a ball joint).
+    Unsupported(String),
+}
+
+impl fmt::Display for BodyError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            BodyError::Load { path, message } => {
+                write!(f, "cannot load MuJoCo model {}: {message}", path.display())
+            }
+            BodyError::UnknownName { message, .. } => f.write_str(message),
+            BodyError::Unsupported(m) => f.write_str(m),
+        }
+    }
+}
+
+impl std::error::Error for BodyError {}
+
+/// A quantity of the body that can be read each step. Built by [`Body::probe`]; holds array indices.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Probe {
+    /// `ten_length[i]`, m.
+    TendonLength(usize),
+    /// `ten_velocity[i]`, m/s.
+    TendonVelocity(usize),
+    /// `qpos[adr]` of a hinge (rad) or slide (m) joint.
+    JointPosition(usize),
+    /// `qvel[adr]` of a hinge (rad/s) or slide (m/s) joint.
+    JointVelocity(usize),
+    /// `actuator_force[i]`: the actuator's scalar force (gain · ctrl for a motor; the gear enters
+    /// only the transmission, so for the leg's motors it is the tension in N).
+    ActuatorForce(usize),
+    /// `sensordata[adr]`, one scalar of a named sensor.
+    Sensor(usize),
+}
+
+/// A loaded MuJoCo model and its simulation state.
+pub struct Body {
+    data: MjData<Box<MjModel>>,
+    path: PathBuf,
+}
+
+impl Body {
+    /// Loads an MJCF file.
+    pub fn load(path: &Path) -> Result<Body, BodyError> {
+        let err = |message: String| BodyError::Load {
+            path: path.to_path_buf(),
+            message,
+        };
+        if !path.is_file() {
+            return Err(err("no such file".into()));
+        }
+        let model = MjModel::from_xml(path).map_err(|e| err(e.to_string().trim().to_string()))?;
+        Body::from_model(model, path)
+    }
+
+    /// Compiles an MJCF document held in memory (`label` names it in errors).
+    pub fn from_xml_string(xml: &str, label: &str) -> Result<Body, BodyError> {
+        let model = MjModel::from_xml_string(xml).map_err(|e| BodyError::Load {
+            path: label.into(),
+            message: e.to_string().trim().to_string(),
+        })?;
+        Body::from_model(model, Path::new(label))
+    }
+
+    fn from_model(model: MjModel, path: &Path) -> Result<Body, BodyError> {
+        let data = MjData::try_new(Box::new(model)).map_err(|e| BodyError::Load {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        Ok(Body {
+            data,
+            path: path.to_path_buf(),
+        })
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    fn model(&self) -> &MjModel {
+        self.data.model()
+    }
+
+    fn count(&self, kind: ObjectKind) -> usize {
+        let m = self.model().ffi();
+        let n = match kind {
+            ObjectKind::Actuator => m.nu,
+            ObjectKind::Tendon => m.ntendon,
+            ObjectKind::Joint => m.njnt,
+            ObjectKind::Sensor => m.nsensor,
+        };
+        n.max(0) as usize
+    }
+
+    /// Names of all objects of a kind, in id order (unnamed objects are listed as `#id`).
+    pub fn names(&self, kind: ObjectKind) -> Vec<String> {
+        (0..self.count(kind))
+            .map(|i| {
+                self.model()
+                    .id_to_name(kind.obj(), i)
+                    .map_or_else(|| format!("#{i}"), str::to_string)
+            })
+            .collect()
+    }
+
+    /// The id of a named object, or an error that lists the names there are.
+    pub fn id(&self, kind: ObjectKind, name: &str) -> Result<usize, BodyError> {
+        match self.model().name_to_id(kind.obj(), name) {
+            Some(id) if id < self.count(kind) => Ok(id),
+            _ => Err(BodyError::UnknownName {
+                kind,
+                name: name.to_string(),
+                message: names::unknown(kind.noun(), name, &self.names(kind)),
+            }),
+        }
+    }
+
+    fn one_dof_joint(&self, name: &str) -> Result<usize, BodyError> {
+        let id = self.id(ObjectKind::Joint, name)?;
+        let ty = self.model().jnt_type()[id];
+        if ty == mjtJoint::mjJNT_HINGE || ty == mjtJoint::mjJNT_SLIDE {
+            Ok(id)
+        } else {
+            Err(BodyError::Unsupported(format!(
+                "joint `{name}` is a {} joint; only hinge and slide joints have one angle or position",
+                if ty == mjtJoint::mjJNT_BALL {
+                    "ball"
+                } else {
+                    "free"
+                }
+            )))
+        }
+    }
+
+    pub fn tendon_length_probe(&self, tendon: &str) -> Result<Probe, BodyError> {
+        Ok(Probe::TendonLength(self.id(ObjectKind::Tendon, tendon)?))
+    }
+    pub fn tendon_velocity_probe(&self, tendon: &str) -> Result<Probe, BodyError> {
+        Ok(Probe::TendonVelocity(self.id(ObjectKind::Tendon, tendon)?))
+    }
+    pub fn joint_position_probe(&self, joint: &str) -> Result<Probe, BodyError> {
+        let id = self.one_dof_joint(joint)?;
+        Ok(Probe::JointPosition(
+            self.model().jnt_qposadr()[id] as usize,
+        ))
+    }
+    pub fn joint_velocity_probe(&self, joint: &str) -> Result<Probe, BodyError> {
+        let id = self.one_dof_joint(joint)?;
+        Ok(Probe::JointVelocity(self.model().jnt_dofadr()[id] as usize))
+    }
+    pub fn actuator_force_probe(&self, actuator: &str) -> Result<Probe, BodyError> {
+        Ok(Probe::ActuatorForce(
+            self.id(ObjectKind::Actuator, actuator)?,
+        ))
+    }
+    /// Scalar `index` (0-based) of a named sensor's output.
+    pub fn sensor_probe(&self, sensor: &str, index: usize) -> Result<Probe, BodyError> {
+        let id = self.id(ObjectKind::Sensor, sensor)?;
+        let dim = self.model().sensor_dim()[id] as usize;
+        if index >= dim {
+            return Err(BodyError::Unsupported(format!(
+                "sensor `{sensor}` has {dim} value(s); index {index} is out of range"
+            )));
+        }
+        Ok(Probe::Sensor(
+            self.model().sensor_adr()[id] as usize + index,
+        ))
+    }
+
+    /// The current value of a probe.
+    #[inline]
+    pub fn read(&self, probe: Probe) -> f64 {
+        match probe {
+            Probe::TendonLength(i) => self.data.ten_length()[i],
+            Probe::TendonVelocity(i) => self.data.ten_velocity()[i],
+            Probe::JointPosition(a) => self.data.qpos()[a],
+            Probe::JointVelocity(a) => self.data.qvel()[a],
+            Probe::ActuatorForce(i) => self.data.actuator_force()[i],
+            Probe::Sensor(a) => self.data.sensordata()[a],
+        }
+    }
+
+    pub fn tendon_length(&self, tendon: &str) -> Result<f64, BodyError> {
+        Ok(self.read(self.tendon_length_probe(tendon)?))
+    }
+    pub fn joint_position(&self, joint: &str) -> Result<f64, BodyError> {
+        Ok(self.read(self.joint_position_probe(joint)?))
+    }
+
+    /// Sets actuator `id`'s control (for a tendon motor with gear −1: the pulling tension in N).
+    #[inline]
+    pub fn set_ctrl(&mut self, id: usize, value: f64) {
+        self.data.ctrl_mut()[id] = value;
+    }
+
+    pub fn ctrl(&self, id: usize) -> f64 {
+        self.data.ctrl()[id]
+    }
+
+    /// The actuator's control range, if it is limited.
+    pub fn ctrl_range(&self, id: usize) -> Option<(f64, f64)> {
+        let m = self.model();
+        if m.actuator_ctrllimited()[id] {
+            let r = m.actuator_ctrlrange()[id];
+            Some((r[0], r[1]))
+        } else {
+            None
+        }
+    }
+
+    /// Sets the position of a one-degree-of-freedom joint (use [`Body::forward`] afterwards).
+    pub fn set_joint_position(&mut self, joint: &str, value: f64) -> Result<(), BodyError> {
+        let Probe::JointPosition(adr) = self.joint_position_probe(joint)? else {
+            unreachable!()
+        };
+        self.data.qpos_mut()[adr] = value;
+        Ok(())
+    }
+
+    /// `mj_step`: one time step of `timestep()` seconds.
+    #[inline]
+    pub fn step(&mut self) {
+        self.data.step();
+    }
+
+    /// `mj_forward`: recompute positions, tendon lengths, forces and sensors without advancing time.
+    pub fn forward(&mut self) {
+        self.data.forward();
+    }
+
+    /// Back to the model's initial state (qpos0, zero velocity and controls, time 0).
+    pub fn reset(&mut self) {
+        self.data.reset();
+    }
+
+    /// Simulated time, s.
+    pub fn time(&self) -> f64 {
+        self.data.ffi().time
+    }
+
+    /// `opt.timestep`, s.
+    pub fn timestep(&self) -> f64 {
+        self.model().opt().timestep
+    }
+}

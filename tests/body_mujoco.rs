@@ -1,0 +1,144 @@
+//! The MuJoCo wrapper on the paper's leg: rest lengths, moment arms, the actuator sign, name errors.
+
+use sinew::body::mujoco::{Body, ObjectKind};
+use std::path::Path;
+
+const OPEN: &str = "models/rat_hindlimb/rat_hindlimb_openloop.xml";
+
+fn leg() -> Body {
+    Body::load(Path::new(OPEN)).unwrap()
+}
+
+#[test]
+fn lists_the_legs_objects() {
+    let b = leg();
+    assert_eq!(b.names(ObjectKind::Actuator), ["extensor_m", "flexor_m"]);
+    assert_eq!(b.names(ObjectKind::Tendon), ["extensor", "flexor"]);
+    assert_eq!(b.names(ObjectKind::Joint), ["hip"]);
+    assert!(b.names(ObjectKind::Sensor).is_empty());
+    assert_eq!(b.timestep(), 2.5e-5);
+}
+
+#[test]
+fn tendon_rest_lengths_and_moment_arms_at_theta_zero() {
+    let mut b = leg();
+    b.forward();
+    assert_eq!(b.joint_position("hip").unwrap(), 0.0);
+    let ext = b.tendon_length("extensor").unwrap() * 1e3;
+    let flx = b.tendon_length("flexor").unwrap() * 1e3;
+    assert!((ext - 23.657).abs() < 5e-4, "extensor rest length {ext} mm");
+    assert!((flx - 24.022).abs() < 5e-4, "flexor rest length {flx} mm");
+    // moment arm = dℓ/dθ by a central difference
+    let h = 1e-6;
+    let mut at = |theta: f64| {
+        b.set_joint_position("hip", theta).unwrap();
+        b.forward();
+        (
+            b.tendon_length("extensor").unwrap(),
+            b.tendon_length("flexor").unwrap(),
+        )
+    };
+    let (e1, f1) = at(h);
+    let (e0, f0) = at(-h);
+    let arm_ext = (e1 - e0) / (2.0 * h) * 1e3;
+    let arm_flx = (f1 - f0) / (2.0 * h) * 1e3;
+    assert!(
+        (arm_ext - -7.177).abs() < 2e-3,
+        "extensor moment arm {arm_ext} mm"
+    );
+    assert!(
+        (arm_flx - 14.248).abs() < 2e-3,
+        "flexor moment arm {arm_flx} mm"
+    );
+}
+
+fn hip_after_pulling(actuator: &str, tension: f64) -> (f64, f64) {
+    let mut b = leg();
+    b.forward();
+    let id = b.id(ObjectKind::Actuator, actuator).unwrap();
+    let probe = b
+        .tendon_length_probe(actuator.trim_end_matches("_m"))
+        .unwrap();
+    let before = b.read(probe);
+    for _ in 0..4000 {
+        b.set_ctrl(id, tension);
+        b.step();
+    }
+    b.forward();
+    (b.joint_position("hip").unwrap(), b.read(probe) - before)
+}
+
+#[test]
+fn pulling_the_extensor_extends_the_hip_and_the_flexor_flexes_it() {
+    let (theta_e, dl_e) = hip_after_pulling("extensor_m", 0.5);
+    let (theta_f, dl_f) = hip_after_pulling("flexor_m", 0.5);
+    assert!(theta_e > 1e-3, "extensor pull: hip {theta_e}");
+    assert!(theta_f < -1e-3, "flexor pull: hip {theta_f}");
+    // a pull shortens the pulled tendon (gear −1: ctrl is the tension)
+    assert!(dl_e < 0.0 && dl_f < 0.0, "{dl_e} {dl_f}");
+    // quasi-static with stiffness 2 N·m/rad: θ ≈ T·r/k to within the change of r with θ
+    assert!(
+        (theta_e - 0.5 * 7.177e-3 / 2.0).abs() < 0.2 * theta_e,
+        "{theta_e}"
+    );
+    assert!(
+        (theta_f + 0.5 * 14.248e-3 / 2.0).abs() < 0.2 * -theta_f,
+        "{theta_f}"
+    );
+}
+
+#[test]
+fn actuator_force_is_the_tension_and_ctrl_is_kept() {
+    let mut b = leg();
+    let id = b.id(ObjectKind::Actuator, "flexor_m").unwrap();
+    b.set_ctrl(id, 0.25);
+    b.forward();
+    assert_eq!(b.ctrl(id), 0.25);
+    let f = b.read(b.actuator_force_probe("flexor_m").unwrap());
+    // the actuator's own force (gain · ctrl); the gear −1 only enters the transmission
+    assert_eq!(f, 0.25);
+    assert_eq!(b.ctrl_range(id), None);
+}
+
+#[test]
+fn unknown_names_list_what_exists_and_suggest_the_closest() {
+    let b = leg();
+    let msgs = [
+        b.id(ObjectKind::Tendon, "flexr").unwrap_err().to_string(),
+        b.id(ObjectKind::Actuator, "extensor")
+            .unwrap_err()
+            .to_string(),
+        b.id(ObjectKind::Joint, "knee").unwrap_err().to_string(),
+        b.sensor_probe("hip_angle", 0).unwrap_err().to_string(),
+        Body::load(Path::new("models/rat_hindlimb/no_such_leg.xml"))
+            .err()
+            .unwrap()
+            .to_string(),
+        Body::from_xml_string(
+            "<mujoco><worldbody><body><joint type='bogus'/></body></worldbody></mujoco>",
+            "bad.xml",
+        )
+        .err()
+        .unwrap()
+        .to_string(),
+    ];
+    insta::assert_snapshot!(msgs.join("\n"));
+}
+
+#[test]
+fn sensors_are_read_by_name() {
+    let xml = r#"<mujoco><option timestep="0.001"/>
+      <worldbody><body><joint name="j" type="hinge" axis="0 1 0"/>
+        <geom type="capsule" fromto="0 0 0 0 0 -0.1" size="0.01" mass="0.1"/></body></worldbody>
+      <sensor><jointpos name="jp" joint="j"/><jointvel name="jv" joint="j"/></sensor></mujoco>"#;
+    let mut b = Body::from_xml_string(xml, "pendulum.xml").unwrap();
+    b.set_joint_position("j", 0.3).unwrap();
+    b.forward();
+    assert_eq!(b.read(b.sensor_probe("jp", 0).unwrap()), 0.3);
+    assert_eq!(b.read(b.sensor_probe("jv", 0).unwrap()), 0.0);
+    let err = b.sensor_probe("jp", 1).unwrap_err().to_string();
+    assert!(
+        err.contains("has 1 value(s); index 1 is out of range"),
+        "{err}"
+    );
+}
