@@ -144,8 +144,14 @@ pub extern "C" fn sinew_fail(rt: *mut c_void, instance: u64, code: f64, value: f
 pub unsafe extern "C" fn sinew_solve_dense(n: u64, a: *mut f64, b: *mut f64) -> u64 {
     let n = n as usize;
     // SAFETY: the caller guarantees the sizes.
-    let (a, b) = unsafe { (std::slice::from_raw_parts_mut(a, n * n), std::slice::from_raw_parts_mut(b, n)) };
-    solve_dense(n, a, b) as u64
+    let (a, b) = unsafe {
+        (
+            std::slice::from_raw_parts_mut(a, n * n),
+            std::slice::from_raw_parts_mut(b, n),
+        )
+    };
+    // 0 = solved, 1 = singular (the documented contract; `solve_dense` returns true when solved).
+    u64::from(!solve_dense(n, a, b))
 }
 
 /// Safe form of [`sinew_solve_dense`]: returns false when the matrix is singular.
