@@ -1,10 +1,139 @@
-//! `sinew run`. (In progress.)
+//! `sinew run MODEL --out DIR`: a folder with model.toml (and link.toml for a MuJoCo body, handed to
+//! `crate::body`), or a model.toml file.
+
+use crate::out;
+use crate::sim::{Backend, SimOptions, Simulation};
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::time::Instant;
 
 #[derive(clap::Args)]
-pub struct RunArgs {}
+pub struct RunArgs {
+    /// A model folder (model.toml, and link.toml for a body) or a model.toml file.
+    pub model: PathBuf,
+    /// Output folder for traces.csv, traces.npy, spikes.csv, summary.json and figure.svg/.png.
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+    /// Run the mechanisms with the reference interpreter instead of the JIT.
+    #[arg(long)]
+    pub interp: bool,
+    /// Stop time in ms (overrides the model file's tstop).
+    #[arg(long)]
+    pub tstop: Option<f64>,
+    /// No progress bar or timing line.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
 
-pub fn run(_args: RunArgs) -> ExitCode {
-    eprintln!("sinew run: not implemented yet");
-    ExitCode::from(2)
+pub fn run(args: RunArgs) -> ExitCode {
+    match run_model(&args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(msg) => {
+            eprintln!("error: {msg}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn run_model(args: &RunArgs) -> Result<(), String> {
+    let (dir, file) = if args.model.is_dir() {
+        (args.model.clone(), args.model.join("model.toml"))
+    } else {
+        (
+            args.model.parent().unwrap_or(Path::new(".")).to_path_buf(),
+            args.model.clone(),
+        )
+    };
+    if !file.is_file() {
+        return Err(format!(
+            "`{}` not found (expected a model folder with model.toml, or a model.toml file)",
+            file.display()
+        ));
+    }
+    let options = SimOptions {
+        backend: if args.interp {
+            Backend::Interp
+        } else {
+            Backend::Jit
+        },
+        ..SimOptions::default()
+    };
+    let build_start = Instant::now();
+    let mut sim = Simulation::from_model_file_with(&file, options).map_err(|e| e.to_string())?;
+    let build_s = build_start.elapsed().as_secs_f64();
+    if let Some(t) = args.tstop {
+        sim.set_tstop(t);
+    }
+    if dir.join("link.toml").is_file() && file.file_name().is_some_and(|n| n == "model.toml") {
+        let opts = crate::body::RunOptions {
+            quiet: args.quiet,
+            tstop: args.tstop,
+            figure: sim.figure_spec(),
+        };
+        crate::body::cosim::run_linked_with(&mut sim, &dir, Some(&args.out), &opts)
+            .map_err(|e| e.to_string())?;
+        return Ok(());
+    }
+    if !(sim.tstop() > 0.0) {
+        return Err(format!(
+            "{}: `simulation.tstop`: expected a stop time > 0 ms (or pass --tstop)",
+            file.display()
+        ));
+    }
+    out::interrupt::install();
+    let start = Instant::now();
+    sim.finitialize().map_err(|e| e.to_string())?;
+    let total = (sim.tstop() / sim.dt()).round() as u64;
+    let progress = out::progress::Progress::new(total, args.quiet);
+    let mut done = 0u64;
+    while sim.t() < sim.tstop() - 0.5 * sim.dt() {
+        if out::interrupt::requested() {
+            progress.finish();
+            return Err(format!(
+                "interrupted at t = {} ms; no output was written",
+                sim.t()
+            ));
+        }
+        sim.step().map_err(|e| e.to_string())?;
+        done += 1;
+        progress.update(done);
+    }
+    progress.finish();
+    let wall_s = start.elapsed().as_secs_f64();
+    let spike_counts: serde_json::Map<String, serde_json::Value> = sim
+        .spike_records()
+        .iter()
+        .map(|r| (r.name.clone(), r.times.len().into()))
+        .collect();
+    let summary = serde_json::json!({
+        "model": file.display().to_string(),
+        "backend": if args.interp { "interp" } else { "jit" },
+        "steps": done,
+        "dt_ms": sim.dt(),
+        "tstop_ms": sim.tstop(),
+        "t_end_ms": sim.t(),
+        "wall_s": wall_s,
+        "build_s": build_s,
+        "kernel_s": sim.time_in_kernels().as_secs_f64(),
+        "events_delivered": sim.counters().events_delivered,
+        "spike_counts": spike_counts,
+    });
+    out::write_run(
+        &args.out,
+        &sim.traces(),
+        &sim.spikes(),
+        &summary,
+        &sim.figure_spec(),
+    )
+    .map_err(|e| format!("writing {}: {e}", args.out.display()))?;
+    if !args.quiet {
+        eprintln!(
+            "{} steps in {:.3} s ({:.3} s in kernels); wrote {}",
+            done,
+            wall_s,
+            sim.time_in_kernels().as_secs_f64(),
+            args.out.display()
+        );
+    }
+    Ok(())
 }

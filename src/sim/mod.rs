@@ -195,6 +195,11 @@ impl Simulation {
         self.tstop
     }
 
+    /// Overrides the model file's tstop (ms).
+    pub fn set_tstop(&mut self, tstop: f64) {
+        self.tstop = tstop;
+    }
+
     pub fn celsius(&self) -> f64 {
         self.celsius
     }
@@ -308,5 +313,126 @@ impl Simulation {
             self.step()?;
         }
         Ok(())
+    }
+}
+
+impl Simulation {
+    /// The figure of a run: all recorded voltages in one panel, every other recording in its own.
+    pub fn figure_spec(&self) -> crate::out::FigureSpec {
+        let mut voltages = Vec::new();
+        let mut panels = Vec::new();
+        for (name, r) in self.recorder.names.iter().zip(&self.recorder.refs) {
+            if matches!(r, VarRef::V(_)) {
+                voltages.push(name.clone());
+            } else {
+                panels.push(crate::out::PanelSpec {
+                    y_label: name.clone(),
+                    columns: vec![name.clone()],
+                });
+            }
+        }
+        if !voltages.is_empty() {
+            panels.insert(
+                0,
+                crate::out::PanelSpec {
+                    y_label: "v (mV)".into(),
+                    columns: voltages,
+                },
+            );
+        }
+        let title = self
+            .file
+            .parent()
+            .and_then(|p| p.file_name())
+            .map(|n| n.to_string_lossy().into_owned());
+        crate::out::FigureSpec {
+            title: title.unwrap_or_default(),
+            panels,
+        }
+    }
+
+    /// Every variable name `resolve` accepts at the first segment of each section and for each named
+    /// cell (for suggestions).
+    pub fn known_variables(&self) -> Vec<String> {
+        let mut known = vec!["t".to_string()];
+        for sec in &self.cable.sections {
+            let x = 0.5 / sec.nseg as f64;
+            let seg = sec.segment_node(x);
+            known.push(format!("{}({x}).v", sec.name));
+            for set in self
+                .mechs
+                .iter()
+                .filter(|s| s.kind() == MechanismKind::Density)
+            {
+                if set.node_index.contains(&seg) {
+                    for c in set
+                        .exe
+                        .ir()
+                        .columns
+                        .iter()
+                        .filter(|c| c.class != crate::mech::ir::VarClass::Internal)
+                    {
+                        known.push(format!("{}({x}).{}.{}", sec.name, set.name(), c.name));
+                    }
+                }
+            }
+        }
+        for (name, target) in &self.named {
+            for c in self.mechs[target.mech as usize].exe.ir().columns.iter() {
+                if c.class != crate::mech::ir::VarClass::Internal {
+                    known.push(format!("{name}.{}", c.name));
+                }
+            }
+        }
+        known
+    }
+}
+
+/// The neural side of the MuJoCo co-simulation (`crate::body::cosim`).
+impl crate::body::NeuralSide for Simulation {
+    type Var = VarRef;
+
+    fn resolve(&self, name: &str) -> Result<VarRef, String> {
+        Simulation::resolve(self, name)
+    }
+
+    fn known_variables(&self) -> Vec<String> {
+        Simulation::known_variables(self)
+    }
+
+    fn get(&self, var: VarRef) -> f64 {
+        Simulation::get(self, var)
+    }
+
+    fn set(&mut self, var: VarRef, value: f64) {
+        Simulation::set(self, var, value)
+    }
+
+    fn initialize(&mut self) -> Result<(), String> {
+        self.finitialize().map_err(|e| e.to_string())
+    }
+
+    fn step(&mut self) -> Result<(), String> {
+        Simulation::step(self).map_err(|e| e.to_string())
+    }
+
+    fn t(&self) -> f64 {
+        self.t
+    }
+
+    fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    fn tstop(&self) -> f64 {
+        self.tstop
+    }
+
+    fn traces(&self) -> crate::out::Traces {
+        Simulation::traces(self)
+    }
+
+    fn spikes(&self) -> Vec<crate::out::Spike> {
+        Simulation::spikes(self)
     }
 }
