@@ -5,6 +5,7 @@
 //! nocmodl would reject, `units` knows the unit library, and `diag` renders what went wrong.
 
 pub mod ast;
+pub mod bench;
 pub mod check;
 pub mod diag;
 pub mod parse;
