@@ -1,0 +1,337 @@
+//! link.toml parsing and resolution (errors snapshotted) and the coupling loop, against a fake
+//! neural side whose behaviour is known exactly.
+
+use sinew::body::cosim::{self, NeuralSide, RunOptions};
+use sinew::body::link::LinkFile;
+use sinew::body::mujoco::Body;
+use std::path::Path;
+
+/// A fake neural model: variables by name; each step, `F1`/`F2` become a known function of the step
+/// count, and it logs the value of `L1` it saw at each step.
+struct Fake {
+    names: Vec<&'static str>,
+    values: Vec<f64>,
+    steps: u64,
+    dt: f64,
+    tstop: f64,
+    seen_l1: Vec<f64>,
+    sets_of_l1: u64,
+}
+
+impl Fake {
+    fn new(dt: f64, tstop: f64) -> Fake {
+        Fake {
+            names: vec![
+                "ext.F",
+                "flx.F",
+                "ext(0.5).yt.L",
+                "ext(0.5).sr.L",
+                "flx(0.5).yt.L",
+            ],
+            values: vec![0.0; 5],
+            steps: 0,
+            dt,
+            tstop,
+            seen_l1: Vec::new(),
+            sets_of_l1: 0,
+        }
+    }
+    fn force(step: u64) -> f64 {
+        0.01 * (step as f64 * 0.37).sin().abs()
+    }
+}
+
+impl NeuralSide for Fake {
+    type Var = usize;
+    fn resolve(&self, name: &str) -> Result<usize, String> {
+        self.names
+            .iter()
+            .position(|n| *n == name)
+            .ok_or_else(|| format!("no variable `{name}` in the model"))
+    }
+    fn known_variables(&self) -> Vec<String> {
+        self.names.iter().map(|s| s.to_string()).collect()
+    }
+    fn get(&self, v: usize) -> f64 {
+        self.values[v]
+    }
+    fn set(&mut self, v: usize, x: f64) {
+        if v == 2 {
+            self.sets_of_l1 += 1;
+        }
+        self.values[v] = x;
+    }
+    fn initialize(&mut self) -> Result<(), String> {
+        self.steps = 0;
+        self.values[0] = Fake::force(0);
+        self.values[1] = Fake::force(1000);
+        Ok(())
+    }
+    fn step(&mut self) -> Result<(), String> {
+        self.seen_l1.push(self.values[2]);
+        self.steps += 1;
+        self.values[0] = Fake::force(self.steps);
+        self.values[1] = Fake::force(self.steps + 1000);
+        Ok(())
+    }
+    fn t(&self) -> f64 {
+        self.steps as f64 * self.dt
+    }
+    fn dt(&self) -> f64 {
+        self.dt
+    }
+    fn tstop(&self) -> f64 {
+        self.tstop
+    }
+}
+
+const FILE: &str = "models/openloop_hh/link.toml";
+
+const GOOD: &str = r#"
+mjcf = "../rat_hindlimb/rat_hindlimb_closedloop.xml"
+
+[[drive]]
+from = "ext.F"
+actuator = "extensor_m"
+scale = 2.0
+
+[[drive]]
+from = "flx.F"
+actuator = "flexor_m"
+sign = -1
+offset = 0.05
+clamp = [0.0, 0.045]
+
+[[sense]]
+tendon = "extensor"
+to = ["ext(0.5).yt.L", "ext(0.5).sr.L"]
+scale = 1000
+offset = 50
+reference = true
+
+[[record]]
+name = "hip"
+joint = "hip"
+
+[[record]]
+name = "ext_len"
+tendon = "extensor"
+"#;
+
+fn body_for(parsed: &sinew::body::link::ParsedLink) -> Body {
+    Body::load(&parsed.mjcf_path()).unwrap()
+}
+
+#[test]
+fn a_good_file_resolves() {
+    let parsed = LinkFile::parse(GOOD, Path::new(FILE)).unwrap();
+    let mut body = body_for(&parsed);
+    let link = parsed.resolve(&mut body, &Fake::new(0.025, 1.0)).unwrap();
+    assert_eq!(link.mujoco_every, 1);
+    assert_eq!(link.drives.len(), 2);
+    assert_eq!(link.drives[1].ctrl(0.0), 0.045, "offset then clamp");
+    assert!((link.drives[1].ctrl(0.02) - 0.03).abs() < 1e-15);
+    assert_eq!(link.drives[0].ctrl(0.02), 0.04);
+    assert_eq!(link.senses[0].targets, vec![2, 3]);
+    // the reference is the rest length at θ = 0
+    assert!((link.senses[0].source.reference * 1e3 - 23.657).abs() < 5e-4);
+    body.forward();
+    assert!((link.senses[0].source.value(&body) - 50.0).abs() < 1e-9);
+}
+
+#[test]
+fn lockstep_order_drive_sense_neural_step_then_mujoco_step() {
+    let parsed = LinkFile::parse(GOOD, Path::new(FILE)).unwrap();
+    let mut body = body_for(&parsed);
+    let mut fake = Fake::new(0.025, 50.0);
+    let link = parsed.resolve(&mut body, &fake).unwrap();
+    let res = cosim::cosimulate(
+        &mut fake,
+        &mut body,
+        &link,
+        &RunOptions {
+            quiet: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let n = 2000;
+    assert_eq!(res.summary.steps, n);
+    assert_eq!(res.summary.mujoco_steps, n);
+    assert_eq!(res.traces.t.len(), n as usize + 1);
+    // the value the neural side saw at step i is the tendon length MuJoCo held when step i began
+    // (sensed before the neural step): so it was computed from ext_len recorded after step i-1
+    let ext_len = res.traces.column("ext_len").unwrap();
+    for i in [0usize, 1, 7, 500, 1999] {
+        let expect = 1000.0 * (ext_len[i] - link.senses[0].source.reference) + 50.0;
+        assert!(
+            (fake.seen_l1[i] - expect).abs() < 1e-9,
+            "step {i}: {} vs {expect}",
+            fake.seen_l1[i]
+        );
+    }
+    // the force that MuJoCo applied during step i is the neural force before step i
+    let ctrl = res.traces.column("extensor_m_ctrl");
+    assert!(
+        ctrl.is_none(),
+        "explicit [[record]]s replace the default recordings"
+    );
+    // the hip moved: the extensor pull is twice the flexor's at most, and positive θ is extension
+    let hip = res.traces.column("hip").unwrap();
+    assert!(hip.iter().all(|x| x.is_finite()));
+    assert!(hip.iter().any(|x| *x != 0.0));
+}
+
+#[test]
+fn multi_rate_holds_forces_and_lengths_over_the_interval() {
+    // a copy of the leg with a 4× longer MuJoCo step
+    let xml = std::fs::read_to_string("models/rat_hindlimb/rat_hindlimb_closedloop.xml")
+        .unwrap()
+        .replace(r#"timestep="2.5e-5""#, r#"timestep="1e-4""#);
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("leg.xml"), xml).unwrap();
+    let text = r#"
+mjcf = "leg.xml"
+[coupling]
+mujoco_every = 4
+[[drive]]
+from = "ext.F"
+actuator = "extensor_m"
+[[sense]]
+tendon = "extensor"
+to = "ext(0.5).yt.L"
+"#;
+    let path = dir.path().join("link.toml");
+    let parsed = LinkFile::parse(text, &path).unwrap();
+    let mut body = body_for(&parsed);
+    let mut fake = Fake::new(0.025, 10.0);
+    let link = parsed.resolve(&mut body, &fake).unwrap();
+    let res = cosim::cosimulate(
+        &mut fake,
+        &mut body,
+        &link,
+        &RunOptions {
+            quiet: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(res.summary.steps, 400);
+    assert_eq!(res.summary.mujoco_steps, 100);
+    // one sense write before initialisation, then one per interval
+    assert_eq!(fake.sets_of_l1, 1 + 100);
+    let ctrl = res.traces.column("extensor_m_ctrl").unwrap();
+    for i in 0..400usize {
+        // ctrl during neural step i was set at the start of its interval from the force there
+        let start = (i / 4) * 4;
+        assert_eq!(ctrl[i + 1], Fake::force(start as u64), "step {i}");
+        // and the neural side saw the same length for all four steps of an interval
+        assert_eq!(fake.seen_l1[i], fake.seen_l1[start], "step {i}");
+    }
+    let hip = res.traces.column("hip").unwrap();
+    // MuJoCo only moves at the end of each interval
+    for i in 0..400usize {
+        if (i + 1) % 4 != 0 {
+            assert_eq!(
+                hip[i + 1],
+                hip[i],
+                "hip changed inside an interval at step {i}"
+            );
+        }
+    }
+}
+
+fn resolve_err(text: &str) -> String {
+    match LinkFile::parse(text, Path::new(FILE)) {
+        Err(e) => e.to_string(),
+        Ok(parsed) => {
+            let mut body = match Body::load(&parsed.mjcf_path()) {
+                Ok(b) => b,
+                Err(e) => return e.to_string(),
+            };
+            match parsed.resolve(&mut body, &Fake::new(0.025, 1.0)) {
+                Err(e) => e.to_string(),
+                Ok(_) => "(no error)".into(),
+            }
+        }
+    }
+}
+
+#[test]
+fn errors_name_the_file_line_and_what_exists() {
+    let head = "mjcf = \"../rat_hindlimb/rat_hindlimb_openloop.xml\"\n";
+    let cases = [
+        // a misspelt key
+        format!("{head}[[drive]]\nfrom = \"ext.F\"\nactuatr = \"extensor_m\"\n"),
+        // an unknown actuator
+        format!("{head}[[drive]]\nfrom = \"ext.F\"\nactuator = \"extensor\"\n"),
+        // an unknown mechanism variable
+        format!("{head}[[drive]]\nfrom = \"ext.f\"\nactuator = \"extensor_m\"\n"),
+        // an unknown tendon
+        format!("{head}[[sense]]\ntendon = \"flexr\"\nto = \"ext(0.5).yt.L\"\n"),
+        // a wrong quantity
+        format!(
+            "{head}[[sense]]\ntendon = \"flexor\"\nquantity = \"lenght\"\nto = \"ext(0.5).yt.L\"\n"
+        ),
+        // two sources
+        format!("{head}[[sense]]\ntendon = \"flexor\"\njoint = \"hip\"\nto = \"ext(0.5).yt.L\"\n"),
+        // no source
+        format!("{head}[[sense]]\nto = \"ext(0.5).yt.L\"\n"),
+        // a bad target
+        format!("{head}[[sense]]\njoint = \"hip\"\nto = 3\n"),
+        // an unknown joint
+        format!("{head}[[record]]\nname = \"knee\"\njoint = \"knee\"\n"),
+        // sign and clamp
+        format!("{head}[[drive]]\nfrom = \"ext.F\"\nactuator = \"extensor_m\"\nsign = 2\n"),
+        format!("{head}[[drive]]\nfrom = \"ext.F\"\nactuator = \"extensor_m\"\nclamp = [1, 0]\n"),
+        // a timestep that is not k·dt
+        format!("{head}[coupling]\nmujoco_every = 2\n"),
+        "mjcf = \"../rat_hindlimb/missing.xml\"\n".to_string(),
+        "[[drive]]\nfrom = \"ext.F\"\nactuator = \"extensor_m\"\n".to_string(),
+    ];
+    let out: Vec<String> = cases.iter().map(|c| resolve_err(c)).collect();
+    insta::assert_snapshot!(out.join("\n\n"));
+}
+
+#[test]
+fn run_linked_with_writes_the_outputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = dir.path().join("model");
+    std::fs::create_dir(&model).unwrap();
+    let leg = std::fs::canonicalize("models/rat_hindlimb/rat_hindlimb_openloop.xml").unwrap();
+    std::fs::write(
+        model.join("link.toml"),
+        format!(
+            "mjcf = {:?}\n[[drive]]\nfrom = \"ext.F\"\nactuator = \"extensor_m\"\n",
+            leg.display().to_string()
+        ),
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    let mut fake = Fake::new(0.025, 5.0);
+    let res = cosim::run_linked_with(
+        &mut fake,
+        &model,
+        Some(&out),
+        &RunOptions {
+            quiet: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(res.summary.steps, 200);
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(json["steps"], 200);
+    assert!(json["time_split"]["mujoco_s"].as_f64().unwrap() > 0.0);
+    let header = std::fs::read_to_string(out.join("traces.csv"))
+        .unwrap()
+        .lines()
+        .next()
+        .unwrap()
+        .to_string();
+    assert_eq!(
+        header,
+        "t,hip,extensor_length,flexor_length,extensor_m_ctrl"
+    );
+}
