@@ -74,7 +74,7 @@ fn run_model(args: &RunArgs) -> Result<(), String> {
             .map_err(|e| e.to_string())?;
         return Ok(());
     }
-    if !(sim.tstop() > 0.0) {
+    if sim.tstop().is_nan() || sim.tstop() <= 0.0 {
         return Err(format!(
             "{}: `simulation.tstop`: expected a stop time > 0 ms (or pass --tstop)",
             file.display()

@@ -1,0 +1,124 @@
+//! A branched cell against NEURON 9.0.2: tree order, connections at x = 0, 1 and an interior point,
+//! zero-area end nodes, mixed geometry. Expected values printed by tests/data/neuron/branched.py
+//! (output in tests/data/neuron/branched.out).
+
+mod sim_support;
+
+use sinew::sim::{SimOptions, Simulation};
+use std::path::Path;
+
+/// branched.out: t, then v at soma(0.5), d1(0.9), d1(1), d2(0.8), d3(0.75), d2(0).
+const NEURON: [(f64, [f64; 6]); 7] = [
+    (
+        0.025,
+        [
+            -64.9993384057,
+            -65.0001902627,
+            -65.0001902627,
+            -64.9992554436,
+            -65.1044180743,
+            -64.9993383618,
+        ],
+    ),
+    (
+        2.5,
+        [
+            -63.1284476275,
+            -65.5030218686,
+            -65.5030218686,
+            -47.4992046569,
+            -65.8756730515,
+            -63.1267210742,
+        ],
+    ),
+    (
+        3.0,
+        [
+            -57.8497803156,
+            -65.1820039393,
+            -65.1820039393,
+            -13.4330186690,
+            -65.1395708441,
+            -57.8448842057,
+        ],
+    ),
+    (
+        4.0,
+        [
+            35.8915236401,
+            -56.1819433058,
+            -56.1819433058,
+            15.1797825606,
+            -47.2749257459,
+            35.8893155646,
+        ],
+    ),
+    (
+        6.0,
+        [
+            -54.3704336366,
+            -31.5956277366,
+            -31.5956277366,
+            -71.2119841367,
+            -36.4876420439,
+            -54.3749819240,
+        ],
+    ),
+    (
+        10.0,
+        [
+            -72.9199970255,
+            -68.8362559158,
+            -68.8362559158,
+            -73.3622377921,
+            -69.8219341152,
+            -72.9201385753,
+        ],
+    ),
+    (
+        15.0,
+        [
+            -68.9226996391,
+            -69.1379329124,
+            -69.1379329124,
+            -68.7612294853,
+            -69.2686438031,
+            -68.9226648869,
+        ],
+    ),
+];
+const NAMES: [&str; 6] = ["soma", "d1_0.9", "d1_1", "d2_0.8", "d3_0.75", "d2_0"];
+
+fn check(options: SimOptions, label: &str) {
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/golden/branched/model.toml");
+    let mut sim =
+        Simulation::from_model_file_with(&file, options).unwrap_or_else(|e| panic!("{e}"));
+    sim.run().unwrap();
+    let tr = sim.traces();
+    for (t, values) in NEURON {
+        let i = tr.t.iter().position(|&x| (x - t).abs() < 1e-9).unwrap();
+        for (name, want) in NAMES.iter().zip(values) {
+            let got = tr.column(name).unwrap()[i];
+            assert!(
+                (got - want).abs() <= 1e-6,
+                "{label} {name}({t}): got {got:.10}, NEURON {want:.10}"
+            );
+        }
+    }
+}
+
+#[test]
+fn branched_cell_native_mechanisms() {
+    check(
+        SimOptions {
+            library: sim_support::library(),
+            ..SimOptions::default()
+        },
+        "native",
+    );
+}
+
+#[test]
+fn branched_cell_jit() {
+    check(SimOptions::default(), "jit");
+}
