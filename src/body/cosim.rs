@@ -378,3 +378,14 @@ pub fn run_linked_with<N: NeuralSide>(
     }
     Ok(result)
 }
+
+/// Builds the neural side from `model_dir/model.toml` and runs [`run_linked_with`].
+pub fn run_linked(
+    model_dir: &Path,
+    out_dir: &Path,
+    opts: &RunOptions,
+) -> Result<Summary, CosimError> {
+    let mut sim = crate::sim::Simulation::from_model_file(&model_dir.join("model.toml"))
+        .map_err(|e| CosimError::Neural(e.to_string()))?;
+    Ok(run_linked_with(&mut sim, model_dir, Some(out_dir), opts)?.summary)
+}
