@@ -742,7 +742,11 @@ impl<'a> Checker<'a> {
         }
     }
 
-    fn emit(&mut self, d: Diagnostic) {
+    fn emit(&mut self, mut d: Diagnostic) {
+        // Statement spans may end in the whitespace before the next token: underline the text only.
+        for l in &mut d.labels {
+            l.span = trim_span(self.sources, l.span);
+        }
         self.diags.push(d);
     }
 
@@ -997,8 +1001,8 @@ impl<'a> Checker<'a> {
             };
             self.emit(
                 Diagnostic::error("duplicate", msg)
-                    .with_label(f.name.span, "defined here")
-                    .with_label(prev_span, "also defined here"),
+                    .with_label(f.name.span, "defined again here")
+                    .with_label(prev_span, "first defined here"),
             );
             return;
         }
@@ -1230,6 +1234,18 @@ impl<'a> Checker<'a> {
             return;
         }
         seen.insert(ion_name.clone(), span);
+        if u.read.is_empty() && u.write.is_empty() && u.valence.is_none() {
+            self.emit(
+                Diagnostic::error(
+                    "useion-syntax",
+                    format!("USEION {ion_name} reads and writes nothing"),
+                )
+                .with_label(span, "expected READ or WRITE")
+                .with_help(format!(
+                    "the syntax is `USEION {ion_name} READ list WRITE list [VALENCE z]`"
+                )),
+            );
+        }
         let valence = u
             .valence
             .as_ref()
@@ -1376,6 +1392,22 @@ impl<'a> Checker<'a> {
             symbols: self.table,
             diagnostics,
         }
+    }
+}
+
+fn trim_span(sources: &SourceMap, span: Span) -> Span {
+    let Some(file) = sources.files().get(span.file.0 as usize) else {
+        return span;
+    };
+    let text = file.text.as_bytes();
+    let mut end = (span.end as usize).min(text.len());
+    let start = (span.start as usize).min(end);
+    while end > start && text[end - 1].is_ascii_whitespace() {
+        end -= 1;
+    }
+    Span {
+        end: end as u32,
+        ..span
     }
 }
 

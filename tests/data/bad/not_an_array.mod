@@ -1,0 +1,5 @@
+: nocmodl 9.0.2 rejects (exit 1): Error: Illegal block
+: expect: error
+NEURON { SUFFIX t1 }
+ASSIGNED { x y }
+BREAKPOINT { x = y[1] }

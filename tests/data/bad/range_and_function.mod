@@ -1,0 +1,4 @@
+: nocmodl 9.0.2 rejects (exit 1): Error: f used as both variable and function
+: expect: error
+NEURON { SUFFIX t1 RANGE f }
+FUNCTION f(a) { f = a }

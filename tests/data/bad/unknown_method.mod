@@ -1,0 +1,6 @@
+: nocmodl 9.0.2 rejects (exit 1): Error: Illegal block
+: expect: error
+NEURON { SUFFIX t1 }
+STATE { m }
+BREAKPOINT { SOLVE states METHOD cnexpp }
+DERIVATIVE states { m' = -m }
