@@ -1,0 +1,242 @@
+//! The model file and the public API: errors that name the file and key and suggest the closest name,
+//! references, get/set, POINTER bindings, sampling intervals, NaN detection.
+
+mod sim_support;
+
+use sinew::sim::model;
+use sinew::sim::{SimOptions, Simulation, VarRef};
+use std::path::{Path, PathBuf};
+
+const BASE: &str = r#"
+[simulation]
+tstop = 5
+
+[[section]]
+name = "soma"
+L = 10
+diam = 10
+[section.insert.hh]
+
+[[point]]
+name = "stim"
+mechanism = "IClamp"
+at = "soma(0.5)"
+params = { del = 1, dur = 1, amp = 0.2 }
+"#;
+
+fn file() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/sim/inline.toml")
+}
+
+fn build(text: &str) -> Result<Simulation, String> {
+    let f = file();
+    let m = model::parse(&f, text).map_err(|e| e.to_string())?;
+    let options = SimOptions {
+        library: sim_support::library(),
+        ..SimOptions::default()
+    };
+    Simulation::from_model(&f, &m, options).map_err(|e| e.to_string())
+}
+
+fn error(text: &str) -> String {
+    match build(text) {
+        Ok(_) => panic!("expected an error for:\n{text}"),
+        Err(e) => {
+            assert!(e.contains("inline.toml"), "the error names the file: {e}");
+            e
+        }
+    }
+}
+
+#[test]
+fn unknown_mechanism_suggests_and_lists() {
+    let e = error(&BASE.replace("[section.insert.hh]", "[section.insert.hhh]"));
+    assert!(e.contains("`section[0].insert.hhh`"), "{e}");
+    assert!(e.contains("did you mean `hh`"), "{e}");
+    assert!(
+        e.contains("pas") && e.contains("ExpSyn"),
+        "lists what exists: {e}"
+    );
+}
+
+#[test]
+fn unknown_parameter_suggests_and_lists() {
+    let e = error(&BASE.replace("[section.insert.hh]", "[section.insert.hh]\ngnbar = 0.2"));
+    assert!(e.contains("`section[0].insert.hh.gnbar`"), "{e}");
+    assert!(e.contains("did you mean `gnabar`"), "{e}");
+    assert!(e.contains("gkbar"), "{e}");
+}
+
+#[test]
+fn unknown_section_and_bad_location() {
+    let e = error(&BASE.replace("at = \"soma(0.5)\"", "at = \"som(0.5)\""));
+    assert!(
+        e.contains("`point[0].at`") && e.contains("did you mean `soma`"),
+        "{e}"
+    );
+    let e = error(&BASE.replace("at = \"soma(0.5)\"", "at = \"soma(1.5)\""));
+    assert!(e.contains("outside [0, 1]"), "{e}");
+}
+
+#[test]
+fn unknown_keys_name_the_line() {
+    let e = error(&BASE.replace("tstop = 5", "tstop = 5\ntsop = 3"));
+    assert!(e.contains("line 4") && e.contains("tsop"), "{e}");
+    let e = error(&BASE.replace("tstop = 5", "tstop = \"five\""));
+    assert!(e.contains("line 3"), "{e}");
+}
+
+#[test]
+fn mechanism_of_the_wrong_kind() {
+    let e = error(&BASE.replace("mechanism = \"IClamp\"", "mechanism = \"pas\""));
+    assert!(
+        e.contains("`point[0].mechanism`") && e.contains("density mechanism"),
+        "{e}"
+    );
+}
+
+#[test]
+fn bad_values() {
+    assert!(
+        error(&BASE.replace("tstop = 5", "tstop = 5\nsecondorder = 1"))
+            .contains("simulation.secondorder")
+    );
+    assert!(error(&BASE.replace("diam = 10", "diam = -1")).contains("section[0].diam"));
+    assert!(
+        error(&BASE.replace("tstop = 5", "tstop = 5\nrecord_interval = 0.03"))
+            .contains("multiple of dt")
+    );
+    let dup = format!("{BASE}\n[[artificial]]\nname = \"stim\"\nmechanism = \"NetStim\"\n");
+    assert!(error(&dup).contains("already used"));
+    let e = error(&format!("{BASE}\n[globals]\nusetable_hhx = 0\n"));
+    assert!(
+        e.contains("globals.usetable_hhx") && e.contains("usetable_hh"),
+        "{e}"
+    );
+}
+
+#[test]
+fn records_and_netcons_are_checked() {
+    let e = error(&format!(
+        "{BASE}\n[[record]]\nname = \"m\"\nvar = \"soma(0.5).hh.mm\"\n"
+    ));
+    assert!(
+        e.contains("`record[0].var`") && e.contains("did you mean `m`"),
+        "{e}"
+    );
+    let e = error(&format!(
+        "{BASE}\n[[netcon]]\nsource = \"soma(0.5)\"\ntarget = \"stim\"\n"
+    ));
+    assert!(
+        e.contains("netcon[0].target") && e.contains("NET_RECEIVE"),
+        "{e}"
+    );
+}
+
+#[test]
+fn references_get_and_set() {
+    let mut sim = build(BASE).unwrap();
+    sim.finitialize().unwrap();
+    let m = sim.resolve("soma(0.5).hh.m").unwrap();
+    assert!((sim.get(m) - 0.0529324853).abs() < 1e-10);
+    assert_eq!(
+        sim.resolve("soma(0.5).m_hh").unwrap(),
+        m,
+        "NEURON's var_mech spelling"
+    );
+    let ena = sim.resolve("soma(0.5).ena").unwrap();
+    assert_eq!(sim.get(ena), 50.0);
+    let amp = sim.resolve("stim.amp").unwrap();
+    assert_eq!(sim.get(amp), 0.2);
+    assert_eq!(sim.resolve("t").unwrap(), VarRef::Time);
+    let ut = sim.resolve("usetable_hh").unwrap();
+    assert_eq!(sim.get(ut), 1.0);
+    let e = sim.resolve("soma(0.5).hh.gnabarr").unwrap_err();
+    assert!(e.contains("did you mean `gnabar`"), "{e}");
+    let e = sim.resolve("stm.amp").unwrap_err();
+    assert!(e.contains("did you mean `stim`"), "{e}");
+    // The stimulus set through the API changes the run: none keeps v near rest, 1 nA fires.
+    let v = sim.resolve("soma(0.5).v").unwrap();
+    let mut vmax = |amplitude: f64| {
+        sim.finitialize().unwrap();
+        sim.set(amp, amplitude);
+        let mut vmax = f64::MIN;
+        while sim.t() < 3.0 {
+            sim.step().unwrap();
+            vmax = vmax.max(sim.get(v));
+        }
+        vmax
+    };
+    let quiet = vmax(0.0);
+    assert!(quiet < -64.0, "no stimulus: v stays near rest, got {quiet}");
+    let fired = vmax(1.0);
+    assert!(fired > 20.0, "1 nA fires a spike, vmax {fired}");
+}
+
+#[test]
+fn record_interval_samples_every_k_steps() {
+    let text = BASE.replace("tstop = 5", "tstop = 5\nrecord_interval = 0.1")
+        + "\n[[record]]\nname = \"v\"\nvar = \"soma(0.5).v\"\n";
+    let mut sim = build(&text).unwrap();
+    sim.run().unwrap();
+    let tr = sim.traces();
+    assert_eq!(tr.t.len(), 51);
+    assert!((tr.t[10] - 1.0).abs() < 1e-9);
+}
+
+#[test]
+fn nan_stops_the_run_with_the_place_and_time() {
+    let text = BASE.replace("[section.insert.hh]", "[section.insert.hh]\ngnabar = inf");
+    let mut sim = build(&text).unwrap();
+    let e = sim.run().unwrap_err().to_string();
+    assert!(e.contains("soma") && e.contains("t = "), "{e}");
+}
+
+#[test]
+fn pointer_bound_to_a_voltage() {
+    let text = r#"
+[simulation]
+tstop = 3
+mechanisms = ["."]
+
+[[section]]
+name = "soma"
+L = 10
+diam = 10
+[section.insert.hh]
+[section.insert.ptrcopy]
+
+[[point]]
+name = "stim"
+mechanism = "IClamp"
+at = "soma(0.5)"
+params = { del = 1, dur = 1, amp = 0.2 }
+
+[[pointer]]
+owner = "soma(0.5).ptrcopy"
+pointer = "src"
+target = "soma(0.5).v"
+
+[[record]]
+name = "v"
+var = "soma(0.5).v"
+[[record]]
+name = "copy"
+var = "soma(0.5).ptrcopy.copy"
+"#;
+    let f = file();
+    let m = model::parse(&f, text).unwrap();
+    let mut sim =
+        Simulation::from_model(&f, &m, SimOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    sim.run().unwrap();
+    let tr = sim.traces();
+    let (v, copy) = (tr.column("v").unwrap(), tr.column("copy").unwrap());
+    for i in 1..v.len() {
+        assert_eq!(copy[i], 2.0 * v[i], "step {i}");
+    }
+    let e = error(&text.replace("pointer = \"src\"", "pointer = \"srcc\""));
+    assert!(
+        e.contains("pointer[0].pointer") && e.contains("did you mean `src`"),
+        "{e}"
+    );
+}
