@@ -384,6 +384,9 @@ impl Shared<'_> {
     }
 }
 
+/// What a bounds-checked array access does with the element index: a load returns the value.
+type ElementAccess<'f, S> = dyn FnMut(&mut S, Value) -> Result<Option<Value>, JitError> + 'f;
+
 /// The scalar emitter for one instance.
 pub struct Scalar<'s, 'a, 'b> {
     pub sh: &'s mut Shared<'a>,
@@ -534,6 +537,13 @@ impl Scalar<'_, '_, '_> {
         self.b.switch_to_block(bad);
         self.b.set_cold_block(bad);
         self.fail(FailCode::SingularMatrix, None);
+        // A singular system's outputs are NaN (as the interpreter sets them).
+        let nan = self.b.ins().f64const(f64::NAN);
+        for k in 0..n as usize {
+            self.b
+                .ins()
+                .stack_store(ptr, nan, slot, ((nn + k) * 8) as i32);
+        }
         self.b.ins().jump(merge, &[]);
         self.b.switch_to_block(merge);
         for (k, &l) in out.iter().enumerate() {
@@ -564,16 +574,19 @@ impl Scalar<'_, '_, '_> {
         &mut self,
         index: &Expr,
         len: u32,
-        inside: &mut dyn FnMut(&mut Self, Value) -> Result<Option<Value>, JitError>,
+        inside: &mut ElementAccess<'_, Self>,
     ) -> Result<Value, JitError> {
         let x = self.expr(index)?;
         let x = self.val(x);
-        // The index is truncated towards zero like a C cast (NaN → 0); negative → out of range.
+        // The index is truncated towards zero like a C cast; NaN and anything truncating to < 0 or
+        // >= len are out of range (the saturating conversion keeps huge values out of range too).
         let k = self.b.ins().fcvt_to_sint_sat(types::I64, x);
-        let ok = self
+        let in_len = self
             .b
             .ins()
             .icmp_imm_u(IntCC::UnsignedLessThan, k, len as i64);
+        let not_nan = self.b.ins().fcmp(FloatCC::Ordered, x, x);
+        let ok = self.b.ins().band(in_len, not_nan);
         let (good, bad, merge) = (
             self.b.create_block(),
             self.b.create_block(),
@@ -733,6 +746,9 @@ impl Scalar<'_, '_, '_> {
                 let var = self.local(*l)?;
                 self.b.def_var(var, v);
             }
+            // t, dt, celsius and flag are inputs of the kernel: writes to them are dropped (as the
+            // interpreter does).
+            Place::Time | Place::Dt | Place::Celsius | Place::Flag => {}
             Place::Node(NodeField::Area | NodeField::Diam) => {
                 return Err(self.sh.err("writes to a node's area or diameter"));
             }

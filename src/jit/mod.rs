@@ -7,6 +7,7 @@
 //! interpreter; the f64x2 path differs only where its vector `exp` is used (≤ 1e-15 relative).
 
 pub mod codegen;
+pub mod harness;
 pub mod math;
 pub mod module;
 pub mod vector;
@@ -221,8 +222,7 @@ pub fn compile(ir: &Mechanism, options: &JitOptions) -> Result<JitMechanism, Jit
             let mut b = FunctionBuilder::new(&mut ctx.func, &mut fctx);
             let built = build_kernel(&mut sh, &mut b, *kind, kernel, vector, has_fma);
             if let Err(e) = built {
-                // FunctionBuilder must be finalised before the context is reused.
-                drop(b);
+                // The half-built function is thrown away; the contexts start afresh.
                 env.module.clear_context(&mut ctx);
                 fctx = FunctionBuilderContext::new();
                 if vector {

@@ -1,0 +1,160 @@
+//! Differential test of the Cranelift back end against the reference interpreter: every mechanism the
+//! repository ships (mechanisms/, models/mechanisms/, tests/data/mod/) is lowered, compiled twice
+//! (scalar only, and with the f64x2 path where it applies) and run kernel by kernel on random instance
+//! data next to the interpreter. Scalar code must agree bit for bit; the f64x2 path within 1e-12
+//! relative (its exp is not libm's).
+
+use sinew::jit::harness::{Instances, Recorder, Rng, agree};
+use sinew::jit::{JitOptions, VectorMode, compile};
+use sinew::mech::compile::load_mechanism;
+use sinew::mech::interp::Interpreted;
+use sinew::mech::ir::{KernelKind, Mechanism};
+use sinew::mech::runtime::Executable;
+use std::path::{Path, PathBuf};
+
+fn mod_files(dir: &str) -> Vec<PathBuf> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join(dir);
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&root)
+        .unwrap_or_else(|e| panic!("reading {}: {e}", root.display()))
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "mod"))
+        .collect();
+    files.sort();
+    files
+}
+
+/// Runs every kernel of `m` in order on the same random data through both back ends; returns the
+/// number of values compared.
+fn compare(m: &Mechanism, jit: &dyn Executable, rel: f64, seed: u64, label: &str) -> usize {
+    let interp = Interpreted::new(m.clone());
+    let mut rng = Rng::new(seed);
+    let count = 7; // odd: the f64x2 loop leaves a scalar tail
+    let mut a = Instances::random(m, count, &mut rng);
+    let mut b = a.clone();
+    let mut compared = 0;
+    for (kind, _) in &m.kernels {
+        let instance = if matches!(kind, KernelKind::NetReceive | KernelKind::NetReceiveInit) {
+            3
+        } else {
+            0
+        };
+        let (mut ra, mut rb) = (Recorder::default(), Recorder::default());
+        a.run(&interp, *kind, instance, &mut ra);
+        b.run(jit, *kind, instance, &mut rb);
+        let (va, vb) = (a.values(m), b.values(m));
+        for ((name, x), (_, y)) in va.iter().zip(&vb) {
+            assert!(
+                agree(*x, *y, rel),
+                "{label}: after kernel {kind:?}, {name}: interpreter {x:e}, JIT {y:e} (seed {seed})"
+            );
+        }
+        compared += va.len();
+        assert_eq!(
+            ra.calls.len(),
+            rb.calls.len(),
+            "{label}: kernel {kind:?} made different runtime calls: {:?} vs {:?}",
+            ra.calls,
+            rb.calls
+        );
+        for (ca, cb) in ra.calls.iter().zip(&rb.calls) {
+            assert!(
+                ca.what == cb.what
+                    && ca.instance == cb.instance
+                    && ca.args.len() == cb.args.len()
+                    && ca
+                        .args
+                        .iter()
+                        .zip(&cb.args)
+                        .all(|(x, y)| agree(*x, *y, rel)),
+                "{label}: kernel {kind:?}: runtime call {ca:?} vs {cb:?}"
+            );
+        }
+    }
+    compared
+}
+
+fn check_dir(dir: &str, must_load: bool) -> usize {
+    let mut compiled = 0;
+    for path in mod_files(dir) {
+        let loaded = match load_mechanism(&path, &[]) {
+            Ok(l) => l,
+            Err(f) => {
+                let msgs: Vec<String> = f.diagnostics.iter().map(|d| format!("{d:?}")).collect();
+                assert!(!must_load, "{} does not lower: {msgs:?}", path.display());
+                eprintln!("skipping {} (does not lower)", path.display());
+                continue;
+            }
+        };
+        let m = &loaded.mechanism;
+        let label = path.file_name().unwrap().to_string_lossy().into_owned();
+        let scalar = compile(m, &JitOptions::scalar()).unwrap_or_else(|e| panic!("{label}: {e}"));
+        let auto = compile(
+            m,
+            &JitOptions {
+                vector: VectorMode::Auto,
+                emit_clif: false,
+            },
+        )
+        .unwrap_or_else(|e| panic!("{label}: {e}"));
+        for seed in 1..=4 {
+            assert!(
+                compare(m, &scalar, 0.0, seed, &format!("{label} scalar")) > 0
+                    || m.kernels.is_empty()
+            );
+            // Without exp in a vectorised kernel the f64x2 path is exact too; with it, 1e-12.
+            compare(m, &auto, 1e-12, seed, &format!("{label} f64x2"));
+        }
+        eprintln!(
+            "{label}: {} kernels, f64x2 for {:?}",
+            m.kernels.len(),
+            auto.vectorised
+        );
+        compiled += 1;
+    }
+    compiled
+}
+
+#[test]
+fn shipped_mechanisms_agree_with_the_interpreter() {
+    assert!(check_dir("mechanisms", true) >= 5);
+}
+
+#[test]
+fn paper_mechanisms_agree_with_the_interpreter() {
+    assert!(check_dir("models/mechanisms", true) >= 10);
+}
+
+#[test]
+fn test_mechanisms_agree_with_the_interpreter() {
+    assert!(check_dir("tests/data/mod", false) >= 1);
+}
+
+/// The f64x2 path is taken where it should be: a Hodgkin-Huxley-style `state` kernel without TABLE
+/// (pb_naf: rates and cnexp updates, no shared writes) qualifies; `current` kernels (they accumulate
+/// into node rhs/d, which instances share) never do, and `JitOptions::scalar()` turns it off.
+#[test]
+fn state_kernels_are_vectorised_and_current_kernels_are_not() {
+    for file in ["models/mechanisms/pb_naf.mod", "mechanisms/hh.mod"] {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(file);
+        let loaded = load_mechanism(&path, &[]).unwrap_or_else(|_| panic!("{file} does not lower"));
+        let m = &loaded.mechanism;
+        let jit = compile(m, &JitOptions::default()).unwrap();
+        assert!(
+            !jit.vectorised.contains(&KernelKind::Current),
+            "{file}: vectorised {:?}",
+            jit.vectorised
+        );
+        let current = m.kernel(KernelKind::Current).unwrap();
+        assert!(sinew::jit::vector::eligible(m, KernelKind::Current, current).is_err());
+        if file.contains("pb_naf") {
+            let state = m.kernel(KernelKind::State).unwrap();
+            let why = sinew::jit::vector::eligible(m, KernelKind::State, state);
+            assert!(
+                jit.vectorised.contains(&KernelKind::State),
+                "{file}: state kernel: {why:?}"
+            );
+        }
+        let scalar = compile(m, &JitOptions::scalar()).unwrap();
+        assert!(scalar.vectorised.is_empty());
+    }
+}
