@@ -307,7 +307,11 @@ impl ParsedLink {
             }
             if let Some(c) = &d.clamp {
                 let [lo, hi] = *c.get_ref();
-                if !(lo <= hi) {
+                // NaN bounds fail too
+                if lo
+                    .partial_cmp(&hi)
+                    .is_none_or(|o| o == std::cmp::Ordering::Greater)
+                {
                     return self.err_at(
                         c.span(),
                         format!(

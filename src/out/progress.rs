@@ -35,7 +35,7 @@ impl Progress {
     /// Call once per step with the number of steps done.
     #[inline]
     pub fn update(&self, done: u64) {
-        if done % UPDATE_EVERY == 0
+        if done.is_multiple_of(UPDATE_EVERY)
             && let Some(bar) = &self.bar
         {
             bar.set_position(done);
