@@ -1,7 +1,10 @@
 //! Ions against NEURON 9.0.2: a mechanism that writes cai makes eca follow Nernst every step; the
 //! concentration starts from cai0; ion currents are summed and zeroed each step. Expected values
 //! printed by tests/data/neuron/ca_nernst.py (tests/data/neuron/ca_nernst.out) with the .mod files in
-//! tests/data/sim/.
+//! tests/data/sim/ (and their hand-written equivalents in `sim_support`, which test the simulator's ion
+//! handling on its own).
+
+mod sim_support;
 
 use sinew::sim::{Backend, SimOptions, Simulation};
 use std::path::Path;
@@ -59,11 +62,23 @@ const NEURON: [(f64, f64, f64, f64, f64); 7] = [
     ),
 ];
 
-fn check(backend: Backend) {
+#[derive(Clone, Copy, Debug)]
+enum Mechs {
+    Native,
+    Compiled(Backend),
+}
+
+fn check(mechs: Mechs) {
     let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/sim/ca_nernst.toml");
-    let options = SimOptions {
-        backend,
-        ..SimOptions::default()
+    let options = match mechs {
+        Mechs::Native => SimOptions {
+            library: sim_support::library(),
+            ..SimOptions::default()
+        },
+        Mechs::Compiled(backend) => SimOptions {
+            backend,
+            ..SimOptions::default()
+        },
     };
     let mut sim =
         Simulation::from_model_file_with(&file, options).unwrap_or_else(|e| panic!("{e}"));
@@ -75,22 +90,27 @@ fn check(backend: Backend) {
             let got = tr.column(name).unwrap()[i];
             assert!(
                 (got - want).abs() <= tol,
-                "{backend:?} {name}({t}): got {got:e}, NEURON {want:e}"
+                "{mechs:?} {name}({t}): got {got:e}, NEURON {want:e}"
             );
         };
         close("v", v, 1e-6);
-        close("cai", cai, 1e-12);
+        close("cai", cai, 1e-9 * cai.abs()); // printed to 11 significant digits
         close("eca", eca, 1e-6);
-        close("ica", ica, 1e-12);
+        close("ica", ica, 1e-9 * ica.abs());
     }
 }
 
 #[test]
 fn calcium_nernst_every_step_jit() {
-    check(Backend::Jit);
+    check(Mechs::Compiled(Backend::Jit));
 }
 
 #[test]
 fn calcium_nernst_every_step_interp() {
-    check(Backend::Interp);
+    check(Mechs::Compiled(Backend::Interp));
+}
+
+#[test]
+fn calcium_nernst_every_step_native() {
+    check(Mechs::Native);
 }

@@ -504,10 +504,107 @@ fn netstim_run(_: &Native, kind: KernelKind, d: &mut KernelData) {
     }
 }
 
+// ---------------------------------------------------------------------- cadecay, caleak (tests/data/sim)
+pub fn cadecay() -> Native {
+    let mut ir = mechanism(
+        "cadecay",
+        MechanismKind::Density,
+        vec![
+            col("tau", VarClass::Parameter, 20.0),
+            col("depth", VarClass::Parameter, 0.1),
+        ],
+        &[KernelKind::Init, KernelKind::State],
+    );
+    ir.globals.push(Global {
+        name: "cainf".into(),
+        class: VarClass::Parameter,
+        value: 5e-5,
+        unit: None,
+        array_len: 1,
+    });
+    ir.ions = vec![IonUse {
+        ion: "ca".into(),
+        valence: 2.0,
+        reads: vec![IonField::I],
+        writes: vec![IonField::Ci],
+    }];
+    Native {
+        ir,
+        run: cadecay_run,
+        table: Mutex::new(None),
+    }
+}
+fn cadecay_run(_: &Native, kind: KernelKind, d: &mut KernelData) {
+    let cainf = unsafe { *d.globals };
+    for i in 0..d.count as usize {
+        let cai = ion(d, 0, IonField::Ci, i);
+        match kind {
+            KernelKind::Init => unsafe { *cai = cainf },
+            KernelKind::State => unsafe {
+                let (tau, depth) = (get(d, 0, i), get(d, 1, i));
+                let ica = *ion(d, 0, IonField::I, i);
+                // cai' = a + b·cai, integrated by cnexp.
+                let a = -10000.0 * ica / (2.0 * 96485.3 * depth) + cainf / tau;
+                let b = -1.0 / tau;
+                *cai += (1.0 - (d.dt * b).exp()) * (-a / b - *cai);
+            },
+            _ => {}
+        }
+    }
+}
+
+pub fn caleak() -> Native {
+    let mut ir = mechanism(
+        "caleak",
+        MechanismKind::Density,
+        vec![
+            col("gbar", VarClass::Parameter, 1e-4),
+            col("ica", VarClass::IonCurrent, 0.0),
+        ],
+        &[KernelKind::Current],
+    );
+    ir.ions = vec![IonUse {
+        ion: "ca".into(),
+        valence: 2.0,
+        reads: vec![IonField::E],
+        writes: vec![IonField::I],
+    }];
+    Native {
+        ir,
+        run: caleak_run,
+        table: Mutex::new(None),
+    }
+}
+fn caleak_run(_: &Native, kind: KernelKind, d: &mut KernelData) {
+    if kind != KernelKind::Current {
+        return;
+    }
+    for i in 0..d.count as usize {
+        let eca = unsafe { *ion(d, 0, IonField::E, i) };
+        let gbar = get(d, 0, i);
+        let vv = v(d, i);
+        let (i1, i0) = (gbar * (vv + 0.001 - eca), gbar * (vv - eca));
+        set(d, 1, i, i0);
+        unsafe {
+            *ion(d, 0, IonField::Didv, i) += (i1 - i0) / 0.001;
+            *ion(d, 0, IonField::I, i) += i0;
+        }
+        accumulate(d, i, i0, (i1 - i0) / 0.001, false, false);
+    }
+}
+
 /// All of the above.
 pub fn library() -> Library {
     let mut lib = Library::new();
-    for m in [pas(), hh(), iclamp(), expsyn(), netstim()] {
+    for m in [
+        pas(),
+        hh(),
+        iclamp(),
+        expsyn(),
+        netstim(),
+        cadecay(),
+        caleak(),
+    ] {
         lib.insert(Box::new(m));
     }
     lib
