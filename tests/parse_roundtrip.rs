@@ -448,3 +448,47 @@ fn comments_top_level_local_strings_and_line_endings() {
         .unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(module.items.len(), 4);
 }
+
+/// nocmodl from the project's Python venv (NEURON 9.0.2), if it is installed.
+fn nocmodl() -> Option<(PathBuf, PathBuf)> {
+    let home = root().join(".venv/lib/python3.11/site-packages/neuron/.data");
+    let bin = home.join("bin/nocmodl");
+    bin.is_file().then_some((bin, home))
+}
+
+/// The printer writes NMODL that NEURON's own translator accepts (skipped when nocmodl is absent).
+#[test]
+fn printed_files_are_accepted_by_nocmodl() {
+    let Some((bin, home)) = nocmodl() else {
+        eprintln!("nocmodl not found; skipping");
+        return;
+    };
+    let dir = tempfile::tempdir().expect("temp dir");
+    let inc = root().join("tests/data/mod/inc");
+    std::fs::create_dir(dir.path().join("inc")).expect("inc dir");
+    for e in std::fs::read_dir(&inc).expect("inc files").flatten() {
+        std::fs::copy(e.path(), dir.path().join("inc").join(e.file_name())).expect("copy");
+    }
+    let mut failures = Vec::new();
+    for path in all_mod_files() {
+        let module = parse_file(&path).unwrap_or_else(|e| panic!("{e}"));
+        let name = path.file_name().expect("file name");
+        let out = dir.path().join(name);
+        std::fs::write(&out, print(&module)).expect("write");
+        let result = Command::new(&bin)
+            .arg(name)
+            .current_dir(dir.path())
+            .env("NRNHOME", &home)
+            .output()
+            .expect("run nocmodl");
+        if !result.status.success() {
+            failures.push(format!(
+                "{}: {}{}",
+                path.display(),
+                String::from_utf8_lossy(&result.stdout),
+                String::from_utf8_lossy(&result.stderr)
+            ));
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}

@@ -509,7 +509,19 @@ impl Ctx<'_> {
             }),
             Rule::unit_const => Some(UnitDef::Constant {
                 name: self.ident(k.first()?),
-                value: self.unit(k.get(1)?),
+                value: {
+                    let v = k.get(1)?;
+                    if v.as_rule() == Rule::unit {
+                        self.unit(v)
+                    } else {
+                        // A plain number stands for the unit `(number)`, which means the same.
+                        let n = self.signed_number(v);
+                        Unit {
+                            text: n.text,
+                            span: n.span,
+                        }
+                    }
+                },
                 unit: self.unit(k.get(2)?),
                 span,
             }),

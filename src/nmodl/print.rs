@@ -212,17 +212,17 @@ impl Printer {
             if let Some(v) = &d.value {
                 let _ = write!(s, " = {}", v.text);
             }
-            if let Some(u) = &d.unit {
-                let _ = write!(s, " {}", unit_text(u));
-            }
-            if let Some((lo, hi)) = &d.limits {
-                let _ = write!(s, " <{}, {}>", lo.text, hi.text);
-            }
             if let Some((lo, hi)) = &d.from_to {
                 let _ = write!(s, " FROM {} TO {}", lo.text, hi.text);
             }
             if let Some(st) = &d.start {
                 let _ = write!(s, " START {}", st.text);
+            }
+            if let Some(u) = &d.unit {
+                let _ = write!(s, " {}", unit_text(u));
+            }
+            if let Some((lo, hi)) = &d.limits {
+                let _ = write!(s, " <{}, {}>", lo.text, hi.text);
             }
             if let Some(tol) = &d.abstol {
                 let _ = write!(s, " <{}>", tol.text);
