@@ -1412,7 +1412,7 @@ fn trim_span(sources: &SourceMap, span: Span) -> Span {
 }
 
 fn array_size(v: f64) -> usize {
-    if v.is_finite() && v >= 0.0 && v < 1e9 {
+    if (0.0..1e9).contains(&v) {
         v as usize
     } else {
         0

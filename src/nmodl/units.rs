@@ -39,6 +39,7 @@ pub struct UnitValue {
     pub dims: [i8; NDIMS],
 }
 
+#[allow(clippy::should_implement_trait)]
 impl UnitValue {
     /// A pure number.
     pub const fn number(factor: f64) -> UnitValue {

@@ -785,31 +785,22 @@ impl<'c, 'a> BodyWalker<'c, 'a> {
         if self.no_array_check {
             return;
         }
+        let key = format!("{}:{}", id.name, id.span.start);
         match (array, indexed) {
-            (Some(_), false) => {
-                if self
-                    .reported
-                    .insert(format!("ni:{}:{}", id.name, id.span.start))
-                {
-                    self.cx.emit(
-                        Diagnostic::error(
-                            "array-index",
-                            format!("`{}` is an array and needs an index", id.name),
-                        )
-                        .with_label(id.span, "write `name[i]`"),
-                    );
-                }
+            (Some(_), false) if self.reported.insert(format!("ni:{key}")) => {
+                self.cx.emit(
+                    Diagnostic::error(
+                        "array-index",
+                        format!("`{}` is an array and needs an index", id.name),
+                    )
+                    .with_label(id.span, "write `name[i]`"),
+                );
             }
-            (None, true) => {
-                if self
-                    .reported
-                    .insert(format!("na:{}:{}", id.name, id.span.start))
-                {
-                    self.cx.emit(
-                        Diagnostic::error("array-index", format!("`{}` is not an array", id.name))
-                            .with_label(id.span, "indexed here but declared without a size"),
-                    );
-                }
+            (None, true) if self.reported.insert(format!("na:{key}")) => {
+                self.cx.emit(
+                    Diagnostic::error("array-index", format!("`{}` is not an array", id.name))
+                        .with_label(id.span, "indexed here but declared without a size"),
+                );
             }
             _ => {}
         }
@@ -1137,12 +1128,9 @@ fn plural(n: usize) -> &'static str {
 
 /// `ena` → `na`, `cai` → `ca`, … for the ions NEURON knows by default.
 fn looks_like_ion_var(name: &str) -> Option<&'static str> {
-    for ion in ["na", "k", "ca"] {
-        if ion_var_kind(ion, name).is_some_and(|k| k != IonVarKind::Current) {
-            return Some(ion);
-        }
-    }
-    None
+    ["na", "k", "ca"]
+        .into_iter()
+        .find(|ion| ion_var_kind(ion, name).is_some_and(|k| k != IonVarKind::Current))
 }
 
 use super::super::diag::Severity;
