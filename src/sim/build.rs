@@ -328,6 +328,7 @@ impl Simulation {
                     pointers: vec![Vec::new(); nptr],
                     labels: Vec::new(),
                     scratch_args: scratch,
+                    abi: Default::default(),
                 }
             })
             .collect();

@@ -125,6 +125,17 @@ pub struct MechSet {
     pub labels: Vec<String>,
     /// NET_RECEIVE arguments for self-events sent without a NetCon.
     pub scratch_args: Vec<f64>,
+    /// The pointer tables `KernelData` points into, refilled for each kernel call.
+    pub(crate) abi: AbiTables,
+}
+
+/// Buffers for the per-call pointer tables of [`crate::mech::KernelData`].
+#[derive(Default)]
+pub(crate) struct AbiTables {
+    pub columns: Vec<*mut f64>,
+    pub ion_index: Vec<*const u32>,
+    pub ion_fields: Vec<*mut f64>,
+    pub pointers: Vec<*const *mut f64>,
 }
 
 impl MechSet {

@@ -4,7 +4,7 @@
 use super::events::{Detector, EventQueue, NetCon, Source, Stream, Target};
 use super::ions::Ion;
 use super::{MechSet, SimError, Simulation, SpikeRecord};
-use crate::mech::ir::{FailCode, ION_FIELDS, KernelKind, MechanismKind, VarClass};
+use crate::mech::ir::{FailCode, KernelKind, MechanismKind, VarClass};
 use crate::mech::runtime::RuntimeRef;
 use crate::mech::{KernelData, Runtime};
 use std::collections::HashMap;
@@ -177,20 +177,27 @@ fn run_kernel(
     if set.count == 0 || !set.exe.has(call.kind) {
         return Ok(());
     }
-    let mut column_ptrs: Vec<*mut f64> = set.columns.iter_mut().map(|c| c.as_mut_ptr()).collect();
-    let ion_index_ptrs: Vec<*const u32> = set.ion_index.iter().map(|v| v.as_ptr()).collect();
-    let mut ion_field_ptrs: Vec<*mut f64> = Vec::with_capacity(set.ion_of_slot.len() * ION_FIELDS);
+    // The pointer tables are refilled on every call (no allocation: the buffers keep their
+    // capacity), so they are always derived after any safe access to the storage.
+    let has_nodes = set.kind() != MechanismKind::ArtificialCell;
+    let abi = &mut set.abi;
+    abi.columns.clear();
+    abi.columns
+        .extend(set.columns.iter_mut().map(|c| c.as_mut_ptr()));
+    abi.ion_index.clear();
+    abi.ion_index
+        .extend(set.ion_index.iter().map(|v| v.as_ptr()));
+    abi.ion_fields.clear();
     for &ion in &set.ion_of_slot {
-        for f in ions[ion as usize].fields.iter_mut() {
-            ion_field_ptrs.push(f.as_mut_ptr());
-        }
+        abi.ion_fields
+            .extend(ions[ion as usize].fields.iter_mut().map(|f| f.as_mut_ptr()));
     }
-    let pointer_ptrs: Vec<*const *mut f64> = set.pointers.iter().map(|v| v.as_ptr()).collect();
+    abi.pointers.clear();
+    abi.pointers.extend(set.pointers.iter().map(|v| v.as_ptr()));
     let net_args = match call.netcon {
         Some(nc) => netcon_args[nc as usize].as_mut_ptr(),
         None => set.scratch_args.as_mut_ptr(),
     };
-    let has_nodes = set.kind() != MechanismKind::ArtificialCell;
     let mut calls = Calls {
         mech: m,
         events,
@@ -205,7 +212,7 @@ fn run_kernel(
     let mut data = KernelData {
         count: set.count as u64,
         instance: call.instance,
-        columns: column_ptrs.as_mut_ptr() as *const *mut f64,
+        columns: abi.columns.as_ptr(),
         globals: set.globals.as_mut_ptr(),
         node_index: if has_nodes {
             set.node_index.as_ptr()
@@ -217,9 +224,9 @@ fn run_kernel(
         node_d: cable.d.as_mut_ptr(),
         node_area: cable.area.as_ptr(),
         node_diam: cable.diam.as_ptr(),
-        ion_index: ion_index_ptrs.as_ptr(),
-        ion_fields: ion_field_ptrs.as_ptr(),
-        pointers: pointer_ptrs.as_ptr(),
+        ion_index: abi.ion_index.as_ptr(),
+        ion_fields: abi.ion_fields.as_ptr(),
+        pointers: abi.pointers.as_ptr(),
         net_args,
         t: call.t,
         dt: call.dt,
