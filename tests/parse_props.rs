@@ -222,12 +222,21 @@ fn long_expressions_that_fit_parse_and_round_trip() {
 
 #[test]
 fn long_else_if_chains_finish() {
-    for n in [50, 5_000] {
+    for n in [50, 300, 5_000] {
         let mut body = String::from("if (x < 0) { x = 0 }");
         for i in 0..n {
             body.push_str(&format!(" else if (x < {i}) {{ x = {i} }}"));
         }
         body.push_str(" else { x = 1 }");
+        if n <= 300 {
+            // Real files have chains this long (70+ branches): they must parse.
+            let mut sources = SourceMap::new();
+            let file = sources.add("chain.mod", wrap(&body));
+            assert!(
+                parse(&mut sources, file, &ParseOptions::default()).is_ok(),
+                "chain of {n}"
+            );
+        }
         check(&wrap(&body));
     }
 }

@@ -39,6 +39,8 @@ const MAX_NESTING: usize = 100;
 const MAX_EXPR_DEPTH: usize = 400;
 /// Statement blocks (and `else if` chains) may nest this deep.
 const MAX_BLOCK_DEPTH: usize = 100;
+/// `if … else if …` chains may be this long (real files have chains of 70 and more).
+const MAX_ELSE_CHAIN: usize = 1000;
 /// INCLUDEs may nest this deep.
 const MAX_INCLUDE_DEPTH: usize = 32;
 
@@ -752,31 +754,49 @@ impl Ctx<'_> {
                 }
             }
             Rule::if_stmt => {
-                let cond = self.expr(k.first()?);
-                let then = self.block(k.get(1)?);
-                let otherwise = match k.get(2) {
-                    Some(e) => {
-                        let inner = kids(e).into_iter().next()?;
-                        if inner.as_rule() == Rule::if_stmt {
-                            let ispan = self.span(&inner);
-                            self.block_depth += 1;
-                            let nested = if self.block_depth > MAX_BLOCK_DEPTH {
-                                self.error(ispan, "`else if` chain too long", "too deeply nested");
-                                None
-                            } else {
-                                self.stmt(&inner)
-                            };
-                            self.block_depth -= 1;
-                            Some(Block {
-                                stmts: nested.into_iter().collect(),
-                                span: ispan,
-                            })
-                        } else {
-                            Some(self.block(&inner))
-                        }
+                // `if … else if … else if … else …` is built without recursion: collect the arms, then
+                // nest them from the last one outwards.
+                let mut arms: Vec<(Expr, Block, Span)> = Vec::new();
+                let mut cur = p.clone();
+                let mut last_else = None;
+                loop {
+                    let ck = kids(&cur);
+                    let cond = self.expr(ck.first()?);
+                    let then = self.block(ck.get(1)?);
+                    arms.push((cond, then, self.span(&cur)));
+                    let Some(e) = ck.get(2) else { break };
+                    let inner = kids(e).into_iter().next()?;
+                    if inner.as_rule() != Rule::if_stmt {
+                        last_else = Some(self.block(&inner));
+                        break;
                     }
-                    None => None,
-                };
+                    if arms.len() >= MAX_ELSE_CHAIN {
+                        let ispan = self.span(&inner);
+                        self.error(
+                            ispan,
+                            format!("`else if` chain longer than {MAX_ELSE_CHAIN}"),
+                            "too long",
+                        );
+                        break;
+                    }
+                    cur = inner;
+                }
+                let mut otherwise = last_else;
+                let (cond, then, _) = arms.remove(0);
+                while let Some((c, t, sp)) = arms.pop() {
+                    let stmt = Stmt {
+                        kind: StmtKind::If {
+                            cond: c,
+                            then: t,
+                            otherwise,
+                        },
+                        span: sp,
+                    };
+                    otherwise = Some(Block {
+                        stmts: vec![stmt],
+                        span: sp,
+                    });
+                }
                 StmtKind::If {
                     cond,
                     then,
@@ -1759,6 +1779,12 @@ fn describe_expected(rules: &[Rule], literals: &[String]) -> String {
     }
     if has(&out, "a statement") {
         out.retain(|o| o != "a name" && o != "`~`" && o != "`{`");
+    }
+    if has(&out, "a unit in parentheses such as (mV)") || has(&out, "`(` and the argument list") {
+        out.retain(|o| o != "`(`");
+    }
+    if has(&out, "an operator") || has(&out, "`<lo, hi>` limits") {
+        out.retain(|o| o != "`<`" && o != "`>`");
     }
     if has(&out, "an operator") {
         out.retain(|o| o != "a unit in parentheses such as (mV)" && o != "`[index]`" && o != "`(`");
