@@ -10,6 +10,9 @@ use crate::mech::{KernelData, Runtime};
 use std::collections::HashMap;
 use std::time::Instant;
 
+/// How much later than the step's t a threshold crossing is dated (ms), as in NEURON.
+pub const THRESHOLD_EPS: f64 = 1e-10;
+
 /// Events, NetCons, threshold detectors, random streams and spike records.
 #[derive(Debug, Default)]
 pub struct EventState {
@@ -429,7 +432,9 @@ impl Simulation {
         for k in 0..self.events.detectors.len() {
             let v = self.cable.v[self.events.detectors[k].node as usize];
             if self.events.detectors[k].check(v) {
-                self.events.detector_spike(k, t);
+                // NEURON dates a threshold crossing 1e-10 ms after the step's t (its `teps`), so the
+                // spike is ordered after everything delivered at t (tests/data/neuron/two_cells.out).
+                self.events.detector_spike(k, t + THRESHOLD_EPS);
             }
         }
         self.all(KernelKind::Watch, t)
