@@ -28,8 +28,17 @@ fn mod_files(dir: &str) -> Vec<PathBuf> {
 fn compare(m: &Mechanism, jit: &dyn Executable, rel: f64, seed: u64, label: &str) -> usize {
     let interp = Interpreted::new(m.clone());
     let mut rng = Rng::new(seed);
-    let count = 7; // odd: the f64x2 loop leaves a scalar tail
+    // Odd counts leave the f64x2 loop a scalar tail; even seeds switch TABLEs off (usetable_* = 0),
+    // so both the table look-up and the formulas are compared.
+    let count = if seed % 2 == 1 { 7 } else { 8 };
     let mut a = Instances::random(m, count, &mut rng);
+    if seed % 2 == 0 {
+        for (g, x) in m.globals.iter().zip(a.globals.iter_mut()) {
+            if g.name.starts_with("usetable_") {
+                *x = 0.0;
+            }
+        }
+    }
     let mut b = a.clone();
     let mut compared = 0;
     for (kind, _) in &m.kernels {
@@ -129,9 +138,10 @@ fn test_mechanisms_agree_with_the_interpreter() {
     assert!(check_dir("tests/data/mod", false) >= 1);
 }
 
-/// The f64x2 path is taken where it should be: a Hodgkin-Huxley-style `state` kernel without TABLE
-/// (pb_naf: rates and cnexp updates, no shared writes) qualifies; `current` kernels (they accumulate
-/// into node rhs/d, which instances share) never do, and `JitOptions::scalar()` turns it off.
+/// The f64x2 path is taken where it should be: Hodgkin-Huxley-style `state` kernels qualify (pb_naf:
+/// rates and cnexp updates; hh: the same with its GLOBAL rates kept per lane and the TABLE look-up
+/// guarded by the table being up to date); `current` kernels (they accumulate into node rhs/d, which
+/// instances share) never do, and `JitOptions::scalar()` turns it off.
 #[test]
 fn state_kernels_are_vectorised_and_current_kernels_are_not() {
     for file in ["models/mechanisms/pb_naf.mod", "mechanisms/hh.mod"] {
@@ -146,7 +156,7 @@ fn state_kernels_are_vectorised_and_current_kernels_are_not() {
         );
         let current = m.kernel(KernelKind::Current).unwrap();
         assert!(sinew::jit::vector::eligible(m, KernelKind::Current, current).is_err());
-        if file.contains("pb_naf") {
+        {
             let state = m.kernel(KernelKind::State).unwrap();
             let why = sinew::jit::vector::eligible(m, KernelKind::State, state);
             assert!(

@@ -1105,12 +1105,13 @@ pub fn build_kernel(
         b.seal_all_blocks();
         return Ok(());
     }
+    let plan = if vector {
+        Some(super::vector::plan(sh.mech, kind, k).map_err(|e| sh.err(e))?)
+    } else {
+        None
+    };
     let count = b.ins().load(types::I64, ro(), data, off::COUNT);
     let zero = b.ins().iconst(types::I64, 0);
-    let mut start = zero;
-    if vector {
-        start = super::vector::build_vector_loop(sh, b, k, n, data, count, &bases, has_fma)?;
-    }
     let locals = zeroed_locals(b, n, types::F64);
     let (header, body, next, exit) = (
         b.create_block(),
@@ -1118,11 +1119,23 @@ pub fn build_kernel(
         b.create_block(),
         b.create_block(),
     );
+    // With a vector plan, each step first tries a pair of instances as f64x2 (`pick`).
+    let pick = if plan.is_some() {
+        b.create_block()
+    } else {
+        body
+    };
     let i = b.append_block_param(header, types::I64);
-    b.ins().jump(header, &[BlockArg::Value(start)]);
+    b.ins().jump(header, &[BlockArg::Value(zero)]);
     b.switch_to_block(header);
     let more = b.ins().icmp(IntCC::SignedLessThan, i, count);
-    b.ins().brif(more, body, &[], exit, &[]);
+    b.ins().brif(more, pick, &[], exit, &[]);
+    if let Some(plan) = &plan {
+        b.switch_to_block(pick);
+        super::vector::build_pair_step(
+            sh, b, k, plan, n, data, count, i, &bases, has_fma, body, header,
+        )?;
+    }
     b.switch_to_block(body);
     rezero_locals(b, &locals, types::F64);
     let mut s = Scalar {

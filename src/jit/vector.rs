@@ -1,22 +1,31 @@
 //! The f64x2 path: two instances per iteration, for kernels whose lanes cannot interfere.
 //!
-//! A kernel qualifies when it makes no runtime calls, has no loops or solves, writes only its own
-//! locals and columns (never globals, node or ion arrays, which two instances can share), and indexes
-//! arrays only by constants. `if`/`Select` are if-converted (both sides computed, results blended by
-//! a lane mask), FUNCTION calls are inlined (non-recursive ones whose only `return` is the last
-//! statement), libm calls other than `exp` run per lane, and `exp` uses [`super::math::vector_exp`].
-//! Everything except `exp` is therefore bit-identical to the scalar path.
+//! A kernel qualifies ([`plan`]) when it makes no runtime calls, has no loops or solves, and writes
+//! only its locals, its columns and globals it writes before reading on every path (hh's `minf`…:
+//! each lane keeps a private copy and the second lane's value is stored back, as sequential execution
+//! would leave it). Node and ion arrays, which instances can share, are only read (gathered).
+//! `if`/`Select` on lane-varying conditions are if-converted (both sides computed, results blended by
+//! a lane mask); `if`s on lane-uniform conditions (globals the loop does not write, t, dt, celsius)
+//! become real branches, or, when one branch cannot be vectorised (hh's table construction), a guard
+//! checked before each pair that sends the pair through the scalar code instead. FUNCTION calls are
+//! inlined (non-recursive ones whose only `return` is the last statement); array reads with varying
+//! indices are gathered lane by lane with the scalar path's bounds check (a failing lane records
+//! `IndexOutOfRange` for its instance; with both lanes failing, lane 0's report comes first even if
+//! sequential code would have reported something else in between). libm calls other than `exp` run
+//! per lane and `exp` uses [`super::math::vector_exp`], so everything but `exp` is bit-identical to
+//! the scalar path.
 
 use super::JitError;
 use super::codegen::{Bases, Op, Shared, mem, rezero_locals, ro, zeroed_locals};
 use super::module::{fold_math, libm_symbol, math_arity};
 use crate::mech::ir::{
-    BinaryOp, Expr, Function as IrFunction, Kernel, KernelKind, MathFn, Mechanism, Place, Stmt,
-    UnaryOp,
+    BinaryOp, Expr, FailCode, Function as IrFunction, Kernel, KernelKind, MathFn, Mechanism, Place,
+    Stmt, UnaryOp,
 };
 use cranelift_codegen::ir::condcodes::{FloatCC, IntCC};
 use cranelift_codegen::ir::{BlockArg, Endianness, InstBuilder, MemFlagsData, Value, types};
 use cranelift_frontend::{FunctionBuilder, Variable};
+use std::collections::{BTreeSet, HashMap};
 
 /// Evaluates an expression made only of constants (what array indices must be on this path).
 pub fn const_eval(e: &Expr) -> Option<f64> {
@@ -43,40 +52,175 @@ fn const_index(index: &Expr, len: u32) -> Option<u32> {
     (0..len as i64).contains(&k).then_some(k as u32)
 }
 
+/// How the f64x2 loop treats an `if` whose condition is the same for both lanes (it reads only
+/// constants, t, dt, celsius and globals the vector code never writes).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Decision {
+    /// Both branches qualify: a real branch on lane 0's condition.
+    Branch,
+    /// Only this branch qualifies: the loop checks the condition before each pair (a guard) and
+    /// runs the pair through the scalar code when it has the other value.
+    Assume(bool),
+}
+
+/// What the f64x2 loop of a kernel needs to know beyond the IR.
+#[derive(Clone, Debug, Default)]
+pub struct Plan {
+    /// Lane-uniform `if`s, keyed by the statement's address in the IR.
+    pub decisions: HashMap<usize, Decision>,
+    /// Conditions checked before each pair, with the value they must have.
+    pub guards: Vec<(Expr, bool)>,
+    /// Globals the kernel writes (hh's `minf`, …): each lane keeps its own copy during the pair and
+    /// the second lane's value is written back, as if the two instances had run one after the other.
+    pub private: Vec<u32>,
+}
+
 /// Why a kernel cannot take the f64x2 path, or `Ok` when it can.
 pub fn eligible(mech: &Mechanism, kind: KernelKind, k: &Kernel) -> Result<(), String> {
+    plan(mech, kind, k).map(|_| ())
+}
+
+/// Plans the f64x2 loop of a kernel, or says why it cannot have one.
+pub fn plan(mech: &Mechanism, kind: KernelKind, k: &Kernel) -> Result<Plan, String> {
     if super::codegen::single_instance(kind) {
         return Err("runs for one instance".into());
     }
     let mut check = Check {
         mech,
         stack: Vec::new(),
+        st: State::default(),
+        plan: Plan::default(),
     };
-    check.stmts(&k.body, false)
+    check.stmts(&k.body, false)?;
+    let st = check.st;
+    // A private global must be written before it is read on every path (so no lane sees the other
+    // lane's value, which sequential execution would show it), and be written on every path (so
+    // the second lane's copy is the value the sequential loop leaves behind).
+    for (g, definite) in &st.reads {
+        if st.written.contains(g) && !definite {
+            return Err(format!(
+                "reads global {} before writing it",
+                mech.globals[*g as usize].name
+            ));
+        }
+    }
+    for g in &st.written {
+        if !st.definite.contains(g) {
+            return Err(format!(
+                "writes global {} on some paths only",
+                mech.globals[*g as usize].name
+            ));
+        }
+        if st.uniform_reads.contains(g) {
+            return Err(format!(
+                "branches on global {}, which it writes",
+                mech.globals[*g as usize].name
+            ));
+        }
+    }
+    let mut plan = check.plan;
+    plan.private = st.written.into_iter().collect();
+    Ok(plan)
+}
+
+/// The part of the analysis that depends on the path taken.
+#[derive(Clone, Default)]
+struct State {
+    /// Globals written by code the f64x2 loop runs.
+    written: BTreeSet<u32>,
+    /// Globals written on every path so far.
+    definite: BTreeSet<u32>,
+    /// Every global read, and whether it was certainly written before.
+    reads: Vec<(u32, bool)>,
+    /// Globals lane-uniform conditions read.
+    uniform_reads: BTreeSet<u32>,
 }
 
 struct Check<'m> {
     mech: &'m Mechanism,
     /// Functions being inlined (to refuse recursion).
     stack: Vec<u32>,
+    st: State,
+    plan: Plan,
+}
+
+/// Whether an expression is the same for both lanes; collects the globals it reads.
+fn uniform(e: &Expr, globals: &mut BTreeSet<u32>) -> bool {
+    match e {
+        Expr::Const(_) => true,
+        Expr::Load(Place::Time | Place::Dt | Place::Celsius) => true,
+        Expr::Load(Place::Global(g)) => {
+            globals.insert(*g);
+            true
+        }
+        Expr::Unary(_, a) => uniform(a, globals),
+        Expr::Binary(_, a, b) => uniform(a, globals) && uniform(b, globals),
+        Expr::Math(_, args) => args.iter().all(|a| uniform(a, globals)),
+        _ => false,
+    }
 }
 
 impl Check<'_> {
+    /// Analyses a branch on a copy of the state; returns the branch's outcome and end state.
+    fn branch(&mut self, body: &[Stmt]) -> (Result<(), String>, State, Plan) {
+        let saved_st = self.st.clone();
+        let saved_plan = self.plan.clone();
+        let r = self.stmts(body, false);
+        let st = std::mem::replace(&mut self.st, saved_st);
+        let plan = std::mem::replace(&mut self.plan, saved_plan);
+        (r, st, plan)
+    }
+
+    fn join(&mut self, a: State, b: State) {
+        self.st.written = a.written.union(&b.written).copied().collect();
+        self.st.definite = a.definite.intersection(&b.definite).copied().collect();
+        self.st.reads = a.reads;
+        self.st.reads.extend(b.reads);
+        self.st.uniform_reads = a.uniform_reads.union(&b.uniform_reads).copied().collect();
+    }
+
     fn stmts(&mut self, body: &[Stmt], in_function: bool) -> Result<(), String> {
         for (n, s) in body.iter().enumerate() {
             match s {
                 Stmt::Assign(p, e) => {
-                    self.store(p)?;
                     self.expr(e)?;
+                    self.store(p)?;
                 }
                 Stmt::If {
                     cond,
                     then,
                     otherwise,
                 } => {
+                    let mut globals = BTreeSet::new();
+                    let is_uniform = uniform(cond, &mut globals);
                     self.expr(cond)?;
-                    self.stmts(then, false)?;
-                    self.stmts(otherwise, false)?;
+                    let (rt, st_t, plan_t) = self.branch(then);
+                    let (re, st_e, plan_e) = self.branch(otherwise);
+                    let key = s as *const Stmt as usize;
+                    match (rt, re) {
+                        (Ok(()), Ok(())) => {
+                            merge_plans(&mut self.plan, plan_t, plan_e);
+                            self.join(st_t, st_e);
+                            if is_uniform {
+                                self.plan.decisions.insert(key, Decision::Branch);
+                                self.st.uniform_reads.extend(globals);
+                            }
+                        }
+                        (rt, re) if is_uniform && (rt.is_ok() || re.is_ok()) => {
+                            let take_then = rt.is_ok();
+                            let (st, plan) = if take_then {
+                                (st_t, plan_t)
+                            } else {
+                                (st_e, plan_e)
+                            };
+                            self.plan = plan;
+                            self.st = st;
+                            self.plan.decisions.insert(key, Decision::Assume(take_then));
+                            self.plan.guards.push((cond.clone(), take_then));
+                            self.st.uniform_reads.extend(globals);
+                        }
+                        (Err(e), _) | (_, Err(e)) => return Err(e),
+                    }
                 }
                 Stmt::Eval(e) => self.expr(e)?,
                 Stmt::While { .. } => return Err("has a while loop".into()),
@@ -92,28 +236,59 @@ impl Check<'_> {
         match p {
             Place::Local(_) | Place::Column(_) => Ok(()),
             Place::ColumnIndexed { index, len, .. } if const_index(index, *len).is_some() => Ok(()),
+            Place::Global(g) => {
+                self.st.written.insert(*g);
+                self.st.definite.insert(*g);
+                Ok(())
+            }
+            Place::GlobalIndexed { base, index, len } if const_index(index, *len).is_some() => {
+                let g = base + const_index(index, *len).unwrap();
+                self.st.written.insert(g);
+                self.st.definite.insert(g);
+                Ok(())
+            }
             _ => Err(format!(
                 "writes {p:?}, which instances may share or which needs a checked index"
             )),
         }
     }
 
+    fn read_global(&mut self, g: u32) {
+        let definite = self.st.definite.contains(&g);
+        self.st.reads.push((g, definite));
+    }
+
     fn load(&mut self, p: &Place) -> Result<(), String> {
         match p {
             Place::Local(_)
             | Place::Column(_)
-            | Place::Global(_)
             | Place::Node(_)
             | Place::Ion { .. }
             | Place::Pointer(_)
             | Place::Time
             | Place::Dt
             | Place::Celsius => Ok(()),
-            Place::ColumnIndexed { index, len, .. } | Place::GlobalIndexed { index, len, .. }
-                if const_index(index, *len).is_some() =>
-            {
+            Place::Global(g) => {
+                self.read_global(*g);
                 Ok(())
             }
+            Place::ColumnIndexed { index, len, .. } => match const_index(index, *len) {
+                Some(_) => Ok(()),
+                None => self.expr(index),
+            },
+            Place::GlobalIndexed { base, index, len } => match const_index(index, *len) {
+                Some(k) => {
+                    self.read_global(base + k);
+                    Ok(())
+                }
+                None => {
+                    // A lane-varying index may reach any element: none of them may be private.
+                    for g in *base..base + len {
+                        self.st.reads.push((g, false));
+                    }
+                    self.expr(index)
+                }
+            },
             _ => Err(format!("reads {p:?}")),
         }
     }
@@ -135,8 +310,13 @@ impl Check<'_> {
             }
             Expr::Select(c, a, b) => {
                 self.expr(c)?;
+                // Both sides run (if-converted); writes inside them are not certain.
+                let saved = self.st.definite.clone();
                 self.expr(a)?;
-                self.expr(b)
+                self.st.definite = saved.clone();
+                self.expr(b)?;
+                self.st.definite = saved;
+                Ok(())
             }
             Expr::Runtime(f, _) => Err(format!("calls the runtime ({f:?})")),
             Expr::Call(fid, args) => {
@@ -161,6 +341,18 @@ impl Check<'_> {
     }
 }
 
+fn merge_plans(into: &mut Plan, a: Plan, b: Plan) {
+    // Both branch plans started from `into`; keep everything either added.
+    for p in [a, b] {
+        into.decisions.extend(p.decisions);
+        for g in p.guards {
+            if !into.guards.contains(&g) {
+                into.guards.push(g);
+            }
+        }
+    }
+}
+
 fn lanes_le() -> MemFlagsData {
     MemFlagsData::new().with_endianness(Endianness::Little)
 }
@@ -179,32 +371,33 @@ struct Vector<'s, 'a, 'b> {
     bases: &'s Bases,
     locals: Vec<Variable>,
     fma: bool,
+    plan: &'s Plan,
+    /// The lanes' copies of the private globals.
+    private: HashMap<u32, Variable>,
 }
 
-/// Builds the pairwise loop; returns the first instance the scalar loop still has to run.
+/// Emits one step of the kernel loop for instance `i`: when a pair fits and the plan's guards hold,
+/// instances i and i+1 run as f64x2 and the loop continues at i+2; otherwise control goes to
+/// `scalar_body`, which runs instance i alone.
 #[allow(clippy::too_many_arguments)]
-pub fn build_vector_loop(
+pub fn build_pair_step(
     sh: &mut Shared,
     b: &mut FunctionBuilder,
     k: &Kernel,
+    plan: &Plan,
     n_locals: usize,
     data: Value,
     count: Value,
+    i: Value,
     bases: &Bases,
     fma: bool,
-) -> Result<Value, JitError> {
+    scalar_body: cranelift_codegen::ir::Block,
+    header: cranelift_codegen::ir::Block,
+) -> Result<(), JitError> {
     let locals = zeroed_locals(b, n_locals, types::F64X2);
-    let (header, body, exit) = (b.create_block(), b.create_block(), b.create_block());
-    let i = b.append_block_param(header, types::I64);
-    let rest = b.append_block_param(exit, types::I64);
-    let zero = b.ins().iconst(types::I64, 0);
-    b.ins().jump(header, &[BlockArg::Value(zero)]);
-    b.switch_to_block(header);
     let i2 = b.ins().iadd_imm_s(i, 2);
-    let pair = b.ins().icmp(IntCC::SignedLessThanOrEqual, i2, count);
-    b.ins().brif(pair, body, &[], exit, &[BlockArg::Value(i)]);
-    b.switch_to_block(body);
-    rezero_locals(b, &locals, types::F64X2);
+    let mut ok = b.ins().icmp(IntCC::SignedLessThanOrEqual, i2, count);
+    let body = b.create_block();
     let mut v = Vector {
         sh,
         b,
@@ -213,11 +406,41 @@ pub fn build_vector_loop(
         bases,
         locals,
         fma,
+        plan,
+        private: HashMap::new(),
     };
+    for (cond, want) in &plan.guards {
+        let c = v.expr(cond, None)?;
+        let c = v.val(c);
+        let c0 = v.b.ins().extractlane(c, 0);
+        let zero = v.b.ins().f64const(0.0);
+        let cc = if *want {
+            FloatCC::NotEqual
+        } else {
+            FloatCC::Equal
+        };
+        let holds = v.b.ins().fcmp(cc, c0, zero);
+        ok = v.b.ins().band(ok, holds);
+    }
+    v.b.ins().brif(ok, body, &[], scalar_body, &[]);
+    v.b.switch_to_block(body);
+    rezero_locals(v.b, &v.locals, types::F64X2);
+    let globals = v.bases.globals;
+    for &g in &plan.private {
+        let var = v.b.declare_var(types::F64X2);
+        let x = v.load_scalar_splat(globals.unwrap(), g as i32 * 8);
+        v.b.def_var(var, x);
+        v.private.insert(g, var);
+    }
     v.stmts(&k.body, None)?;
-    b.ins().jump(header, &[BlockArg::Value(i2)]);
-    b.switch_to_block(exit);
-    Ok(rest)
+    // The second instance ran last: its private values are what the globals hold afterwards.
+    for &g in &plan.private {
+        let x = v.b.use_var(v.private[&g]);
+        let x1 = v.b.ins().extractlane(x, 1);
+        v.b.ins().store(mem(), x1, globals.unwrap(), g as i32 * 8);
+    }
+    v.b.ins().jump(header, &[BlockArg::Value(i2)]);
+    Ok(())
 }
 
 impl Vector<'_, '_, '_> {
@@ -272,6 +495,35 @@ impl Vector<'_, '_, '_> {
                     then,
                     otherwise,
                 } => {
+                    match self.plan.decisions.get(&(s as *const Stmt as usize)) {
+                        Some(Decision::Assume(take_then)) => {
+                            // The guard checked before the pair: the other branch cannot run.
+                            self.stmts(if *take_then { then } else { otherwise }, mask)?;
+                            continue;
+                        }
+                        Some(Decision::Branch) => {
+                            let c = self.expr(cond, mask)?;
+                            let c = self.val(c);
+                            let c0 = self.b.ins().extractlane(c, 0);
+                            let zero = self.b.ins().f64const(0.0);
+                            let t = self.b.ins().fcmp(FloatCC::NotEqual, c0, zero);
+                            let (tb, eb, merge) = (
+                                self.b.create_block(),
+                                self.b.create_block(),
+                                self.b.create_block(),
+                            );
+                            self.b.ins().brif(t, tb, &[], eb, &[]);
+                            self.b.switch_to_block(tb);
+                            self.stmts(then, mask)?;
+                            self.b.ins().jump(merge, &[]);
+                            self.b.switch_to_block(eb);
+                            self.stmts(otherwise, mask)?;
+                            self.b.ins().jump(merge, &[]);
+                            self.b.switch_to_block(merge);
+                            continue;
+                        }
+                        None => {}
+                    }
                     let c = self.expr(cond, mask)?;
                     if let Op::K(k) = c {
                         self.stmts(if k != 0.0 { then } else { otherwise }, mask)?;
@@ -319,6 +571,25 @@ impl Vector<'_, '_, '_> {
                 self.b.def_var(var, v);
                 return Ok(());
             }
+            Place::Global(_) | Place::GlobalIndexed { .. } => {
+                let g = match p {
+                    Place::Global(g) => *g,
+                    Place::GlobalIndexed { base, len, index } => {
+                        base + const_index(index, *len).unwrap()
+                    }
+                    _ => unreachable!(),
+                };
+                let var = self.private[&g];
+                let v = match mask {
+                    Some(m) => {
+                        let old = self.b.use_var(var);
+                        self.blend(m, v, old)
+                    }
+                    None => v,
+                };
+                self.b.def_var(var, v);
+                return Ok(());
+            }
             Place::Column(c) => *c,
             Place::ColumnIndexed { base, len, index } => base + const_index(index, *len).unwrap(),
             _ => return Err(self.sh.err(format!("f64x2 store to {p:?}"))),
@@ -347,26 +618,117 @@ impl Vector<'_, '_, '_> {
         self.b.ins().insertlane(v, v1, 1)
     }
 
+    /// A load through a lane-varying array index: each active lane's index is checked as the
+    /// scalar code checks it (out of range records `IndexOutOfRange` for that instance and reads
+    /// 0.0); inactive lanes read 0.0 without a check.
+    fn checked_gather(
+        &mut self,
+        x: Value,
+        base: u32,
+        len: u32,
+        column: bool,
+        mask: Option<Value>,
+    ) -> Value {
+        let mut lanes = [None; 2];
+        for (lane, out) in lanes.iter_mut().enumerate() {
+            let xl = self.b.ins().extractlane(x, lane as u8);
+            let (check, good, bad, merge) = (
+                self.b.create_block(),
+                self.b.create_block(),
+                self.b.create_block(),
+                self.b.create_block(),
+            );
+            let result = self.b.append_block_param(merge, types::F64);
+            let zero = self.b.ins().f64const(0.0);
+            match mask {
+                Some(m) => {
+                    let ml = self.b.ins().extractlane(m, lane as u8);
+                    self.b
+                        .ins()
+                        .brif(ml, check, &[], merge, &[BlockArg::Value(zero)]);
+                }
+                None => {
+                    self.b.ins().jump(check, &[]);
+                }
+            }
+            self.b.switch_to_block(check);
+            let k = self.b.ins().fcvt_to_sint_sat(types::I64, xl);
+            let in_len = self
+                .b
+                .ins()
+                .icmp_imm_u(IntCC::UnsignedLessThan, k, len as i64);
+            let not_nan = self.b.ins().fcmp(FloatCC::Ordered, xl, xl);
+            let ok = self.b.ins().band(in_len, not_nan);
+            self.b.ins().brif(ok, good, &[], bad, &[]);
+            self.b.switch_to_block(bad);
+            self.b.set_cold_block(bad);
+            let instance = self.b.ins().iadd_imm_s(self.i, lane as i64);
+            let rt = self
+                .b
+                .ins()
+                .load(self.sh.ptr, ro(), self.data, super::codegen::off::RUNTIME);
+            let code = self
+                .b
+                .ins()
+                .f64const(FailCode::IndexOutOfRange as u32 as f64);
+            self.sh
+                .call1(self.b, "sinew_fail", &[rt, instance, code, xl]);
+            self.b.ins().jump(merge, &[BlockArg::Value(zero)]);
+            self.b.switch_to_block(good);
+            let slot = self.b.ins().iadd_imm_s(k, base as i64);
+            let slot8 = self.b.ins().ishl_imm_u(slot, 3);
+            let at = if column {
+                let table = self.bases.columns_table.unwrap();
+                let at = self.b.ins().iadd(table, slot8);
+                let col = self.b.ins().load(self.sh.ptr, ro(), at, 0);
+                let inst = self.b.ins().iadd_imm_s(self.i, lane as i64);
+                let o = self.b.ins().ishl_imm_u(inst, 3);
+                self.b.ins().iadd(col, o)
+            } else {
+                self.b.ins().iadd(self.bases.globals.unwrap(), slot8)
+            };
+            let v = self.b.ins().load(types::F64, mem(), at, 0);
+            self.b.ins().jump(merge, &[BlockArg::Value(v)]);
+            self.b.switch_to_block(merge);
+            *out = Some(result);
+        }
+        let v = self.b.ins().splat(types::F64X2, lanes[0].unwrap());
+        self.b.ins().insertlane(v, lanes[1].unwrap(), 1)
+    }
+
     fn load_scalar_splat(&mut self, at: Value, offset: i32) -> Value {
         let v = self.b.ins().load(types::F64, mem(), at, offset);
         self.b.ins().splat(types::F64X2, v)
     }
 
-    fn load(&mut self, p: &Place) -> Result<Value, JitError> {
+    fn load(&mut self, p: &Place, mask: Option<Value>) -> Result<Value, JitError> {
         Ok(match p {
             Place::Local(l) => self.b.use_var(self.locals[*l as usize]),
             Place::Column(c) => {
                 let at = self.column_addr(*c);
                 self.b.ins().load(types::F64X2, vmem(), at, 0)
             }
-            Place::ColumnIndexed { base, len, index } => {
+            Place::ColumnIndexed { base, len, index } if const_index(index, *len).is_some() => {
                 let at = self.column_addr(base + const_index(index, *len).unwrap());
                 self.b.ins().load(types::F64X2, vmem(), at, 0)
             }
-            Place::Global(g) => self.load_scalar_splat(self.bases.globals.unwrap(), *g as i32 * 8),
-            Place::GlobalIndexed { base, len, index } => {
+            Place::Global(g) => match self.private.get(g) {
+                Some(&var) => self.b.use_var(var),
+                None => self.load_scalar_splat(self.bases.globals.unwrap(), *g as i32 * 8),
+            },
+            Place::GlobalIndexed { base, len, index } if const_index(index, *len).is_some() => {
                 let g = base + const_index(index, *len).unwrap();
-                self.load_scalar_splat(self.bases.globals.unwrap(), g as i32 * 8)
+                match self.private.get(&g) {
+                    Some(&var) => self.b.use_var(var),
+                    None => self.load_scalar_splat(self.bases.globals.unwrap(), g as i32 * 8),
+                }
+            }
+            Place::ColumnIndexed { base, len, index }
+            | Place::GlobalIndexed { base, len, index } => {
+                let x = self.expr(index, mask)?;
+                let x = self.val(x);
+                let column = matches!(p, Place::ColumnIndexed { .. });
+                self.checked_gather(x, *base, *len, column, mask)
             }
             Place::Node(f) => {
                 let (index, field) = (
@@ -416,7 +778,7 @@ impl Vector<'_, '_, '_> {
         }
         Ok(Op::V(match e {
             Expr::Const(k) => return Ok(Op::K(*k)),
-            Expr::Load(p) => self.load(p)?,
+            Expr::Load(p) => self.load(p, mask)?,
             Expr::Unary(op, a) => {
                 let a = self.expr(a, mask)?;
                 let a = self.val(a);
@@ -457,14 +819,15 @@ impl Vector<'_, '_, '_> {
                 self.blend(t, va, vb)
             }
             Expr::Call(fid, args) => {
-                let f: &IrFunction = &self.sh.mech.functions[*fid as usize];
-                let f = f.clone();
+                // The IR itself, not a copy: the plan refers to statements by address.
+                let mech = self.sh.mech;
+                let f: &IrFunction = &mech.functions[*fid as usize];
                 let mut vs = Vec::with_capacity(args.len());
                 for a in args {
                     let v = self.expr(a, mask)?;
                     vs.push(self.val(v));
                 }
-                self.inline(&f, &vs, mask)?
+                self.inline(f, &vs, mask)?
             }
             Expr::Runtime(..) => return Err(self.sh.err("runtime call reached the f64x2 path")),
         }))
