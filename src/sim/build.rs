@@ -1029,3 +1029,22 @@ impl Library {
         self.names().any(|n| n == name)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::declared_names;
+
+    #[test]
+    fn declared_names_skip_comments() {
+        let text = "COMMENT\nSUFFIX fake\nENDCOMMENT\n: POINT_PROCESS alsofake\nNEURON {\n  POINT_PROCESS KimForce\n  POINTER a\n}\n";
+        assert_eq!(declared_names(text), vec!["KimForce".to_string()]);
+        assert_eq!(
+            declared_names("NEURON { SUFFIX nothing }"),
+            Vec::<String>::new()
+        );
+        assert_eq!(
+            declared_names("NEURON { SUFFIX hh : the squid\n}"),
+            vec!["hh".to_string()]
+        );
+    }
+}

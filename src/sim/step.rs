@@ -483,7 +483,7 @@ impl Simulation {
         Ok(())
     }
 
-    /// Adds a spike record of a voltage (for the co-simulation or tests).
+    /// Total number of spikes recorded by the `[[spikes]]` entries.
     pub fn spike_count(&self) -> usize {
         self.events
             .spike_records
