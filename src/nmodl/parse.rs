@@ -2,6 +2,24 @@
 //! pest tree into [`ast`](super::ast) nodes with spans, resolves INCLUDE (loading the included files into
 //! the [`SourceMap`]), substitutes DEFINEs, and turns pest's failures into diagnostics worded for the
 //! people who write .mod files.
+//!
+//! What the tree keeps and drops (consumers can rely on this):
+//! - `INCLUDE "f"` becomes [`ItemKind::Include`] holding the included file's items (spans in that file);
+//!   they are not also spliced into the module: use [`Module::flat_items`]. Lookup: the including file's
+//!   folder, then [`ParseOptions::include_paths`] in order. Cycles and missing files are diagnostics.
+//! - `DEFINE N 4`: later uses of `N` in array sizes and expressions are replaced by the number (a
+//!   negative value becomes unary minus applied to the number); the `Define` item stays.
+//! - COMMENT blocks become `Comment` items/statements at top level and in statement blocks (a COMMENT
+//!   inside a statement is moved after it); inside NEURON/PARAMETER/… blocks they are dropped. `:` and `?`
+//!   comments are dropped. UNITSON/UNITSOFF are items at top level and dropped inside blocks.
+//! - `else if` is an `If` whose `otherwise` block holds exactly one `If`.
+//! - A UNITS constant with a plain number (`FARADAY = 96485.3 (coulomb)`) stores the number as the text
+//!   of `UnitDef::Constant::value` (it means the same as the unit `(96485.3)`).
+//! - Unary `+` is dropped. Reaction `->` may have an empty right-hand side (`~ A -> (k)`, nocmodl's form).
+//!
+//! Limits (each reported as a diagnostic, never a crash): brackets nested deeper than 100, expression
+//! trees taller than 400, blocks nested deeper than 100, `else if` chains longer than 1000, INCLUDEs
+//! nested deeper than 32.
 
 use super::ast::*;
 use super::diag::Diagnostic;
@@ -1748,7 +1766,7 @@ fn describe_expected(rules: &[Rule], literals: &[String]) -> String {
             ident | ident_list | table_vars => "a name",
             number | signed_number | integer | sign => "a number",
             unit => "a unit in parentheses such as (mV)",
-            string => "a quoted file name",
+            string => "a quoted string",
             params => "`(` and the argument list",
             param => "an argument name",
             solvefor => "SOLVEFOR",
@@ -1782,6 +1800,9 @@ fn describe_expected(rules: &[Rule], literals: &[String]) -> String {
     }
     if has(&out, "a unit in parentheses such as (mV)") || has(&out, "`(` and the argument list") {
         out.retain(|o| o != "`(`");
+    }
+    if has(&out, "a quoted string") {
+        out.retain(|o| o != "`\"`");
     }
     if has(&out, "an operator") || has(&out, "`<lo, hi>` limits") {
         out.retain(|o| o != "`<`" && o != "`>`");
