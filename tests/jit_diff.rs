@@ -5,11 +5,10 @@
 //! relative (its exp is not libm's).
 
 use sinew::jit::harness::{Instances, Recorder, Rng, agree};
-use sinew::jit::{JitOptions, VectorMode, compile};
+use sinew::jit::{JitMechanism, JitOptions, VectorMode, compile};
 use sinew::mech::compile::load_mechanism;
 use sinew::mech::interp::Interpreted;
 use sinew::mech::ir::{KernelKind, Mechanism};
-use sinew::mech::runtime::Executable;
 use std::path::{Path, PathBuf};
 
 fn mod_files(dir: &str) -> Vec<PathBuf> {
@@ -25,7 +24,8 @@ fn mod_files(dir: &str) -> Vec<PathBuf> {
 
 /// Runs every kernel of `m` in order on the same random data through both back ends; returns the
 /// number of values compared.
-fn compare(m: &Mechanism, jit: &dyn Executable, rel: f64, seed: u64, label: &str) -> usize {
+fn compare(m: &Mechanism, jit: &JitMechanism, rel: f64, seed: u64, label: &str) -> usize {
+    let vectorised = &jit.vectorised;
     let interp = Interpreted::new(m.clone());
     let mut rng = Rng::new(seed);
     // Odd counts leave the f64x2 loop a scalar tail; even seeds switch TABLEs off (usetable_* = 0),
@@ -50,6 +50,11 @@ fn compare(m: &Mechanism, jit: &dyn Executable, rel: f64, seed: u64, label: &str
         let (mut ra, mut rb) = (Recorder::default(), Recorder::default());
         a.run(&interp, *kind, instance, &mut ra);
         b.run(jit, *kind, instance, &mut rb);
+        if vectorised.contains(kind) {
+            // Two lanes' failure reports interleave differently (documented in jit::vector).
+            ra.calls.sort_by_key(|c| c.instance);
+            rb.calls.sort_by_key(|c| c.instance);
+        }
         let (va, vb) = (a.values(m), b.values(m));
         for ((name, x), (_, y)) in va.iter().zip(&vb) {
             assert!(

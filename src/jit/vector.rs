@@ -48,7 +48,12 @@ pub fn const_eval(e: &Expr) -> Option<f64> {
 
 /// The element a constant index selects, as the scalar path truncates it, if it is in range.
 fn const_index(index: &Expr, len: u32) -> Option<u32> {
-    let k = const_eval(index)? as i64;
+    let x = const_eval(index)?;
+    if x.is_nan() {
+        // Out of range; left to the checked path, which reports it.
+        return None;
+    }
+    let k = x as i64;
     (0..len as i64).contains(&k).then_some(k as u32)
 }
 
