@@ -16,6 +16,7 @@ use crate::mech::ir::{KernelKind, Mechanism};
 use crate::mech::runtime::{Executable, KernelData};
 use codegen::{Shared, build_function, build_kernel, function_signature};
 use cranelift_codegen::Context;
+use cranelift_codegen::ir::UserFuncName;
 use cranelift_frontend::{FunctionBuilder, FunctionBuilderContext};
 use cranelift_jit::JITModule;
 use cranelift_module::{FuncId, Linkage, Module};
@@ -177,6 +178,7 @@ pub fn compile(ir: &Mechanism, options: &JitOptions) -> Result<JitMechanism, Jit
 
     for (k, f) in ir.functions.iter().enumerate() {
         ctx.func.signature = function_signature(&env.module, f.params);
+        ctx.func.name = UserFuncName::user(0, function_ids[k].as_u32());
         let mut sh = Shared {
             module: &mut env.module,
             imports: &imports,
@@ -210,6 +212,7 @@ pub fn compile(ir: &Mechanism, options: &JitOptions) -> Result<JitMechanism, Jit
                 continue;
             }
             ctx.func.signature = kernel_sig.clone();
+            ctx.func.name = UserFuncName::user(0, id.as_u32());
             let mut sh = Shared {
                 module: &mut env.module,
                 imports: &imports,
