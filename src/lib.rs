@@ -4,6 +4,7 @@
 //! interpreter), `jit` (IR → machine code), `sim` (model file → cells → fixed-step simulation), `body`
 //! (MuJoCo and the linking file), `out` (traces, summaries, figures).
 
+pub mod bench;
 pub mod body;
 pub mod cli;
 pub mod jit;

@@ -1,0 +1,290 @@
+//! Neuromechanics: the closed-loop model models/closedloop_cpg (CPG half-centre, muscles, stretch
+//! receptors and the rat hind limb) for 10 000 ms = 400 000 steps of 0.025 ms, four ways, interleaved:
+//!
+//! 1. sinew in lockstep (one `mj_step` per neural step);
+//! 2. sinew multi-rate: MuJoCo every 10 neural steps with a 0.25 ms timestep (the same MJCF with its
+//!    timestep changed, `[coupling] mujoco_every = 10`);
+//! 3. MuJoCo alone: the same MJCF stepped 400 000 times with nothing else (the floor for 1.);
+//! 4. the Python re-creation of the paper's loop, bench/peer/run_peer.py (NEURON 9.0.2 + MuJoCo 3.17.0).
+//!
+//! All four report loop time only (no start-up, no file output). The multi-rate run's hip angle is
+//! compared with the lockstep run's: RMS difference as a fraction of the lockstep peak-to-peak range.
+
+use super::timing::{interleave_many, time};
+use super::{Options, Row, Target, median, seconds};
+use crate::body::link::LinkFile;
+use crate::body::{Body, NeuralSide, RunOptions, cosim::cosimulate};
+use crate::out::Traces;
+use std::path::Path;
+use std::process::Command;
+
+const MODEL: &str = "models/closedloop_cpg";
+/// Neural steps per MuJoCo step in the multi-rate run.
+const EVERY: usize = 10;
+
+/// The MJCF text with `<option timestep="…">` multiplied by `factor`.
+pub fn scale_timestep(xml: &str, factor: f64) -> Result<String, String> {
+    let option = xml
+        .find("<option")
+        .ok_or("the MJCF has no <option> element")?;
+    let attr = "timestep=\"";
+    let rel = xml[option..]
+        .find(attr)
+        .ok_or("the MJCF's <option> has no timestep attribute")?;
+    let start = option + rel + attr.len();
+    let end = start
+        + xml[start..]
+            .find('"')
+            .ok_or("unterminated timestep attribute")?;
+    let old: f64 = xml[start..end]
+        .trim()
+        .parse()
+        .map_err(|_| format!("timestep \"{}\" is not a number", &xml[start..end]))?;
+    Ok(format!(
+        "{}{:e}{}",
+        &xml[..start],
+        old * factor,
+        &xml[end..]
+    ))
+}
+
+/// RMS of `a - b` over their common samples, divided by the peak-to-peak range of `a`.
+pub fn rms_fraction_of_range(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    if n == 0 {
+        return f64::NAN;
+    }
+    let ms = a
+        .iter()
+        .zip(b)
+        .take(n)
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum::<f64>()
+        / n as f64;
+    let (lo, hi) = a[..n]
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &x| {
+            (l.min(x), h.max(x))
+        });
+    ms.sqrt() / (hi - lo)
+}
+
+/// The hip joint's column: `hip`, or the only column whose name contains "hip".
+fn hip_column(traces: &Traces) -> Result<&[f64], String> {
+    if let Some(k) = traces.names.iter().position(|n| n == "hip") {
+        return Ok(&traces.columns[k]);
+    }
+    let matches: Vec<usize> = traces
+        .names
+        .iter()
+        .enumerate()
+        .filter(|(_, n)| n.contains("hip"))
+        .map(|(k, _)| k)
+        .collect();
+    match matches[..] {
+        [k] => Ok(&traces.columns[k]),
+        _ => Err(format!(
+            "no single hip-angle recording among {:?}",
+            traces.names
+        )),
+    }
+}
+
+/// One co-simulation run: loop seconds and the traces.
+struct Coupled<N: NeuralSide> {
+    neural: N,
+    body: Body,
+    link: crate::body::Link<N::Var>,
+}
+
+impl<N: NeuralSide> Coupled<N> {
+    fn new(model: &Path, neural: N, every: usize) -> Result<Coupled<N>, String> {
+        let mut parsed = LinkFile::load(&model.join("link.toml")).map_err(|e| e.to_string())?;
+        let mjcf = parsed.mjcf_path();
+        let mut body = if every == 1 {
+            Body::load(&mjcf).map_err(|e| e.to_string())?
+        } else {
+            let xml =
+                std::fs::read_to_string(&mjcf).map_err(|e| format!("{}: {e}", mjcf.display()))?;
+            let label = format!("{} (timestep × {every})", mjcf.display());
+            Body::from_xml_string(&scale_timestep(&xml, every as f64)?, &label)
+                .map_err(|e| e.to_string())?
+        };
+        parsed.file.coupling.mujoco_every = every;
+        let link = parsed
+            .resolve(&mut body, &neural)
+            .map_err(|e| e.to_string())?;
+        Ok(Coupled { neural, body, link })
+    }
+
+    fn run(&mut self, tstop: f64) -> Result<(f64, Traces), String> {
+        let opts = RunOptions {
+            quiet: true,
+            tstop: Some(tstop),
+            ..Default::default()
+        };
+        let r = cosimulate(&mut self.neural, &mut self.body, &self.link, &opts)
+            .map_err(|e| e.to_string())?;
+        Ok((r.summary.wall_s, r.traces))
+    }
+}
+
+/// Seconds of `mj_step` alone for `steps` steps of the model's MJCF.
+fn mujoco_alone(body: &mut Body, steps: u64) -> f64 {
+    body.reset();
+    body.forward();
+    let (_, s) = time(|| {
+        for _ in 0..steps {
+            body.step();
+        }
+    });
+    s
+}
+
+/// Loop seconds of bench/peer/run_peer.py closedloop_cpg (its `timing.loop_wall_s`).
+fn python_loop(opts: &Options, tstop: f64) -> Result<f64, String> {
+    let script = opts.path("bench/peer/run_peer.py");
+    let out = Command::new(&opts.python)
+        .arg(&script)
+        .arg("closedloop_cpg")
+        .arg("--tstop")
+        .arg(format!("{tstop}"))
+        .env("NEURON_MODULE_OPTIONS", "-nogui")
+        .output()
+        .map_err(|e| format!("cannot run {}: {e}", opts.python.display()))?;
+    if !out.status.success() {
+        return Err(format!(
+            "{} failed: {}",
+            script.display(),
+            String::from_utf8_lossy(&out.stderr)
+        ));
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    // NEURON may print lines before the JSON object
+    let json = &text[text.find('{').ok_or("run_peer.py printed no JSON")?..];
+    let v: serde_json::Value =
+        serde_json::from_str(json).map_err(|e| format!("run_peer.py output: {e}"))?;
+    v.pointer("/timing/loop_wall_s")
+        .and_then(|x| x.as_f64())
+        .ok_or_else(|| "run_peer.py gave no timing.loop_wall_s".into())
+}
+
+/// The benchmark, for any neural side (`make` builds a fresh one from the model folder).
+pub fn closed_loop<N: NeuralSide>(
+    opts: &Options,
+    make: impl Fn(&Path) -> Result<N, String>,
+) -> Result<Vec<Row>, String> {
+    let model = opts.path(MODEL);
+    if !model.join("link.toml").exists() {
+        return Err(format!("{} has no link.toml yet", model.display()));
+    }
+    let tstop = if opts.quick { 200.0 } else { 10_000.0 };
+    let reps = opts.reps(3, 1);
+    let mut lockstep = Coupled::new(&model, make(&model)?, 1)?;
+    let mut multirate = Coupled::new(&model, make(&model)?, EVERY)?;
+    let steps = (tstop / lockstep.neural.dt()).round() as u64;
+    let mut alone = Body::load(&lockstep.link.mjcf).map_err(|e| e.to_string())?;
+
+    let mut lock_traces = Traces::default();
+    let mut multi_traces = Traces::default();
+    let mut run_lock = || {
+        let (s, tr) = lockstep.run(tstop)?;
+        lock_traces = tr;
+        Ok(s)
+    };
+    let mut run_multi = || {
+        let (s, tr) = multirate.run(tstop)?;
+        multi_traces = tr;
+        Ok(s)
+    };
+    let mut run_alone = || Ok(mujoco_alone(&mut alone, steps));
+    let mut run_python = || python_loop(opts, tstop);
+    opts.note(format!("body: {steps} steps, {reps} repetitions of 4 sides (the Python loop takes a few seconds each)"));
+    let t = interleave_many(
+        reps,
+        0,
+        &mut [
+            &mut run_lock,
+            &mut run_multi,
+            &mut run_alone,
+            &mut run_python,
+        ],
+    )?;
+    let (lock, multi, mj, py) = (median(&t[0]), median(&t[1]), median(&t[2]), median(&t[3]));
+    let rms = rms_fraction_of_range(hip_column(&lock_traces)?, hip_column(&multi_traces)?);
+    let what = |s: &str| format!("closedloop_cpg {tstop} ms ({steps} steps): {s}");
+    let per_step = |x: f64| seconds(x / steps as f64);
+    let note = format!("loop time only, median of {reps}");
+    Ok(vec![
+        Row::new("body-closedloop", what("lockstep vs MuJoCo alone"))
+            .sinew(format!("{} ({}/step)", seconds(lock), per_step(lock)))
+            .peer(format!(
+                "mj_step alone {} ({}/step)",
+                seconds(mj),
+                per_step(mj)
+            ))
+            .ratio(lock / mj, "sinew/MuJoCo")
+            .target(Target::AtMost(1.25))
+            .note(note.clone()),
+        Row::new("body-closedloop", what("lockstep vs Python loop"))
+            .sinew(seconds(lock))
+            .peer(format!("NEURON+MuJoCo in Python {}", seconds(py)))
+            .ratio(py / lock, "Python/sinew")
+            .target(Target::AtLeast(10.0))
+            .note(format!(
+                "{note}; MuJoCo alone caps this ratio at {:.1}× (Python / mj_step alone)",
+                py / mj
+            )),
+        Row::new(
+            "body-closedloop",
+            what(&format!(
+                "multi-rate (MuJoCo every {EVERY} steps) vs Python loop"
+            )),
+        )
+        .sinew(format!("{} ({}/step)", seconds(multi), per_step(multi)))
+        .peer(format!(
+            "NEURON+MuJoCo in Python {} (lockstep)",
+            seconds(py)
+        ))
+        .ratio(py / multi, "Python/sinew")
+        .target(Target::AtLeast(50.0))
+        .note(note),
+        Row::new("body-closedloop", what("hip angle, multi-rate vs lockstep"))
+            .sinew(format!(
+                "RMS difference {:.3} % of the peak-to-peak range",
+                100.0 * rms
+            ))
+            .note(if rms < 0.01 {
+                "target: < 1 % (met)"
+            } else {
+                "target: < 1 % (MISSED)"
+            }),
+    ])
+}
+
+pub fn run(opts: &Options) -> Result<Vec<Row>, String> {
+    let _ = opts;
+    Err("waiting for the simulator's NeuralSide implementation (crate::sim::Simulation as the neural side of crate::body::cosim)".into())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_timestep_attribute_is_scaled_in_place() {
+        let xml = r#"<mujoco><option timestep="2.5e-5" gravity="0 0 -9.81"/><worldbody/></mujoco>"#;
+        let out = scale_timestep(xml, 10.0).unwrap();
+        assert!(out.contains(r#"timestep="2.5e-4""#), "{out}");
+        assert!(out.contains(r#"gravity="0 0 -9.81""#));
+        assert!(scale_timestep("<mujoco/>", 2.0).is_err());
+    }
+
+    #[test]
+    fn rms_is_relative_to_the_range_of_the_reference() {
+        let a = [0.0, 1.0, 0.0, 1.0];
+        let b = [0.0, 1.0, 0.0, 0.9];
+        assert!((rms_fraction_of_range(&a, &b) - 0.05).abs() < 1e-12);
+        assert_eq!(rms_fraction_of_range(&a, &a), 0.0);
+    }
+}
