@@ -186,10 +186,12 @@ impl Simulation {
                 .or_insert(format!("artificial[{i}].mechanism"));
         }
         let mut files: Option<BTreeMap<String, PathBuf>> = None;
-        let mut loaded: Vec<Box<dyn Executable>> = Vec::new();
+        // Each mechanism with the name of its .mod file (NEURON registers user mechanisms in file
+        // name order).
+        let mut loaded: Vec<(Box<dyn Executable>, String)> = Vec::new();
         for (name, key) in &wanted {
-            let exe = match options.library.take(name) {
-                Some(exe) => exe,
+            let (exe, file_name) = match options.library.take(name) {
+                Some(exe) => (exe, format!("{name}.mod")),
                 None => {
                     let files = files.get_or_insert_with(|| scan_mod_files(&dirs));
                     let Some(path) = files.get(name) else {
@@ -211,8 +213,10 @@ impl Simulation {
                             ),
                         ));
                     };
-                    compile_mod_file(path, &dirs, options.backend)
-                        .map_err(|e| err(key.clone(), e))?
+                    let exe = compile_mod_file(path, &dirs, options.backend)
+                        .map_err(|e| err(key.clone(), e))?;
+                    let file_name = path.file_name().map(|f| f.to_string_lossy().into_owned());
+                    (exe, file_name.unwrap_or_default())
                 }
             };
             let kind = exe.ir().kind;
@@ -233,24 +237,31 @@ impl Simulation {
                     ),
                 ));
             }
-            loaded.push(exe);
+            loaded.push((exe, file_name));
         }
-        // Mechanism order: concentration writers first (their INITIAL runs before readers), then
-        // density mechanisms, point processes, artificial cells; by name within each group.
-        loaded.sort_by_key(|exe| {
+        // Mechanism order, as NEURON's: its built-in mechanisms in their type order, then the others
+        // by .mod file name (nrnivmodl's order); mechanisms that write a concentration are moved
+        // to just after pas (NEURON's nrn_writes_conc), so they run before the others.
+        loaded.sort_by_key(|(exe, file_name)| {
             let ir = exe.ir();
             let writes_conc = ir.ions.iter().any(|u| {
                 u.writes
                     .iter()
                     .any(|f| matches!(f, IonField::Ci | IonField::Co))
             });
-            let rank = match ir.kind {
-                MechanismKind::Density => 0,
-                MechanismKind::PointProcess => 1,
-                MechanismKind::ArtificialCell => 2,
+            let group = if ir.name == "pas" {
+                0
+            } else if writes_conc {
+                1
+            } else {
+                2
             };
-            (!writes_conc, rank, ir.name.clone())
+            match neuron_type_order(&ir.name) {
+                Some(rank) => (group, rank, String::new(), ir.name.clone()),
+                None => (group, u32::MAX, file_name.clone(), ir.name.clone()),
+            }
         });
+        let loaded: Vec<Box<dyn Executable>> = loaded.into_iter().map(|(exe, _)| exe).collect();
         let mech_index: HashMap<String, usize> = loaded
             .iter()
             .enumerate()
@@ -1011,6 +1022,30 @@ fn locate(
         ));
     };
     Ok((si, cable.sections[si].node_at(loc.x)))
+}
+
+/// NEURON 9's type numbers of its built-in mechanisms (`MechanismType.internal_type()`), which fix
+/// the order it runs them in.
+fn neuron_type_order(name: &str) -> Option<u32> {
+    const BUILTIN: [(&str, u32); 16] = [
+        ("pas", 4),
+        ("IClamp", 7),
+        ("AlphaSynapse", 8),
+        ("ExpSyn", 9),
+        ("Exp2Syn", 10),
+        ("SEClamp", 11),
+        ("VClamp", 12),
+        ("OClamp", 13),
+        ("APCount", 14),
+        ("hh", 17),
+        ("NetStim", 18),
+        ("IntFire1", 19),
+        ("IntFire2", 20),
+        ("IntFire4", 21),
+        ("PointProcessMark", 22),
+        ("PatternStim", 23),
+    ];
+    BUILTIN.iter().find(|(n, _)| *n == name).map(|(_, r)| *r)
 }
 
 fn kind_name(k: MechanismKind) -> &'static str {
