@@ -125,8 +125,9 @@ impl Runtime for Calls<'_> {
     }
 
     fn at_time(&mut self, _instance: u64, te: f64) -> f64 {
-        // The fixed step passes te during the step whose midpoint is within dt/2 of it.
-        if (self.t - te).abs() <= 0.5 * self.dt {
+        // NEURON's fixed-step rule: true when te (less 1e-11) lies in (t − dt, t].
+        let x = te - 1e-11;
+        if x <= self.t && x > self.t - self.dt {
             1.0
         } else {
             0.0
