@@ -122,3 +122,61 @@ fn branched_cell_native_mechanisms() {
 fn branched_cell_jit() {
     check(SimOptions::default(), "jit");
 }
+
+/// axon_secondorder.out, printed by tests/data/neuron/axon_secondorder.py: v and ina at t = 20 with
+/// secondorder = 2 (ina includes NEURON's second_order_cur correction).
+const AXON_SECONDORDER: [(f64, f64, f64); 5] = [
+    (0.0025, -64.5814842969, -1.4142780446e-03),
+    (0.25, -64.8668103626, -1.2638770763e-03),
+    (0.5, -65.4442759216, -1.0239442970e-03),
+    (0.75, -66.2697440113, -7.5232862836e-04),
+    (0.9975, -66.9321483962, -5.7989351616e-04),
+];
+
+fn axon_secondorder(options: SimOptions, label: &str) {
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/golden/hh_axon/model.toml");
+    let mut m = sinew::sim::model::load(&file).unwrap();
+    m.simulation.secondorder = 2;
+    m.records.clear();
+    for (x, _, _) in AXON_SECONDORDER {
+        for var in ["v", "ina"] {
+            m.records.push(sinew::sim::model::RecordSpec {
+                name: format!("{var}_{x}"),
+                var: format!("axon({x}).{var}"),
+            });
+        }
+    }
+    let mut sim = Simulation::from_model(&file, &m, options).unwrap_or_else(|e| panic!("{e}"));
+    sim.run().unwrap();
+    assert!((sim.t() - 20.0).abs() < 1e-9);
+    let tr = sim.traces();
+    let last = tr.t.len() - 1;
+    for (x, v, ina) in AXON_SECONDORDER {
+        let got_v = tr.column(&format!("v_{x}")).unwrap()[last];
+        let got_ina = tr.column(&format!("ina_{x}")).unwrap()[last];
+        assert!(
+            (got_v - v).abs() <= 1e-6,
+            "{label} v({x}): got {got_v:.10}, NEURON {v:.10}"
+        );
+        assert!(
+            (got_ina - ina).abs() <= 1e-9 * ina.abs(),
+            "{label} ina({x}): got {got_ina:e}, NEURON {ina:e}"
+        );
+    }
+}
+
+#[test]
+fn axon_secondorder_native_mechanisms() {
+    axon_secondorder(
+        SimOptions {
+            library: sim_support::library(),
+            ..SimOptions::default()
+        },
+        "native",
+    );
+}
+
+#[test]
+fn axon_secondorder_jit() {
+    axon_secondorder(SimOptions::default(), "jit");
+}
