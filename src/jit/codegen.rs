@@ -1112,6 +1112,29 @@ pub fn build_kernel(
     };
     let count = b.ins().load(types::I64, ro(), data, off::COUNT);
     let zero = b.ins().iconst(types::I64, 0);
+    // Loop-invariant libm calls of the f64x2 loop, computed once here with the scalar code (the
+    // same libm call on the same arguments, so still bit-identical).
+    let mut hoisted = Vec::new();
+    if plan.is_some() {
+        let exprs = super::vector::hoistable(sh.mech, &k.body);
+        // Pure expressions never return; this block is never filled or reached.
+        let unused = b.create_block();
+        let mut s = Scalar {
+            sh,
+            b,
+            data,
+            instance: zero,
+            locals: Vec::new(),
+            bases: bases.clone(),
+            ret_block: unused,
+        };
+        for e in exprs {
+            let v = s.expr(&e)?;
+            let v = s.val(v);
+            let v = s.b.ins().splat(types::F64X2, v);
+            hoisted.push((e, v));
+        }
+    }
     let locals = zeroed_locals(b, n, types::F64);
     let (header, body, next, exit) = (
         b.create_block(),
@@ -1133,7 +1156,7 @@ pub fn build_kernel(
     if let Some(plan) = &plan {
         b.switch_to_block(pick);
         super::vector::build_pair_step(
-            sh, b, k, plan, n, data, count, i, &bases, has_fma, body, header,
+            sh, b, k, plan, n, data, count, i, &bases, has_fma, body, header, &hoisted,
         )?;
     }
     b.switch_to_block(body);

@@ -92,6 +92,7 @@ pub fn plan(mech: &Mechanism, kind: KernelKind, k: &Kernel) -> Result<Plan, Stri
     }
     let mut check = Check {
         mech,
+        masked: 0,
         stack: Vec::new(),
         st: State::default(),
         plan: Plan::default(),
@@ -143,6 +144,8 @@ struct State {
 
 struct Check<'m> {
     mech: &'m Mechanism,
+    /// Depth of lane-varying (if-converted) branches around the code being analysed.
+    masked: u32,
     /// Functions being inlined (to refuse recursion).
     stack: Vec<u32>,
     st: State,
@@ -199,8 +202,11 @@ impl Check<'_> {
                     let mut globals = BTreeSet::new();
                     let is_uniform = uniform(cond, &mut globals);
                     self.expr(cond)?;
+                    let varying = u32::from(!is_uniform);
+                    self.masked += varying;
                     let (rt, st_t, plan_t) = self.branch(then);
                     let (re, st_e, plan_e) = self.branch(otherwise);
+                    self.masked -= varying;
                     let key = s as *const Stmt as usize;
                     match (rt, re) {
                         (Ok(()), Ok(())) => {
@@ -277,6 +283,14 @@ impl Check<'_> {
                 self.read_global(*g);
                 Ok(())
             }
+            // A lane-varying index costs two checked scalar loads; inside if-converted code every
+            // branch pays them (hh's table look-up: slower than scalar code), so only unmasked.
+            Place::ColumnIndexed { .. } | Place::GlobalIndexed { .. }
+                if self.masked > 0
+                    && !matches!(p, Place::ColumnIndexed { index, len, .. } | Place::GlobalIndexed { index, len, .. } if const_index(index, *len).is_some()) =>
+            {
+                Err("indexes an array by a lane-varying value inside a lane-varying branch".into())
+            }
             Place::ColumnIndexed { index, len, .. } => match const_index(index, *len) {
                 Some(_) => Ok(()),
                 None => self.expr(index),
@@ -317,11 +331,14 @@ impl Check<'_> {
                 self.expr(c)?;
                 // Both sides run (if-converted); writes inside them are not certain.
                 let saved = self.st.definite.clone();
-                self.expr(a)?;
-                self.st.definite = saved.clone();
-                self.expr(b)?;
+                self.masked += 1;
+                let r = self.expr(a).and_then(|()| {
+                    self.st.definite = saved.clone();
+                    self.expr(b)
+                });
+                self.masked -= 1;
                 self.st.definite = saved;
-                Ok(())
+                r
             }
             Expr::Runtime(f, _) => Err(format!("calls the runtime ({f:?})")),
             Expr::Call(fid, args) => {
@@ -379,6 +396,8 @@ struct Vector<'s, 'a, 'b> {
     plan: &'s Plan,
     /// The lanes' copies of the private globals.
     private: HashMap<u32, Variable>,
+    /// Loop-invariant libm calls computed once before the loop (splatted).
+    hoisted: &'s [(Expr, Value)],
 }
 
 /// Emits one step of the kernel loop for instance `i`: when a pair fits and the plan's guards hold,
@@ -398,6 +417,7 @@ pub fn build_pair_step(
     fma: bool,
     scalar_body: cranelift_codegen::ir::Block,
     header: cranelift_codegen::ir::Block,
+    hoisted: &[(Expr, Value)],
 ) -> Result<(), JitError> {
     let locals = zeroed_locals(b, n_locals, types::F64X2);
     let i2 = b.ins().iadd_imm_s(i, 2);
@@ -413,6 +433,7 @@ pub fn build_pair_step(
         fma,
         plan,
         private: HashMap::new(),
+        hoisted,
     };
     for (cond, want) in &plan.guards {
         let c = v.expr(cond, None)?;
@@ -781,6 +802,9 @@ impl Vector<'_, '_, '_> {
         if let Some(k) = const_eval(e) {
             return Ok(Op::K(k));
         }
+        if let Some((_, v)) = self.hoisted.iter().find(|(h, _)| h == e) {
+            return Ok(Op::V(*v));
+        }
         Ok(Op::V(match e {
             Expr::Const(k) => return Ok(Op::K(*k)),
             Expr::Load(p) => self.load(p, mask)?,
@@ -913,4 +937,104 @@ impl Vector<'_, '_, '_> {
         let v = self.b.ins().splat(types::F64X2, out[0].unwrap());
         self.b.ins().insertlane(v, out[1].unwrap(), 1)
     }
+}
+
+/// Whether an expression has the same value throughout a kernel call: constants, t, dt and celsius
+/// (kernel inputs; writes to them are dropped) combined by arithmetic and libm.
+fn invariant(e: &Expr) -> bool {
+    match e {
+        Expr::Const(_) | Expr::Load(Place::Time | Place::Dt | Place::Celsius) => true,
+        Expr::Unary(_, a) => invariant(a),
+        Expr::Binary(_, a, b) => invariant(a) && invariant(b),
+        Expr::Math(_, args) => args.iter().all(invariant),
+        _ => false,
+    }
+}
+
+fn calls_libm(e: &Expr) -> bool {
+    match e {
+        Expr::Math(f, args) => libm_symbol(*f).is_some() || args.iter().any(calls_libm),
+        Expr::Binary(op, a, b) => *op == BinaryOp::Pow || calls_libm(a) || calls_libm(b),
+        Expr::Unary(_, a) => calls_libm(a),
+        _ => false,
+    }
+}
+
+/// The largest loop-invariant subexpressions that call libm (hh's `q10 = 3 ^ ((celsius - 6.3) / 10)`),
+/// in the kernel and the functions the f64x2 loop inlines; each is computed once before the loop.
+pub fn hoistable(mech: &Mechanism, body: &[Stmt]) -> Vec<Expr> {
+    fn expr(mech: &Mechanism, e: &Expr, out: &mut Vec<Expr>, stack: &mut Vec<u32>) {
+        if const_eval(e).is_none() && invariant(e) && calls_libm(e) {
+            if !out.contains(e) {
+                out.push(e.clone());
+            }
+            return;
+        }
+        match e {
+            Expr::Const(_) => {}
+            Expr::Load(p) => {
+                if let Place::ColumnIndexed { index, .. } | Place::GlobalIndexed { index, .. } = p {
+                    expr(mech, index, out, stack);
+                }
+            }
+            Expr::Unary(_, a) => expr(mech, a, out, stack),
+            Expr::Binary(_, a, b) => {
+                expr(mech, a, out, stack);
+                expr(mech, b, out, stack);
+            }
+            Expr::Math(_, args) | Expr::Runtime(_, args) => {
+                args.iter().for_each(|a| expr(mech, a, out, stack))
+            }
+            Expr::Select(c, a, b) => {
+                expr(mech, c, out, stack);
+                expr(mech, a, out, stack);
+                expr(mech, b, out, stack);
+            }
+            Expr::Call(f, args) => {
+                args.iter().for_each(|a| expr(mech, a, out, stack));
+                if !stack.contains(f) {
+                    if let Some(func) = mech.functions.get(*f as usize) {
+                        stack.push(*f);
+                        stmts(mech, &func.body, out, stack);
+                        stack.pop();
+                    }
+                }
+            }
+        }
+    }
+    fn stmts(mech: &Mechanism, body: &[Stmt], out: &mut Vec<Expr>, stack: &mut Vec<u32>) {
+        for s in body {
+            match s {
+                Stmt::Assign(p, e) => {
+                    if let Place::ColumnIndexed { index, .. } | Place::GlobalIndexed { index, .. } =
+                        p
+                    {
+                        expr(mech, index, out, stack);
+                    }
+                    expr(mech, e, out, stack);
+                }
+                Stmt::If {
+                    cond,
+                    then,
+                    otherwise,
+                } => {
+                    expr(mech, cond, out, stack);
+                    stmts(mech, then, out, stack);
+                    stmts(mech, otherwise, out, stack);
+                }
+                Stmt::While { cond, body } => {
+                    expr(mech, cond, out, stack);
+                    stmts(mech, body, out, stack);
+                }
+                Stmt::Eval(e) => expr(mech, e, out, stack),
+                Stmt::SolveDense { a, b, .. } => {
+                    a.iter().chain(b).for_each(|e| expr(mech, e, out, stack))
+                }
+                Stmt::Return => {}
+            }
+        }
+    }
+    let mut out = Vec::new();
+    stmts(mech, body, &mut out, &mut Vec::new());
+    out
 }
