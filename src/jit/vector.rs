@@ -992,12 +992,12 @@ pub fn hoistable(mech: &Mechanism, body: &[Stmt]) -> Vec<Expr> {
             }
             Expr::Call(f, args) => {
                 args.iter().for_each(|a| expr(mech, a, out, stack));
-                if !stack.contains(f) {
-                    if let Some(func) = mech.functions.get(*f as usize) {
-                        stack.push(*f);
-                        stmts(mech, &func.body, out, stack);
-                        stack.pop();
-                    }
+                if !stack.contains(f)
+                    && let Some(func) = mech.functions.get(*f as usize)
+                {
+                    stack.push(*f);
+                    stmts(mech, &func.body, out, stack);
+                    stack.pop();
                 }
             }
         }
