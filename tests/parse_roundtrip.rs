@@ -1,6 +1,7 @@
 //! Every .mod file the project knows parses, and print → re-parse gives the same AST.
 //! Files: NEURON 9.0.2's shipped .mod files (fetched by scripts/fetch-neuron-mods.sh into
-//! target/neuron-mods/), tests/data/mod/, tests/data/realworld/, mechanisms/ and models/ (recursively).
+//! target/neuron-mods/), tests/data/mod/, tests/data/sim/, tests/data/realworld/, mechanisms/ and models/
+//! (recursively).
 
 use sinew::nmodl::ast::Module;
 use sinew::nmodl::diag::render;
@@ -53,6 +54,7 @@ fn all_mod_files() -> Vec<PathBuf> {
     mod_files_under(&neuron_mods(), &mut files);
     for dir in [
         "tests/data/mod",
+        "tests/data/sim",
         "tests/data/realworld",
         "mechanisms",
         "models",
