@@ -17,9 +17,13 @@ const ROUND_MAGIC: f64 = 6755399441055744.0;
 const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
 const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
 
-fn splat(b: &mut FunctionBuilder, k: f64) -> Value {
-    let c = b.ins().f64const(k);
-    b.ins().splat(types::F64X2, c)
+/// `k` in both lanes, as one 16-byte constant (a single load, foldable into the arithmetic) rather
+/// than a scalar constant and a shuffle.
+pub fn splat(b: &mut FunctionBuilder, k: f64) -> Value {
+    let mut bytes = k.to_le_bytes().to_vec();
+    bytes.extend_from_slice(&k.to_le_bytes());
+    let c = b.func.dfg.constants.insert(bytes.into());
+    b.ins().vconst(types::F64X2, c)
 }
 
 fn lanes_le() -> MemFlagsData {

@@ -471,8 +471,7 @@ pub fn build_pair_step(
 
 impl Vector<'_, '_, '_> {
     fn splat(&mut self, k: f64) -> Value {
-        let c = self.b.ins().f64const(k);
-        self.b.ins().splat(types::F64X2, c)
+        super::math::splat(self.b, k)
     }
 
     fn val(&mut self, op: Op) -> Value {
