@@ -129,6 +129,9 @@ struct Ctx {
     /// Statements that replace the current kernel body's INITIAL-in-NET_RECEIVE.
     net_init: Option<Vec<ir::Stmt>>,
     dt: Expr,
+    /// Compile-time values of the variables of FROM loops unrolled inside solved blocks (so `ca[i]`
+    /// names one STATE element and gets its own equation and Jacobian entries).
+    unrolled: Vec<(String, f64)>,
 }
 
 impl Ctx {
@@ -143,6 +146,7 @@ impl Ctx {
             deriv: DerivSink::None,
             net_init: None,
             dt: Expr::Load(Place::Dt),
+            unrolled: vec![],
         }
     }
 
@@ -185,6 +189,10 @@ struct Lowerer<'m> {
     /// kernel keeps v in a local.
     v_column: Option<ColumnId>,
     states: Vec<String>,
+    /// STATEs that are ion variables (`cai` of a calcium pool): NEURON keeps them in the mechanism's
+    /// own column, loaded from the ion at the start of each kernel and, when the mechanism WRITEs
+    /// them, stored back at the end. (column, ion place, written)
+    ion_states: Vec<(ColumnId, Place, bool)>,
     usetable: Option<GlobalId>,
     watch_count: u32,
 }
@@ -221,6 +229,7 @@ impl<'m> Lowerer<'m> {
             currents: vec![],
             v_column: None,
             states: vec![],
+            ion_states: vec![],
             usetable: None,
             watch_count: 0,
         }
@@ -552,6 +561,10 @@ impl<'m> Lowerer<'m> {
                 ItemKind::State(decls) => {
                     for d in decls {
                         let len = d.array.as_ref().map(|n| n.value as u32).unwrap_or(0);
+                        let ion_place = match self.syms.get(&d.name.name) {
+                            Some(Sym::Fixed(p @ Place::Ion { .. })) => Some(p.clone()),
+                            _ => None,
+                        };
                         let id = self.add_column(
                             &d.name.name,
                             VarClass::State,
@@ -560,6 +573,13 @@ impl<'m> Lowerer<'m> {
                             unit(&d.unit),
                             len,
                         );
+                        if let Some(place) = ion_place {
+                            let Place::Ion { slot, field } = place else {
+                                unreachable!()
+                            };
+                            let written = self.mech.ions[slot as usize].writes.contains(&field);
+                            self.ion_states.push((id, place, written));
+                        }
                         self.syms
                             .insert(d.name.name.clone(), Sym::Column { id, len });
                         self.states.push(d.name.name.clone());
@@ -737,7 +757,20 @@ impl<'m> Lowerer<'m> {
         }
     }
 
-    fn push_kernel(&mut self, kind: KernelKind, ctx: Ctx, body: Vec<ir::Stmt>) {
+    fn push_kernel(&mut self, kind: KernelKind, ctx: Ctx, mut body: Vec<ir::Stmt>) {
+        if matches!(
+            kind,
+            KernelKind::Init | KernelKind::State | KernelKind::Current | KernelKind::NetReceive
+        ) {
+            for (col, ion, written) in &self.ion_states {
+                if *written {
+                    body.push(ir::Stmt::Assign(
+                        ion.clone(),
+                        Expr::Load(Place::Column(*col)),
+                    ));
+                }
+            }
+        }
         let name = format!("{kind:?}").to_lowercase();
         self.mech.kernels.push((
             kind,
@@ -769,7 +802,14 @@ impl<'m> Lowerer<'m> {
             None => Place::Local(ctx.local("v")),
         };
         ctx.v = Some(place.clone());
-        vec![ir::Stmt::Assign(place, value)]
+        let mut out = vec![ir::Stmt::Assign(place, value)];
+        for (col, ion, _) in &self.ion_states {
+            out.push(ir::Stmt::Assign(
+                Place::Column(*col),
+                Expr::Load(ion.clone()),
+            ));
+        }
+        out
     }
 
     fn lower_init(&mut self) {
@@ -779,6 +819,10 @@ impl<'m> Lowerer<'m> {
             let Some(Sym::Column { id, len }) = self.syms.get(&s).cloned() else {
                 continue;
             };
+            if self.ion_states.iter().any(|(col, _, _)| *col == id) {
+                // An ion STATE starts from the ion's value (cai0_ca_ion), not from `cai0`.
+                continue;
+            }
             let start = self
                 .resolve_name_place(&format!("{s}0"))
                 .unwrap_or(Expr::Const(0.0));
@@ -1171,6 +1215,26 @@ impl<'m> Lowerer<'m> {
                 {
                     return;
                 }
+                // state_discontinuity(x, value): with NEURON's fixed step it is `x = value`.
+                if let ExprKind::Call { name, args } = &e.kind
+                    && name.name == "state_discontinuity"
+                    && args.len() == 2
+                {
+                    let target = match &args[0].kind {
+                        ExprKind::Name(id) => Some(ast::Target { name: id.clone(), index: None }),
+                        ExprKind::Index { name, index } => Some(ast::Target { name: name.clone(), index: Some((**index).clone()) }),
+                        _ => None,
+                    };
+                    let Some(target) = target else {
+                        self.error(args[0].span, "state-discontinuity", "the first argument of state_discontinuity must be a variable", "expected a STATE or variable");
+                        return;
+                    };
+                    let value = self.expr(ctx, &args[1]);
+                    if let Some(place) = self.target(ctx, &target) {
+                        out.push(ir::Stmt::Assign(place, value));
+                    }
+                    return;
+                }
                 let e = self.expr(ctx, e);
                 out.push(ir::Stmt::Eval(e));
             }
@@ -1204,10 +1268,14 @@ impl<'m> Lowerer<'m> {
                 out.push(loop_limit_check(counter));
             }
             StmtKind::From { var, lo, hi, by, body } => {
-                let Some(i) = ctx.lookup(&var.name) else {
-                    self.error(var.span, "undefined-name", format!("loop variable `{}` is not a LOCAL", var.name), "declare it with LOCAL first");
-                    return;
+                // nocmodl declares an undeclared loop variable itself (an integer local).
+                let i = match ctx.lookup(&var.name) {
+                    Some(i) => i,
+                    None => ctx.declare(&var.name),
                 };
+                if !matches!(ctx.deriv, DerivSink::None) && self.unroll(ctx, var, i, lo, hi, by.as_ref(), body, out) {
+                    return;
+                }
                 let lo = self.expr(ctx, lo);
                 let hi_e = self.expr(ctx, hi);
                 let step = match by {
@@ -1230,31 +1298,7 @@ impl<'m> Lowerer<'m> {
             StmtKind::Block(b) => self.block(ctx, b, out),
             StmtKind::Reaction { lhs, op, rhs, rates } => self.reaction(ctx, s.span, lhs, op, rhs, rates, out),
             StmtKind::Conserve { lhs, rhs } => self.conserve(ctx, s.span, lhs, rhs, out),
-            StmtKind::Compartment { index, volume, states } => {
-                if index.is_some() {
-                    self.refuse(s.span, "an indexed COMPARTMENT", "array states in KINETIC blocks are not implemented");
-                    return;
-                }
-                let vol = self.expr(ctx, volume);
-                let DerivSink::Kinetic(k) = &ctx.deriv else {
-                    self.error(s.span, "misplaced", "COMPARTMENT outside a KINETIC block", "only KINETIC blocks have compartments");
-                    return;
-                };
-                let mut idx = vec![];
-                for st in states {
-                    match k.states.iter().position(|p| Some(p) == self.state_place(&st.name).as_ref()) {
-                        Some(i) => idx.push(i),
-                        None => self.error(st.span, "undefined-name", format!("`{}` is not a STATE", st.name), "expected a STATE"),
-                    }
-                }
-                let local = ctx.local("_vol");
-                out.push(ir::Stmt::Assign(Place::Local(local), vol));
-                if let DerivSink::Kinetic(k) = &mut ctx.deriv {
-                    for i in idx {
-                        k.volume[i] = Some(local);
-                    }
-                }
-            }
+            StmtKind::Compartment { index, volume, states } => self.compartment(ctx, s.span, index.as_ref(), volume, states, out),
             StmtKind::Equation { lhs, rhs } => {
                 let g = sub(self.expr(ctx, lhs), self.expr(ctx, rhs));
                 let DerivSink::Equations { unknowns, .. } = &ctx.deriv else {
@@ -1296,6 +1340,138 @@ impl<'m> Lowerer<'m> {
         }
     }
 
+    /// Unrolls `FROM var = lo TO hi BY step` inside a solved block when the bounds are known at
+    /// compile time, so that each `ca[i]` of the body names one STATE element (its own equation and
+    /// Jacobian entries). The loop variable is still assigned for the body's other uses. Returns false
+    /// (nothing emitted) when the loop must stay a runtime loop.
+    #[allow(clippy::too_many_arguments)]
+    fn unroll(
+        &mut self,
+        ctx: &mut Ctx,
+        var: &ast::Ident,
+        local: LocalId,
+        lo: &ast::Expr,
+        hi: &ast::Expr,
+        by: Option<&ast::Expr>,
+        body: &ast::Block,
+        out: &mut Vec<ir::Stmt>,
+    ) -> bool {
+        const MAX_UNROLL: f64 = 10_000.0;
+        let bounds = (
+            self.const_eval(&ctx.unrolled, lo),
+            self.const_eval(&ctx.unrolled, hi),
+            match by {
+                Some(b) => self.const_eval(&ctx.unrolled, b),
+                None => Some(1.0),
+            },
+        );
+        let (Some(lo), Some(hi), Some(step)) = bounds else {
+            return false;
+        };
+        if step == 0.0 || !lo.is_finite() || !hi.is_finite() {
+            return false;
+        }
+        let count = ((hi - lo) / step).floor() + 1.0;
+        if count > MAX_UNROLL {
+            return false;
+        }
+        for k in 0..count.max(0.0) as u32 {
+            let value = lo + k as f64 * step;
+            out.push(ir::Stmt::Assign(Place::Local(local), c(value)));
+            ctx.unrolled.push((var.name.clone(), value));
+            self.block(ctx, body, out);
+            ctx.unrolled.pop();
+        }
+        true
+    }
+
+    /// `COMPARTMENT [i,] volume { states }`: the volume multiplies the d/dt side of each listed
+    /// STATE's equation. With an index, the volume is evaluated per array element (`i` = 0..len).
+    /// Names that are not unknowns of this block (fixed concentrations like `cao`, STATEs without
+    /// reactions here) are ignored, as nocmodl does.
+    fn compartment(
+        &mut self,
+        ctx: &mut Ctx,
+        span: Span,
+        index: Option<&ast::Ident>,
+        volume: &ast::Expr,
+        states: &[ast::Ident],
+        out: &mut Vec<ir::Stmt>,
+    ) {
+        let DerivSink::Kinetic(k) = &ctx.deriv else {
+            self.error(
+                span,
+                "misplaced",
+                "COMPARTMENT outside a KINETIC block",
+                "only KINETIC blocks have compartments",
+            );
+            return;
+        };
+        let block_states = k.states.clone();
+        let index_local = index.map(|i| match ctx.lookup(&i.name) {
+            Some(l) => l,
+            None => ctx.declare(&i.name),
+        });
+        let mut assigned: Vec<(usize, LocalId)> = vec![];
+        let mut scalar_volume: Option<LocalId> = None;
+        for st in states {
+            let (base, len) = match self.syms.get(&st.name) {
+                Some(Sym::Column { id, len }) => (*id, *len),
+                Some(_) => continue,
+                None => {
+                    self.error(
+                        st.span,
+                        "undefined-name",
+                        format!("`{}` is not declared", st.name),
+                        "expected a STATE",
+                    );
+                    continue;
+                }
+            };
+            match (index, index_local) {
+                (Some(var), Some(il)) if len > 0 => {
+                    for e in 0..len {
+                        let Some(row) = block_states
+                            .iter()
+                            .position(|p| *p == Place::Column(base + e))
+                        else {
+                            continue;
+                        };
+                        out.push(ir::Stmt::Assign(Place::Local(il), c(e as f64)));
+                        ctx.unrolled.push((var.name.clone(), e as f64));
+                        let vol = self.expr(ctx, volume);
+                        ctx.unrolled.pop();
+                        let local = ctx.local("_vol");
+                        out.push(ir::Stmt::Assign(Place::Local(local), vol));
+                        assigned.push((row, local));
+                    }
+                }
+                _ => {
+                    let Some(row) = block_states.iter().position(|p| *p == Place::Column(base))
+                    else {
+                        continue;
+                    };
+                    let local = match scalar_volume {
+                        Some(l) => l,
+                        None => {
+                            let vol = self.expr(ctx, volume);
+                            let l = ctx.local("_vol");
+                            out.push(ir::Stmt::Assign(Place::Local(l), vol));
+                            scalar_volume = Some(l);
+                            l
+                        }
+                    };
+                    assigned.push((row, local));
+                }
+            }
+        }
+        if let DerivSink::Kinetic(k) = &mut ctx.deriv {
+            for (row, local) in assigned {
+                k.volume[row] = Some(local);
+            }
+        }
+    }
+
     fn state_place(&self, name: &str) -> Option<Place> {
         match self.syms.get(name) {
             Some(Sym::Column { id, len: 0 }) if self.states.iter().any(|s| s == name) => {
@@ -1305,8 +1481,72 @@ impl<'m> Lowerer<'m> {
         }
     }
 
-    /// The state a `ReactTerm`/`x'` names: a scalar STATE or an element with a constant index.
-    fn state_of(&mut self, name: &ast::Ident, index: Option<&ast::Expr>) -> Option<Place> {
+    /// The value of an index or loop bound known at compile time: numbers, constants and the
+    /// variables of unrolled FROM loops, combined with + - * / and unary minus.
+    fn const_eval(&self, unrolled: &[(String, f64)], e: &ast::Expr) -> Option<f64> {
+        match &e.kind {
+            ExprKind::Number { value, .. } => Some(value.value),
+            ExprKind::Name(id) => {
+                if let Some((_, v)) = unrolled.iter().rev().find(|(n, _)| *n == id.name) {
+                    return Some(*v);
+                }
+                match self.syms.get(&id.name) {
+                    Some(Sym::Const(v)) => Some(*v),
+                    _ => None,
+                }
+            }
+            ExprKind::Unary {
+                op: ast::UnaryOp::Neg,
+                operand,
+            } => self.const_eval(unrolled, operand).map(|x| -x),
+            ExprKind::Binary { op, lhs, rhs } => {
+                let (a, b) = (
+                    self.const_eval(unrolled, lhs)?,
+                    self.const_eval(unrolled, rhs)?,
+                );
+                use ast::BinaryOp as A;
+                match op {
+                    A::Add => Some(a + b),
+                    A::Sub => Some(a - b),
+                    A::Mul => Some(a * b),
+                    A::Div => Some(a / b),
+                    _ => None,
+                }
+            }
+            _ => None,
+        }
+    }
+
+    /// Every STATE element a reaction term or `x'` may name, for collecting a block's unknowns before
+    /// it is lowered: one element for a scalar or a constant index, the whole array for an index that
+    /// depends on a loop variable. Names that are not STATEs give nothing (a reaction may use an
+    /// ASSIGNED or PARAMETER as a fixed concentration, as nocmodl allows).
+    fn state_elements(&self, name: &ast::Ident, index: Option<&ast::Expr>) -> Vec<Place> {
+        if !self.states.iter().any(|s| *s == name.name) {
+            return vec![];
+        }
+        let Some(Sym::Column { id, len }) = self.syms.get(&name.name).cloned() else {
+            return vec![];
+        };
+        match index {
+            None if len == 0 => vec![Place::Column(id)],
+            None => vec![],
+            Some(e) => match self.const_eval(&[], e) {
+                Some(k) if k >= 0.0 && (k as u32) < len => vec![Place::Column(id + k as u32)],
+                Some(_) => vec![],
+                None => (0..len).map(|k| Place::Column(id + k)).collect(),
+            },
+        }
+    }
+
+    /// The state a `ReactTerm`/`x'` names: a scalar STATE, or an element whose index is known at
+    /// compile time (a constant, or the variable of an unrolled FROM loop).
+    fn state_of(
+        &mut self,
+        unrolled: &[(String, f64)],
+        name: &ast::Ident,
+        index: Option<&ast::Expr>,
+    ) -> Option<Place> {
         if !self.states.iter().any(|s| *s == name.name) {
             self.error(
                 name.span,
@@ -1321,15 +1561,22 @@ impl<'m> Lowerer<'m> {
         };
         match index {
             None if len == 0 => Some(Place::Column(id)),
-            Some(e) => match &e.kind {
-                ExprKind::Number { value, .. } if (value.value as u32) < len => {
-                    Some(Place::Column(id + value.value as u32))
+            Some(e) => match self.const_eval(unrolled, e) {
+                Some(k) if k >= 0.0 && (k as u32) < len => Some(Place::Column(id + k as u32)),
+                Some(k) => {
+                    self.error(
+                        e.span,
+                        "index-out-of-range",
+                        format!("index {k} of `{}` is outside 0..{len}", name.name),
+                        "out of range",
+                    );
+                    None
                 }
-                _ => {
+                None => {
                     self.refuse(
                         e.span,
-                        "an array STATE with a computed index in a solved block",
-                        "only constant indices are implemented for derivimplicit/sparse",
+                        "an array STATE index not known at compile time in a solved block",
+                        "use a constant or the variable of a FROM loop with constant bounds",
                     );
                     None
                 }
@@ -1372,7 +1619,10 @@ impl<'m> Lowerer<'m> {
                 "only DERIVATIVE blocks integrate equations",
             ),
             DerivSink::Cnexp => {
-                let Some(x) = self.state_of(&state.name, state.index.as_ref()) else {
+                let unrolled = std::mem::take(&mut ctx.unrolled);
+                let x = self.state_of(&unrolled, &state.name, state.index.as_ref());
+                ctx.unrolled = unrolled;
+                let Some(x) = x else {
                     return;
                 };
                 let dt = ctx.dt.clone();
@@ -1387,7 +1637,10 @@ impl<'m> Lowerer<'m> {
                 }
             }
             DerivSink::Capture { .. } => {
-                let Some(x) = self.state_of(&state.name, state.index.as_ref()) else {
+                let unrolled = std::mem::take(&mut ctx.unrolled);
+                let x = self.state_of(&unrolled, &state.name, state.index.as_ref());
+                ctx.unrolled = unrolled;
+                let Some(x) = x else {
                     return;
                 };
                 let DerivSink::Capture { states, jac, .. } = &ctx.deriv else {
@@ -1558,7 +1811,17 @@ impl<'m> Lowerer<'m> {
             ctx.declare(&d);
         }
         for (state, value) in eqs {
-            if let Some(x) = self.state_of(&state.name, state.index.as_ref()) {
+            // An element chosen by a loop variable: cnexp's in-place update inside a runtime loop
+            // would need the linear form per element; derivimplicit unrolls the loop instead.
+            if state
+                .index
+                .as_ref()
+                .is_some_and(|e| self.const_eval(&[], e).is_none())
+            {
+                ok = false;
+                continue;
+            }
+            if let Some(x) = self.state_of(&[], &state.name, state.index.as_ref()) {
                 let f = self.expr(ctx, &value);
                 if cnexp::linear_form(&f, &x).is_none() {
                     ok = false;
@@ -1581,10 +1844,10 @@ impl<'m> Lowerer<'m> {
             &mut |_| {},
         );
         for t in targets {
-            if let Some(p) = self.state_of(&t.name, t.index.as_ref())
-                && !states.contains(&p)
-            {
-                states.push(p);
+            for p in self.state_elements(&t.name, t.index.as_ref()) {
+                if !states.contains(&p) {
+                    states.push(p);
+                }
             }
         }
         states
@@ -1744,10 +2007,10 @@ impl<'m> Lowerer<'m> {
         let mut terms = vec![];
         visit_reactions(&nb.body, &mut |t| terms.push(t.clone()));
         for t in terms {
-            if let Some(p) = self.state_of(&t.name, t.index.as_ref())
-                && !states.contains(&p)
-            {
-                states.push(p);
+            for p in self.state_elements(&t.name, t.index.as_ref()) {
+                if !states.contains(&p) {
+                    states.push(p);
+                }
             }
         }
         let n = states.len();
@@ -1834,11 +2097,29 @@ impl<'m> Lowerer<'m> {
         out.extend(newton::newton_loop(sys, &mut |name| ctx.local(name)));
     }
 
-    fn term_places(&mut self, terms: &[ast::ReactTerm]) -> Option<Vec<(Place, f64)>> {
+    /// The places of a reaction's terms with their coefficients. A term that is not a STATE (an
+    /// ASSIGNED or PARAMETER concentration, `cao` of a pump) takes part in the mass-action flux with
+    /// its current value but gets no equation, as in nocmodl.
+    fn term_places(
+        &mut self,
+        ctx: &mut Ctx,
+        terms: &[ast::ReactTerm],
+    ) -> Option<Vec<(Place, f64, bool)>> {
         let mut v = vec![];
         for t in terms {
-            let p = self.state_of(&t.name, t.index.as_ref())?;
-            v.push((p, t.coefficient.as_ref().map(|c| c.value).unwrap_or(1.0)));
+            let coef = t.coefficient.as_ref().map(|c| c.value).unwrap_or(1.0);
+            if self.states.iter().any(|s| *s == t.name.name) {
+                let unrolled = std::mem::take(&mut ctx.unrolled);
+                let p = self.state_of(&unrolled, &t.name, t.index.as_ref());
+                ctx.unrolled = unrolled;
+                v.push((p?, coef, true));
+            } else {
+                let p = match &t.index {
+                    Some(i) => self.indexed(ctx, &t.name, i),
+                    None => self.name(ctx, &t.name),
+                };
+                v.push((p?, coef, false));
+            }
         }
         Some(v)
     }
@@ -1863,15 +2144,15 @@ impl<'m> Lowerer<'m> {
             );
             return;
         }
-        let Some(left) = self.term_places(lhs) else {
+        let Some(left) = self.term_places(ctx, lhs) else {
             return;
         };
-        let Some(right) = self.term_places(rhs) else {
+        let Some(right) = self.term_places(ctx, rhs) else {
             return;
         };
         let rates: Vec<Expr> = rates.iter().map(|r| self.expr(ctx, r)).collect();
-        let mass = |side: &[(Place, f64)]| {
-            side.iter().fold(c(1.0), |acc, (p, k)| {
+        let mass = |side: &[(Place, f64, bool)]| {
+            side.iter().fold(c(1.0), |acc, (p, k, _)| {
                 let x = if *k == 1.0 {
                     load(p)
                 } else {
@@ -1914,11 +2195,17 @@ impl<'m> Lowerer<'m> {
         } else {
             -1.0
         };
-        for (p, a) in &left {
-            effects.push((states.iter().position(|s| s == p).unwrap(), sign * a));
+        // Only STATEs of this block have equations (fixed concentrations and STATEs the collection
+        // did not see have none).
+        for (p, a, _) in &left {
+            if let Some(i) = states.iter().position(|s| s == p) {
+                effects.push((i, sign * a));
+            }
         }
-        for (p, a) in &right {
-            effects.push((states.iter().position(|s| s == p).unwrap(), *a));
+        for (p, a, _) in &right {
+            if let Some(i) = states.iter().position(|s| s == p) {
+                effects.push((i, *a));
+            }
         }
         let mut partials = vec![];
         for x in &states {
@@ -1987,7 +2274,7 @@ impl<'m> Lowerer<'m> {
             );
             return;
         }
-        let Some(terms) = self.term_places(lhs) else {
+        let Some(terms) = self.term_places(ctx, lhs) else {
             return;
         };
         let total = self.expr(ctx, rhs);
@@ -1998,7 +2285,7 @@ impl<'m> Lowerer<'m> {
         };
         let coefs: Vec<(usize, f64)> = terms
             .iter()
-            .filter_map(|(p, a)| k.states.iter().position(|s| s == p).map(|i| (i, *a)))
+            .filter_map(|(p, a, _)| k.states.iter().position(|s| s == p).map(|i| (i, *a)))
             .collect();
         if coefs.len() != terms.len() {
             self.error(
@@ -2253,6 +2540,24 @@ impl<'m> Lowerer<'m> {
     }
 
     fn indexed(&mut self, ctx: &mut Ctx, id: &ast::Ident, index: &ast::Expr) -> Option<Place> {
+        // Inside an unrolled loop (or with a constant index) the element is known: name it directly,
+        // so the solvers' derivatives see which STATE element an expression reads.
+        if !ctx.unrolled.is_empty()
+            && ctx.lookup(&id.name).is_none()
+            && let Some(k) = self.const_eval(&ctx.unrolled, index)
+            && k >= 0.0
+        {
+            let k = k as u32;
+            match self.syms.get(&id.name).cloned() {
+                Some(Sym::Column { id: base, len }) if k < len => {
+                    return Some(Place::Column(base + k));
+                }
+                Some(Sym::Global { id: base, len }) if k < len => {
+                    return Some(Place::Global(base + k));
+                }
+                _ => {}
+            }
+        }
         let idx = Box::new(self.expr(ctx, index));
         match self.syms.get(&id.name).cloned() {
             Some(Sym::Column { id: base, len }) if len > 0 => Some(Place::ColumnIndexed {

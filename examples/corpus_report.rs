@@ -1,0 +1,265 @@
+//! Real-world corpus report: how many .mod files NEURON's nocmodl accepts, how many use VERBATIM, and
+//! how many sinew compiles (parse → check → lower → JIT), with the failures grouped by error message.
+//!
+//! ```text
+//! cargo run --release --example corpus_report -- [DIR ...] [--list]
+//! ```
+//! Default folders: `target/realworld/src` and `target/neuron-mods` (see scripts/realworld-corpus.md
+//! for how they are filled). Every file is compiled inside `catch_unwind` on a thread with a large
+//! stack, so a panic is reported as a failure of its own kind instead of ending the run. nocmodl runs
+//! in a temporary folder holding a copy of the file's folder (INCLUDEd files resolve as for NEURON);
+//! its verdicts are cached in `target/realworld/nocmodl-cache.tsv` by content hash.
+
+use sinew::mech::compile::load_mechanism;
+use sinew::nmodl::diag::render;
+use std::collections::{BTreeMap, HashMap, HashSet};
+use std::hash::{Hash, Hasher};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const NOCMODL: &str = ".venv/lib/python3.11/site-packages/neuron/.data/bin/nocmodl";
+const CACHE: &str = "target/realworld/nocmodl-cache.tsv";
+
+fn mod_files(dir: &Path, out: &mut Vec<PathBuf>) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    let mut entries: Vec<PathBuf> = entries.filter_map(|e| e.ok().map(|e| e.path())).collect();
+    entries.sort();
+    for p in entries {
+        if p.is_dir() {
+            mod_files(&p, out);
+        } else if p.extension().is_some_and(|e| e == "mod") {
+            out.push(p);
+        }
+    }
+}
+
+fn content_hash(text: &str) -> u64 {
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    text.hash(&mut h);
+    h.finish()
+}
+
+/// Whether the file has a VERBATIM block outside comments (`:` lines and COMMENT … ENDCOMMENT).
+fn has_verbatim(text: &str) -> bool {
+    let mut in_comment = false;
+    for line in text.lines() {
+        let t = line.trim_start();
+        if in_comment {
+            if t.starts_with("ENDCOMMENT") {
+                in_comment = false;
+            }
+            continue;
+        }
+        if t.starts_with("COMMENT") {
+            in_comment = true;
+            continue;
+        }
+        let code = t.split(':').next().unwrap_or("");
+        if code.split_whitespace().any(|w| w == "VERBATIM") {
+            return true;
+        }
+    }
+    false
+}
+
+/// nocmodl's verdict: the file and its folder's other text files copied to a fresh temp folder.
+fn nocmodl_accepts(path: &Path) -> bool {
+    let Ok(tmp) = tempfile::tempdir() else {
+        return false;
+    };
+    if let Some(dir) = path.parent()
+        && let Ok(entries) = std::fs::read_dir(dir)
+    {
+        for e in entries.flatten() {
+            let p = e.path();
+            if p.is_file() && p.metadata().map(|m| m.len() < 1 << 20).unwrap_or(false) {
+                let _ = std::fs::copy(&p, tmp.path().join(e.file_name()));
+            }
+        }
+    }
+    let name = path.file_name().unwrap();
+    Command::new(Path::new(env!("CARGO_MANIFEST_DIR")).join(NOCMODL))
+        .arg(name)
+        .current_dir(tmp.path())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .status()
+        .map(|s| s.success())
+        .unwrap_or(false)
+}
+
+enum Outcome {
+    Compiled,
+    Failed(String),
+    Panicked(String),
+}
+
+/// The first error, with the names in backticks elided so that equal problems group together.
+fn group_key(code: &str, message: &str) -> String {
+    let mut out = String::new();
+    let mut inside = false;
+    for ch in message.chars() {
+        if ch == '`' {
+            if !inside {
+                out.push_str("`…`");
+            }
+            inside = !inside;
+        } else if !inside {
+            out.push(ch);
+        }
+    }
+    format!("[{code}] {out}")
+}
+
+fn compile(path: &Path) -> Outcome {
+    let path = path.to_path_buf();
+    let worker = std::thread::Builder::new()
+        .stack_size(256 << 20)
+        .spawn(move || {
+            std::panic::catch_unwind(|| match load_mechanism(&path, &[]) {
+                Ok(l) => {
+                    match sinew::jit::compile(&l.mechanism, &sinew::jit::JitOptions::default()) {
+                        Ok(_) => Outcome::Compiled,
+                        Err(e) => Outcome::Failed(format!("[jit] {e}")),
+                    }
+                }
+                Err(f) => {
+                    let first = f.diagnostics.iter().find(|d| d.is_error());
+                    Outcome::Failed(match first {
+                        Some(d) => group_key(d.code, &d.message),
+                        None => "(failed without an error diagnostic)".into(),
+                    })
+                }
+            })
+        })
+        .expect("spawning the compile thread");
+    match worker.join() {
+        Ok(Ok(o)) => o,
+        Ok(Err(p)) | Err(p) => Outcome::Panicked(
+            p.downcast_ref::<String>()
+                .cloned()
+                .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_else(|| "(non-string panic)".into()),
+        ),
+    }
+}
+
+fn main() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let list = args.iter().any(|a| a == "--list");
+    if args.iter().any(|a| a == "--show") {
+        // Print every diagnostic of the named files (for working down the failure list).
+        for f in args.iter().filter(|a| !a.starts_with("--")) {
+            match load_mechanism(Path::new(f), &[]) {
+                Ok(l) => println!("{f}: ok\n{}", render(&l.sources, &l.diagnostics, false)),
+                Err(e) => println!("{}", render(&e.sources, &e.diagnostics, false)),
+            }
+        }
+        return;
+    }
+    let mut dirs: Vec<PathBuf> = args
+        .iter()
+        .filter(|a| !a.starts_with("--"))
+        .map(PathBuf::from)
+        .collect();
+    if dirs.is_empty() {
+        dirs = vec![
+            root.join("target/realworld/src"),
+            root.join("target/neuron-mods"),
+        ];
+    }
+    let mut files = vec![];
+    for d in &dirs {
+        mod_files(d, &mut files);
+    }
+    std::panic::set_hook(Box::new(|_| {}));
+
+    let cache_path = root.join(CACHE);
+    let mut cache: HashMap<u64, bool> = std::fs::read_to_string(&cache_path)
+        .unwrap_or_default()
+        .lines()
+        .filter_map(|l| {
+            let (h, v) = l.split_once('\t')?;
+            Some((h.parse().ok()?, v == "1"))
+        })
+        .collect();
+
+    let mut seen = HashSet::new();
+    let (mut total, mut accepted, mut verbatim, mut target, mut target_ok) = (0, 0, 0, 0, 0);
+    let mut other_ok = 0;
+    let mut groups: BTreeMap<String, Vec<String>> = BTreeMap::new();
+    let mut panics = vec![];
+    for path in &files {
+        let Ok(text) = std::fs::read_to_string(path) else {
+            continue;
+        };
+        let hash = content_hash(&text);
+        if !seen.insert(hash) {
+            continue;
+        }
+        total += 1;
+        let ok_nocmodl = *cache.entry(hash).or_insert_with(|| nocmodl_accepts(path));
+        let verb = has_verbatim(&text);
+        accepted += ok_nocmodl as usize;
+        verbatim += verb as usize;
+        let is_target = ok_nocmodl && !verb;
+        target += is_target as usize;
+        let shown = path
+            .strip_prefix(root)
+            .unwrap_or(path)
+            .display()
+            .to_string();
+        match compile(path) {
+            Outcome::Compiled => {
+                if is_target {
+                    target_ok += 1
+                } else {
+                    other_ok += 1
+                }
+            }
+            Outcome::Failed(key) => {
+                let tag = if is_target {
+                    ""
+                } else {
+                    " (not in target set)"
+                };
+                groups.entry(key).or_default().push(format!("{shown}{tag}"));
+            }
+            Outcome::Panicked(msg) => panics.push(format!("{shown}: {msg}")),
+        }
+    }
+    let text: String = cache
+        .iter()
+        .map(|(h, v)| format!("{h}\t{}\n", *v as u8))
+        .collect();
+    let _ = std::fs::write(&cache_path, text);
+
+    println!("files (distinct contents):          {total}");
+    println!("nocmodl accepts:                    {accepted}");
+    println!("have VERBATIM:                      {verbatim}");
+    println!("target set (nocmodl ok, no VERBATIM): {target}");
+    println!(
+        "sinew compiles (lower + JIT), target: {target_ok} ({:.1}%)",
+        100.0 * target_ok as f64 / target.max(1) as f64
+    );
+    println!("sinew compiles, outside target:     {other_ok}");
+    println!("panics:                             {}", panics.len());
+    for p in &panics {
+        println!("  PANIC {p}");
+    }
+    let mut by_count: Vec<(&String, &Vec<String>)> = groups.iter().collect();
+    by_count.sort_by_key(|(k, v)| (std::cmp::Reverse(v.len()), (*k).clone()));
+    println!("\nfailures by first error:");
+    for (key, paths) in by_count {
+        let in_target = paths.iter().filter(|p| !p.ends_with("target set)")).count();
+        println!("{:4} ({in_target} in target)  {key}", paths.len());
+        if list {
+            for p in paths {
+                println!("        {p}");
+            }
+        }
+    }
+}
