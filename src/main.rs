@@ -30,6 +30,11 @@ enum Command {
     /// Run a model (a folder with model.toml, and link.toml for a MuJoCo body, or a model.toml file).
     Run(sinew::cli::run::RunArgs),
     /// Run the benchmarks and print ratios measured side by side.
+    ///
+    /// Each comparison (front end vs nocmodl, JIT vs hand-written Rust, f64x2 vs scalar, simulator vs
+    /// NEURON 9.0.2, closed loop vs MuJoCo alone and the Python loop) alternates repetitions of both
+    /// sides in one run and compares medians. `--quick` is a short smoke run that asserts nothing;
+    /// `--only sim` (a name or group) selects; `--list` names them. See docs/performance.md.
     Bench(sinew::cli::bench::BenchArgs),
 }
 

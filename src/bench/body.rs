@@ -13,7 +13,7 @@
 use super::timing::{interleave_many, time};
 use super::{Options, Row, Target, median, seconds};
 use crate::body::link::LinkFile;
-use crate::body::{Body, NeuralSide, RunOptions, cosim::cosimulate};
+use crate::body::{Body, NeuralSide, RunOptions, TimeSplit, cosim::cosimulate};
 use crate::out::Traces;
 use std::path::Path;
 use std::process::Command;
@@ -90,6 +90,16 @@ fn hip_column(traces: &Traces) -> Result<&[f64], String> {
     }
 }
 
+/// "MuJoCo 0.9 s, neural 1.2 s, coupling 0.2 s" from the loop's own clock.
+fn split_text(s: &TimeSplit) -> String {
+    format!(
+        "MuJoCo {}, neural {}, coupling {}",
+        seconds(s.mujoco_s),
+        seconds(s.neural_s),
+        seconds(s.coupling_s)
+    )
+}
+
 /// One co-simulation run: loop seconds and the traces.
 struct Coupled<N: NeuralSide> {
     neural: N,
@@ -117,7 +127,7 @@ impl<N: NeuralSide> Coupled<N> {
         Ok(Coupled { neural, body, link })
     }
 
-    fn run(&mut self, tstop: f64) -> Result<(f64, Traces), String> {
+    fn run(&mut self, tstop: f64) -> Result<(f64, Traces, TimeSplit), String> {
         let opts = RunOptions {
             quiet: true,
             tstop: Some(tstop),
@@ -125,7 +135,7 @@ impl<N: NeuralSide> Coupled<N> {
         };
         let r = cosimulate(&mut self.neural, &mut self.body, &self.link, &opts)
             .map_err(|e| e.to_string())?;
-        Ok((r.summary.wall_s, r.traces))
+        Ok((r.summary.wall_s, r.traces, r.summary.time_split))
     }
 }
 
@@ -178,23 +188,26 @@ pub fn closed_loop<N: NeuralSide>(
     if !model.join("link.toml").exists() {
         return Err(format!("{} has no link.toml yet", model.display()));
     }
-    let tstop = if opts.quick { 200.0 } else { 10_000.0 };
+    // run_peer.py analyses the cycle after 640 ms, so even a quick run must pass that
+    let tstop = if opts.quick { 700.0 } else { 10_000.0 };
     let reps = opts.reps(3, 1);
     let mut lockstep = Coupled::new(&model, make(&model)?, 1)?;
     let mut multirate = Coupled::new(&model, make(&model)?, EVERY)?;
     let steps = (tstop / lockstep.neural.dt()).round() as u64;
     let mut alone = Body::load(&lockstep.link.mjcf).map_err(|e| e.to_string())?;
 
-    let mut lock_traces = Traces::default();
-    let mut multi_traces = Traces::default();
+    let (mut lock_traces, mut lock_split) = (Traces::default(), TimeSplit::default());
+    let (mut multi_traces, mut multi_split) = (Traces::default(), TimeSplit::default());
     let mut run_lock = || {
-        let (s, tr) = lockstep.run(tstop)?;
+        let (s, tr, split) = lockstep.run(tstop)?;
         lock_traces = tr;
+        lock_split = split;
         Ok(s)
     };
     let mut run_multi = || {
-        let (s, tr) = multirate.run(tstop)?;
+        let (s, tr, split) = multirate.run(tstop)?;
         multi_traces = tr;
+        multi_split = split;
         Ok(s)
     };
     let mut run_alone = || Ok(mujoco_alone(&mut alone, steps));
@@ -225,7 +238,10 @@ pub fn closed_loop<N: NeuralSide>(
             ))
             .ratio(lock / mj, "sinew/MuJoCo")
             .target(Target::AtMost(1.25))
-            .note(note.clone()),
+            .note(format!(
+                "{note}; inside sinew's loop: {}",
+                split_text(&lock_split)
+            )),
         Row::new("body-closedloop", what("lockstep vs Python loop"))
             .sinew(seconds(lock))
             .peer(format!("NEURON+MuJoCo in Python {}", seconds(py)))
@@ -248,7 +264,10 @@ pub fn closed_loop<N: NeuralSide>(
         ))
         .ratio(py / multi, "Python/sinew")
         .target(Target::AtLeast(50.0))
-        .note(note),
+        .note(format!(
+            "{note}; inside sinew's loop: {}",
+            split_text(&multi_split)
+        )),
         Row::new("body-closedloop", what("hip angle, multi-rate vs lockstep"))
             .sinew(format!(
                 "RMS difference {:.3} % of the peak-to-peak range",
@@ -263,8 +282,9 @@ pub fn closed_loop<N: NeuralSide>(
 }
 
 pub fn run(opts: &Options) -> Result<Vec<Row>, String> {
-    let _ = opts;
-    Err("waiting for the simulator's NeuralSide implementation (crate::sim::Simulation as the neural side of crate::body::cosim)".into())
+    closed_loop(opts, |dir| {
+        crate::sim::Simulation::from_model_file(&dir.join("model.toml")).map_err(|e| e.to_string())
+    })
 }
 
 #[cfg(test)]

@@ -62,8 +62,9 @@ impl Options {
 /// The repository folder: the current folder when it holds `models/bench`, else the folder the crate
 /// was built from.
 pub fn default_root() -> PathBuf {
-    let here = PathBuf::from(".");
-    if here.join("models").join("bench").is_dir() {
+    if let Ok(here) = std::env::current_dir()
+        && here.join("models").join("bench").is_dir()
+    {
         return here;
     }
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))

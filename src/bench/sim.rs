@@ -86,15 +86,19 @@ fn run(opts: &Options, b: &SimBench) -> Result<Vec<Row>, String> {
     let mut neuron = NeuronTimer::start(opts, &model, Some(tstop))?;
 
     let sinew_spikes = RefCell::new(0usize);
+    // the simulator's own count of time spent in kernels since finitialize, over the run's time
+    let kernel_share = RefCell::new(f64::NAN);
     let neuron_spikes = RefCell::new(0u64);
     let paired = interleave(
         reps,
         usize::from(!opts.quick),
         || {
             let mut sim = sim.borrow_mut();
+            let before = sim.time_in_kernels();
             let (result, s) = time(|| sim.finitialize().and_then(|_| sim.run_until(tstop)));
             result.map_err(|e| format!("{}: {e}", model.display()))?;
             *sinew_spikes.borrow_mut() = sim.spikes().len();
+            *kernel_share.borrow_mut() = (sim.time_in_kernels() - before).as_secs_f64() / s;
             Ok(s)
         },
         || {
@@ -117,7 +121,10 @@ fn run(opts: &Options, b: &SimBench) -> Result<Vec<Row>, String> {
             .peer(format!("NEURON {} ({}/step)", seconds(n), per_step(n)))
             .ratio(n / s, "NEURON/sinew")
             .target(Target::AtLeast(b.target))
-            .note(format!("median of {reps}; {spike_note}")),
+            .note(format!(
+                "median of {reps}; {spike_note}; sinew in mechanism kernels: {:.0} % (its own counters)",
+                100.0 * *kernel_share.borrow()
+            )),
         Row::new(b.name, format!("{}: start-up", b.label))
             .sinew(seconds(startup))
             .peer(format!("NEURON model build {}", seconds(neuron.build_seconds)))
