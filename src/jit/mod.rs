@@ -282,9 +282,15 @@ fn define(
     label: &str,
 ) -> Result<(), JitError> {
     let text = options.emit_clif.then(|| ctx.func.display().to_string());
+    // SINEW_JIT_DISASM=1 prints the machine code (a debugging aid for code-generation work).
+    let disasm = std::env::var_os("SINEW_JIT_DISASM").is_some();
+    ctx.set_disasm(disasm);
     let r = module
         .define_function(id, ctx)
         .map_err(|e| JitError::Cranelift(format!("{label}: {e:?}")));
+    if disasm && let Some(code) = ctx.compiled_code().and_then(|c| c.vcode.clone()) {
+        eprintln!("; {label} (machine code)\n{code}");
+    }
     module.clear_context(ctx);
     r?;
     if let Some(text) = text {
