@@ -358,8 +358,32 @@ pub fn run_linked_with<N: NeuralSide>(
         other => CosimError::Body(other),
     })?;
     let link = parsed.resolve(&mut body, neural)?;
+    // `[analysis]`: its names are checked against the columns the run will write, before the run
+    let analysis = match &parsed.file.analysis {
+        Some(spec) => {
+            let mut columns = neural.traces().names;
+            if link.records.is_empty() {
+                columns.extend(default_records(&body).into_iter().map(|r| r.name));
+                columns.extend(
+                    link.drives
+                        .iter()
+                        .map(|d| format!("{}_ctrl", d.actuator_name)),
+                );
+            } else {
+                columns.extend(link.records.iter().map(|r| r.name.clone()));
+            }
+            Some(spec.resolve(&parsed.path, &parsed.text, &columns)?)
+        }
+        None => None,
+    };
     out::interrupt::install();
     let mut result = cosimulate(neural, &mut body, &link, opts)?;
+    let mut figure = opts.figure.clone();
+    if let Some(a) = &analysis {
+        result.summary.extra.extend(a.summarize(&result.traces));
+        a.add_derived_traces(&mut result.traces);
+        figure = a.figure_spec(&opts.figure.title);
+    }
     result.summary.extra.insert(
         "mjcf".into(),
         serde_json::Value::String(link.mjcf.display().to_string()),
@@ -373,7 +397,7 @@ pub fn run_linked_with<N: NeuralSide>(
             &result.traces,
             &result.spikes,
             &result.summary.to_json(),
-            &opts.figure,
+            &figure,
         )?;
     }
     Ok(result)

@@ -55,6 +55,9 @@ pub struct LinkFile {
     pub senses: Vec<SenseSpec>,
     #[serde(default, rename = "record")]
     pub records: Vec<RecordSpec>,
+    /// The model-level summary and figure (`[analysis]`, see [`super::analysis`]).
+    #[serde(default)]
+    pub analysis: Option<super::analysis::AnalysisSpec>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -213,7 +216,7 @@ pub struct Link<V> {
 }
 
 /// 1-based (line, column) of a byte offset.
-fn line_col(text: &str, offset: usize) -> (usize, usize) {
+pub(crate) fn line_col(text: &str, offset: usize) -> (usize, usize) {
     let before = &text[..offset.min(text.len())];
     let line = before.matches('\n').count() + 1;
     let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;

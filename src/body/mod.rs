@@ -2,6 +2,7 @@
 //! tendons, joints and sensors ([`link`]), and the co-simulation loop ([`cosim`]).
 //! See docs/link-format.md.
 
+pub mod analysis;
 pub mod cosim;
 pub mod link;
 pub mod mujoco;
