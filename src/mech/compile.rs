@@ -59,11 +59,16 @@ pub fn load_mechanism(path: &Path, include_paths: &[PathBuf]) -> Result<Loaded, 
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "mechanism".into());
-    lower_module(sources, &module, &stem)
+    lower_module(sources, &module, &stem, &LowerOptions::default())
 }
 
 /// Compiles .mod text held in memory (tests, tools); `name` is the file name used in diagnostics.
 pub fn compile_str(name: &str, text: &str) -> Result<Loaded, Failed> {
+    compile_str_with(name, text, &LowerOptions::default())
+}
+
+/// [`compile_str`] with non-default lowering options (e.g. CONDUCTANCE hints).
+pub fn compile_str_with(name: &str, text: &str, options: &LowerOptions) -> Result<Loaded, Failed> {
     let mut sources = SourceMap::new();
     let file = sources.add(name, text);
     let module = match parse(&mut sources, file, &ParseOptions::default()) {
@@ -79,10 +84,15 @@ pub fn compile_str(name: &str, text: &str) -> Result<Loaded, Failed> {
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default();
-    lower_module(sources, &module, &stem)
+    lower_module(sources, &module, &stem, options)
 }
 
-fn lower_module(sources: SourceMap, module: &Module, stem: &str) -> Result<Loaded, Failed> {
+fn lower_module(
+    sources: SourceMap,
+    module: &Module,
+    stem: &str,
+    options: &LowerOptions,
+) -> Result<Loaded, Failed> {
     let checked = check(
         &sources,
         module,
@@ -100,7 +110,7 @@ fn lower_module(sources: SourceMap, module: &Module, stem: &str) -> Result<Loade
     }
     // The checker reports what nocmodl would reject; lowering adds what sinew cannot compile. Both
     // may mention VERBATIM (the checker as a note): keep the lowering's error only.
-    match lower(module, stem, &LowerOptions::default()) {
+    match lower(module, stem, options) {
         Ok((mechanism, more)) => {
             diagnostics.extend(more);
             Ok(Loaded {

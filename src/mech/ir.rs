@@ -59,6 +59,12 @@ pub struct Column {
 
 /// One per-mechanism `f64` (PARAMETERs not in RANGE, GLOBALs, tables and their snapshots,
 /// `usetable_<suffix>`). Arrays occupy consecutive globals, like columns.
+///
+/// (Added by lowering, conventions the simulator relies on:) a FUNCTION_TABLE `f` has internal
+/// globals the model file fills before INITIAL: `_ft_f_n`, `_ft_f_x[1000]`, `_ft_f_y[1000]` for one
+/// argument; `_ft_f_n1`, `_ft_f_n2`, `_ft_f_x1[100]`, `_ft_f_x2[100]`, `_ft_f_y[10000]` (row-major)
+/// for two (see `crate::mech::ftable`). LOCAL arrays of kernels and functions are internal globals
+/// `_local<k>_<name>` used as scratch.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Global {
     pub name: String,
@@ -126,13 +132,24 @@ pub enum Place {
     /// (Added by lowering, documenting what both back ends do:) the index value is truncated toward
     /// zero like C's `(int)`; NaN, < 0 or ≥ len records `FailCode::IndexOutOfRange` with the value,
     /// reads 0.0 and skips the write. Same for `GlobalIndexed`.
-    ColumnIndexed { base: ColumnId, len: u32, index: Box<Expr> },
+    ColumnIndexed {
+        base: ColumnId,
+        len: u32,
+        index: Box<Expr>,
+    },
     Global(GlobalId),
-    GlobalIndexed { base: GlobalId, len: u32, index: Box<Expr> },
+    GlobalIndexed {
+        base: GlobalId,
+        len: u32,
+        index: Box<Expr>,
+    },
     /// A field of the node the instance sits on (`KernelData::node_index`).
     Node(NodeField),
     /// A field of ion slot `slot` at the instance's location (`KernelData::ion_index`).
-    Ion { slot: u32, field: IonField },
+    Ion {
+        slot: u32,
+        field: IonField,
+    },
     /// The variable a POINTER slot of the instance points to.
     Pointer(u32),
     /// Argument `k` of NET_RECEIVE: the delivering NetCon's weight vector (`KernelData::net_args`).
@@ -259,15 +276,27 @@ pub enum Expr {
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub enum Stmt {
     Assign(Place, Expr),
-    If { cond: Expr, then: Vec<Stmt>, otherwise: Vec<Stmt> },
-    While { cond: Expr, body: Vec<Stmt> },
+    If {
+        cond: Expr,
+        then: Vec<Stmt>,
+        otherwise: Vec<Stmt>,
+    },
+    While {
+        cond: Expr,
+        body: Vec<Stmt>,
+    },
     /// Evaluate for its effects (a PROCEDURE call, `net_send`, …).
     Eval(Expr),
     /// Solve the dense system `a · x = b` (row-major `n × n`), with partial pivoting, into locals
     /// `out` (Gaussian elimination in [`crate::mech::solve_dense`], shared by both back ends so the
     /// results are bit-identical). A singular matrix records `FailCode::SingularMatrix` and (added by
     /// lowering, so both back ends agree) sets every `out` local to NaN.
-    SolveDense { n: u32, a: Vec<Expr>, b: Vec<Expr>, out: Vec<LocalId> },
+    SolveDense {
+        n: u32,
+        a: Vec<Expr>,
+        b: Vec<Expr>,
+        out: Vec<LocalId>,
+    },
     /// Leave the current FUNCTION/PROCEDURE (its result is its result local).
     Return,
 }
@@ -316,6 +345,14 @@ pub enum KernelKind {
     /// self-event (`RuntimeFn::NetSend` at the current t with the WATCH's flag) when an armed
     /// condition turns true.
     Watch,
+    /// (Added for LONGITUDINAL_DIFFUSION, which the simulator applies between neighbouring segments.)
+    /// Per instance, evaluates for every element `k` of each diffusing STATE `x` the statement's
+    /// coefficient into the internal column `_ldiff_<x>` (element `k`, e.g. `_ldiff_ca[2]`) and the
+    /// element's COMPARTMENT volume into `_ldvol_<x>` (1.0 without a COMPARTMENT), in the units of
+    /// the .mod file (NEURON: flux = coefficient · Δconcentration / distance, divided by the volume).
+    /// Run it before the simulator's diffusion step, after `State`. A mechanism without
+    /// LONGITUDINAL_DIFFUSION has no such kernel.
+    LongitudinalDiffusion,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -340,14 +377,23 @@ pub struct Mechanism {
 
 impl Mechanism {
     pub fn kernel(&self, kind: KernelKind) -> Option<&Kernel> {
-        self.kernels.iter().find(|(k, _)| *k == kind).map(|(_, k)| k)
+        self.kernels
+            .iter()
+            .find(|(k, _)| *k == kind)
+            .map(|(_, k)| k)
     }
 
     pub fn column(&self, name: &str) -> Option<ColumnId> {
-        self.columns.iter().position(|c| c.name == name).map(|i| i as ColumnId)
+        self.columns
+            .iter()
+            .position(|c| c.name == name)
+            .map(|i| i as ColumnId)
     }
 
     pub fn global(&self, name: &str) -> Option<GlobalId> {
-        self.globals.iter().position(|g| g.name == name).map(|i| i as GlobalId)
+        self.globals
+            .iter()
+            .position(|g| g.name == name)
+            .map(|i| i as GlobalId)
     }
 }

@@ -32,7 +32,12 @@ use std::collections::{HashMap, HashSet};
 
 /// Choices that change the generated code (all off by default: NEURON's behaviour).
 #[derive(Clone, Debug, Default)]
-pub struct LowerOptions {}
+pub struct LowerOptions {
+    /// Use BREAKPOINT's `CONDUCTANCE g [USEION ion]` hints for the conductance instead of NEURON's
+    /// finite difference (one evaluation at v). Only when every written current has a hint (same
+    /// ion, or no ion for NONSPECIFIC/ELECTRODE currents); otherwise a warning and the default.
+    pub conductance_hints: bool,
+}
 
 /// Iterations after which a `while` loop fails with `FailCode::LoopLimit`.
 pub const LOOP_LIMIT: f64 = 1e8;
@@ -46,9 +51,10 @@ const STEADY_DT: f64 = 1e9;
 pub fn lower(
     module: &ast::Module,
     default_name: &str,
-    _options: &LowerOptions,
+    options: &LowerOptions,
 ) -> Result<(Mechanism, Vec<Diagnostic>), Vec<Diagnostic>> {
     let mut l = Lowerer::new(default_name);
+    l.conductance_hints = options.conductance_hints;
     l.collect(module);
     l.lower_all();
     if l.diags.iter().any(|d| d.is_error()) {
@@ -132,6 +138,9 @@ struct Ctx {
     /// Compile-time values of the variables of FROM loops unrolled inside solved blocks (so `ca[i]`
     /// names one STATE element and gets its own equation and Jacobian entries).
     unrolled: Vec<(String, f64)>,
+    /// LOCAL arrays: (name, first global, length). They live in mechanism globals (scratch that
+    /// each kernel or function call overwrites before use; kernels run one instance at a time).
+    local_arrays: Vec<(String, GlobalId, u32)>,
 }
 
 impl Ctx {
@@ -147,6 +156,7 @@ impl Ctx {
             net_init: None,
             dt: Expr::Load(Place::Dt),
             unrolled: vec![],
+            local_arrays: vec![],
         }
     }
 
@@ -195,6 +205,12 @@ struct Lowerer<'m> {
     ion_states: Vec<(ColumnId, Place, bool)>,
     usetable: Option<GlobalId>,
     watch_count: u32,
+    /// RANDOM variables (NEURON 9): every one draws from the instance's stream (see `random_call`).
+    randoms: Vec<String>,
+    /// FUNCTION_TABLEs: name → (IR function, number of arguments).
+    ftables: HashMap<String, (FunctionId, usize)>,
+    /// `LowerOptions::conductance_hints`.
+    conductance_hints: bool,
 }
 
 fn span_line_msg(what: &str) -> String {
@@ -232,6 +248,9 @@ impl<'m> Lowerer<'m> {
             ion_states: vec![],
             usetable: None,
             watch_count: 0,
+            randoms: vec![],
+            ftables: HashMap::new(),
+            conductance_hints: false,
         }
     }
 
@@ -347,13 +366,7 @@ impl<'m> Lowerer<'m> {
                             }
                         }
                         NeuronStmtKind::Random(ids) => {
-                            for i in ids {
-                                self.refuse(
-                                    i.span,
-                                    "RANDOM",
-                                    "per-instance Random123 streams are not implemented yet",
-                                );
-                            }
+                            self.randoms.extend(ids.iter().map(|i| i.name.clone()))
                         }
                         NeuronStmtKind::External(ids) => {
                             for i in ids {
@@ -674,11 +687,7 @@ impl<'m> Lowerer<'m> {
                     "DISCRETE",
                     "DISCRETE blocks are not supported by NEURON's fixed-step integrator either",
                 ),
-                ItemKind::FunctionTable(f) => self.refuse(
-                    f.name.span,
-                    "FUNCTION_TABLE",
-                    "tables filled from hoc/Python vectors at run time are not implemented",
-                ),
+                ItemKind::FunctionTable(f) => self.function_table(f),
                 ItemKind::Verbatim(_) => self.refuse(
                     item.span,
                     "VERBATIM",
@@ -737,6 +746,42 @@ impl<'m> Lowerer<'m> {
         }
     }
 
+    /// FUNCTION_TABLE name(x) or name(x1, x2): globals the model file fills and an interpolating IR
+    /// function (layout in `crate::mech::ftable`).
+    fn function_table(&mut self, f: &ast::FunctionTable) {
+        use crate::mech::ftable::{Axis, CAP_1D, CAP_2D, table_1d, table_2d};
+        let name = f.name.name.clone();
+        if self.funcs.contains_key(&name) || self.ftables.contains_key(&name) {
+            self.error(f.name.span, "duplicate", format!("`{name}` is defined twice"), "second definition");
+            return;
+        }
+        let axis = |l: &mut Self, suffix: &str, cap: u32| Axis {
+            n: l.add_global(&format!("_ft_{name}_n{suffix}"), VarClass::Internal, 0.0, None, 0),
+            x: l.add_global(&format!("_ft_{name}_x{suffix}"), VarClass::Internal, 0.0, None, cap),
+            cap,
+        };
+        let function = match f.params.len() {
+            1 => {
+                let a = axis(self, "", CAP_1D);
+                let y = self.add_global(&format!("_ft_{name}_y"), VarClass::Internal, 0.0, None, CAP_1D);
+                table_1d(&name, &a, y)
+            }
+            2 => {
+                let a1 = axis(self, "1", CAP_2D);
+                let a2 = axis(self, "2", CAP_2D);
+                let y = self.add_global(&format!("_ft_{name}_y"), VarClass::Internal, 0.0, None, CAP_2D * CAP_2D);
+                table_2d(&name, &a1, &a2, y)
+            }
+            k => {
+                self.refuse(f.name.span, &format!("a FUNCTION_TABLE of {k} arguments"), "one or two arguments are implemented");
+                return;
+            }
+        };
+        let id = self.mech.functions.len() as FunctionId;
+        self.mech.functions.push(function);
+        self.ftables.insert(name, (id, f.params.len()));
+    }
+
     // ---------------------------------------------------------------- kernels
 
     fn lower_all(&mut self) {
@@ -748,6 +793,7 @@ impl<'m> Lowerer<'m> {
         }
         self.lower_init();
         self.lower_breakpoint();
+        self.lower_diffusion();
         self.lower_net_receive();
         for (kind, body) in self.befores.clone() {
             let mut ctx = self.kernel_ctx();
@@ -859,6 +905,13 @@ impl<'m> Lowerer<'m> {
             self.push_kernel(KernelKind::State, ctx, out);
         }
         if !has_currents {
+            return;
+        }
+
+        if self.conductance_hints
+            && let Some(hints) = self.hints_for_currents(bp)
+        {
+            self.current_from_hints(&others, &hints);
             return;
         }
 
@@ -985,6 +1038,201 @@ impl<'m> Lowerer<'m> {
             d.clone(),
             bin(d_op, load(&d), load(&Place::Local(g))),
         ));
+        self.push_kernel(KernelKind::Current, ctx, out);
+    }
+
+    /// The LongitudinalDiffusion kernel (see `KernelKind::LongitudinalDiffusion`): the coefficient
+    /// and COMPARTMENT volume of every element of each STATE named by a LONGITUDINAL_DIFFUSION
+    /// statement of a KINETIC block, into `_ldiff_<x>` / `_ldvol_<x>` columns.
+    fn lower_diffusion(&mut self) {
+        let mut blocks: Vec<&'m ast::NamedBlock> = self
+            .blocks
+            .values()
+            .filter(|(k, _)| matches!(k, BlockKind::Kinetic))
+            .map(|(_, b)| *b)
+            .collect();
+        blocks.sort_by_key(|b| b.name.span.start);
+        let mut ctx = self.kernel_ctx();
+        let mut out = self.kernel_prologue(&mut ctx, 0.0);
+        let mut any = false;
+        for nb in blocks {
+            let mut diffusions = vec![];
+            let mut compartments = vec![];
+            for s in &nb.body.stmts {
+                match &s.kind {
+                    StmtKind::LongitudinalDiffusion {
+                        index,
+                        flux,
+                        states,
+                    } => diffusions.push((index.as_ref(), flux, states)),
+                    StmtKind::Compartment {
+                        index,
+                        volume,
+                        states,
+                    } => compartments.push((index.as_ref(), volume, states)),
+                    _ => {}
+                }
+            }
+            for (index, flux, states) in diffusions {
+                for st in states {
+                    let Some(Sym::Column { len, .. }) = self.syms.get(&st.name).cloned() else {
+                        self.error(
+                            st.span,
+                            "undefined-name",
+                            format!("`{}` is not a STATE", st.name),
+                            "LONGITUDINAL_DIFFUSION needs STATEs",
+                        );
+                        continue;
+                    };
+                    if !self.states.contains(&st.name) {
+                        self.error(
+                            st.span,
+                            "undefined-name",
+                            format!("`{}` is not a STATE", st.name),
+                            "LONGITUDINAL_DIFFUSION needs STATEs",
+                        );
+                        continue;
+                    }
+                    any = true;
+                    let coef = self.add_column(
+                        &format!("_ldiff_{}", st.name),
+                        VarClass::Internal,
+                        false,
+                        0.0,
+                        None,
+                        len,
+                    );
+                    let vol = self.add_column(
+                        &format!("_ldvol_{}", st.name),
+                        VarClass::Internal,
+                        false,
+                        1.0,
+                        None,
+                        len,
+                    );
+                    let compartment = compartments
+                        .iter()
+                        .find(|(_, _, names)| names.iter().any(|n| n.name == st.name))
+                        .map(|(i, v, _)| (*i, *v));
+                    for k in 0..len.max(1) {
+                        let f = self.indexed_value(&mut ctx, index, k, flux, &mut out);
+                        out.push(ir::Stmt::Assign(Place::Column(coef + k), f));
+                        if let Some((vi, ve)) = compartment {
+                            let v = self.indexed_value(&mut ctx, vi, k, ve, &mut out);
+                            out.push(ir::Stmt::Assign(Place::Column(vol + k), v));
+                        }
+                    }
+                }
+            }
+        }
+        if any {
+            self.push_kernel(KernelKind::LongitudinalDiffusion, ctx, out);
+        }
+    }
+
+    /// `e` with the statement's index variable (if any) bound to `k` at compile time.
+    fn indexed_value(
+        &mut self,
+        ctx: &mut Ctx,
+        index: Option<&ast::Ident>,
+        k: u32,
+        e: &ast::Expr,
+        out: &mut Vec<ir::Stmt>,
+    ) -> Expr {
+        let Some(var) = index else {
+            return self.expr(ctx, e);
+        };
+        let local = match ctx.lookup(&var.name) {
+            Some(l) => l,
+            None => ctx.declare(&var.name),
+        };
+        out.push(ir::Stmt::Assign(Place::Local(local), c(k as f64)));
+        ctx.unrolled.push((var.name.clone(), k as f64));
+        let value = self.expr(ctx, e);
+        ctx.unrolled.pop();
+        value
+    }
+
+    /// For each current (in `self.currents` order) the place of its CONDUCTANCE hint, when every
+    /// current has one; otherwise None (with a warning if there were hints at all).
+    fn hints_for_currents(&mut self, bp: &ast::Block) -> Option<Vec<Place>> {
+        let mut hints: Vec<(&ast::Ident, Option<String>)> = vec![];
+        for s in &bp.stmts {
+            if let StmtKind::Conductance { name, ion } = &s.kind {
+                hints.push((name, ion.as_ref().map(|i| i.name.clone())));
+            }
+        }
+        if hints.is_empty() {
+            return None;
+        }
+        let mut out = vec![];
+        for (_, slot) in self.currents.clone() {
+            let ion = slot.map(|k| self.mech.ions[k as usize].ion.clone());
+            let hint = hints.iter().find(|(_, i)| *i == ion);
+            let place = hint.and_then(|(name, _)| match self.syms.get(&name.name) {
+                Some(Sym::Column { id, len: 0 }) => Some(Place::Column(*id)),
+                Some(Sym::Global { id, len: 0 }) => Some(Place::Global(*id)),
+                _ => None,
+            });
+            match place {
+                Some(p) => out.push(p),
+                None => {
+                    self.diags.push(
+                        Diagnostic::warning(
+                            "conductance",
+                            "CONDUCTANCE hints do not cover every current; using the finite difference",
+                        )
+                        .with_label(hints[0].0.span, "hint ignored"),
+                    );
+                    return None;
+                }
+            }
+        }
+        Some(out)
+    }
+
+    /// The Current kernel with conductances from CONDUCTANCE hints: BREAKPOINT once at v, then
+    /// g = Σ hints, each written ion's di/dv += its hint.
+    fn current_from_hints(&mut self, others: &[&ast::Stmt], hints: &[Place]) {
+        let mut ctx = self.kernel_ctx();
+        let mut out = self.kernel_prologue(&mut ctx, 0.0);
+        for s in others {
+            self.stmt(&mut ctx, s, &mut out);
+        }
+        let currents = self.currents.clone();
+        let column = |l: &Self, name: &str| match l.syms.get(name) {
+            Some(Sym::Column { id, .. }) => Place::Column(*id),
+            _ => unreachable!("every current has a column"),
+        };
+        let point = self.mech.kind == MechanismKind::PointProcess;
+        let scaled = |e: Expr| {
+            if point {
+                mul(e, div(c(1e2), load(&Place::Node(NodeField::Area))))
+            } else {
+                e
+            }
+        };
+        let mut total_i = c(0.0);
+        let mut total_g = c(0.0);
+        for ((name, slot), hint) in currents.iter().zip(hints) {
+            let i = load(&column(self, name));
+            total_i = add(total_i, i.clone());
+            total_g = add(total_g, load(hint));
+            if let Some(slot) = slot {
+                for (field, value) in [(IonField::I, i), (IonField::Didv, load(hint))] {
+                    let p = Place::Ion { slot: *slot, field };
+                    out.push(ir::Stmt::Assign(p.clone(), add(load(&p), scaled(value))));
+                }
+            }
+        }
+        let (rhs, d) = (Place::Node(NodeField::Rhs), Place::Node(NodeField::D));
+        let (rhs_op, d_op) = if self.mech.electrode_current {
+            (BinaryOp::Add, BinaryOp::Sub)
+        } else {
+            (BinaryOp::Sub, BinaryOp::Add)
+        };
+        out.push(ir::Stmt::Assign(rhs.clone(), bin(rhs_op, load(&rhs), scaled(total_i))));
+        out.push(ir::Stmt::Assign(d.clone(), bin(d_op, load(&d), scaled(total_g))));
         self.push_kernel(KernelKind::Current, ctx, out);
     }
 
@@ -1196,8 +1444,16 @@ impl<'m> Lowerer<'m> {
         match &s.kind {
             StmtKind::Local(decls) => {
                 for d in decls {
-                    if d.array.is_some() {
-                        self.refuse(d.name.span, "a LOCAL array", "local arrays are not implemented; declare it in ASSIGNED");
+                    if let Some(n) = &d.array {
+                        let len = n.value as u32;
+                        if len == 0 {
+                            self.error(d.name.span, "array", format!("LOCAL array `{}` has size 0", d.name.name), "needs a positive size");
+                            continue;
+                        }
+                        let k = self.mech.globals.len();
+                        let g = self.add_global(&format!("_local{k}_{}", d.name.name), VarClass::Internal, 0.0, None, len);
+                        ctx.local_arrays.push((d.name.name.clone(), g, len));
+                        continue;
                     }
                     ctx.declare(&d.name.name);
                 }
@@ -1239,10 +1495,23 @@ impl<'m> Lowerer<'m> {
                 out.push(ir::Stmt::Eval(e));
             }
             StmtKind::Solve { block, kind, if_error } => {
-                if let Some(b) = if_error {
-                    self.refuse(b.span, "IFERROR", "solver error handlers are not implemented");
+                let Some(handler) = if_error else {
+                    self.solve(ctx, block, kind.as_ref(), s.span, out);
+                    return;
+                };
+                // IFERROR: a Newton failure sets a flag instead of stopping the simulation, and the
+                // handler runs when it is set. (A singular matrix is still reported by SolveDense.)
+                let mut solved = vec![];
+                self.solve(ctx, block, kind.as_ref(), s.span, &mut solved);
+                let flag = ctx.local("_solve_error");
+                for st in &mut solved {
+                    catch_no_convergence(st, flag);
                 }
-                self.solve(ctx, block, kind.as_ref(), s.span, out);
+                out.push(ir::Stmt::Assign(Place::Local(flag), c(0.0)));
+                out.extend(solved);
+                let mut then = vec![];
+                self.block(ctx, handler, &mut then);
+                out.push(ir::Stmt::If { cond: load(&Place::Local(flag)), then, otherwise: vec![] });
             }
             StmtKind::If { cond, then, otherwise } => {
                 let cond = self.expr(ctx, cond);
@@ -1335,7 +1604,13 @@ impl<'m> Lowerer<'m> {
             StmtKind::MutexLock | StmtKind::MutexUnlock | StmtKind::Comment(_) => {}
             StmtKind::Conductance { .. } => {}
             StmtKind::Lag { .. } => self.refuse(s.span, "LAG", "LAG needs a history buffer that is not implemented"),
-            StmtKind::LongitudinalDiffusion { .. } => self.refuse(s.span, "LONGITUDINAL_DIFFUSION", "diffusion between segments is not implemented"),
+            // The coefficients go to the LongitudinalDiffusion kernel (`lower_diffusion`); the
+            // within-segment solve does not see them.
+            StmtKind::LongitudinalDiffusion { .. } => {
+                if !matches!(ctx.deriv, DerivSink::Kinetic(_)) {
+                    self.error(s.span, "misplaced", "LONGITUDINAL_DIFFUSION outside a KINETIC block", "it belongs in the KINETIC block of the diffusing STATEs");
+                }
+            }
             StmtKind::Verbatim(_) => self.refuse(s.span, "VERBATIM", "raw C code cannot be compiled by sinew"),
         }
     }
@@ -2540,6 +2815,26 @@ impl<'m> Lowerer<'m> {
     }
 
     fn indexed(&mut self, ctx: &mut Ctx, id: &ast::Ident, index: &ast::Expr) -> Option<Place> {
+        if let Some((_, base, len)) = ctx
+            .local_arrays
+            .iter()
+            .rev()
+            .find(|(n, _, _)| *n == id.name)
+            .cloned()
+        {
+            if let Some(k) = self.const_eval(&ctx.unrolled, index)
+                && k >= 0.0
+                && (k as u32) < len
+            {
+                return Some(Place::Global(base + k as u32));
+            }
+            let idx = Box::new(self.expr(ctx, index));
+            return Some(Place::GlobalIndexed {
+                base,
+                len,
+                index: idx,
+            });
+        }
         // Inside an unrolled loop (or with a constant index) the element is known: name it directly,
         // so the solvers' derivatives see which STATE element an expression reads.
         if !ctx.unrolled.is_empty()
@@ -2671,6 +2966,20 @@ impl<'m> Lowerer<'m> {
             let a = args.iter().map(|a| self.expr(ctx, a)).collect();
             return Expr::Call(id, a);
         }
+        if let Some(&(id, arity)) = self.ftables.get(n) {
+            if args.len() != arity {
+                self.error(span, "arity", format!("`{n}` takes {arity} argument(s), {} given", args.len()), "here");
+                return c(0.0);
+            }
+            let a = args.iter().map(|a| self.expr(ctx, a)).collect();
+            return Expr::Call(id, a);
+        }
+        if n.starts_with("random_")
+            && let Some(ExprKind::Name(r)) = args.first().map(|a| &a.kind)
+            && self.randoms.contains(&r.name)
+        {
+            return self.random_call(ctx, span, n, &args[1..]);
+        }
         let math = match n {
             "exp" => Some((MathFn::Exp, 1)),
             "log" => Some((MathFn::Log, 1)),
@@ -2743,6 +3052,36 @@ impl<'m> Lowerer<'m> {
         Expr::Call(id, a)
     }
 
+    /// NEURON 9's RANDOM functions, on the instance's stream (`RuntimeFn::Uniform` etc.). sinew gives
+    /// each instance one stream shared by all its RANDOM variables; the numbers are not NEURON's
+    /// Random123 sequence. `random_setseq(r, n)` reseeds the stream with `n`.
+    fn random_call(&mut self, ctx: &mut Ctx, span: Span, n: &str, args: &[ast::Expr]) -> Expr {
+        let a: Vec<Expr> = args.iter().map(|a| self.expr(ctx, a)).collect();
+        match (n, a.len()) {
+            ("random_setseq", 1) => Expr::Runtime(RuntimeFn::SetSeed, a),
+            ("random_uniform", 0) => Expr::Runtime(RuntimeFn::Uniform, vec![]),
+            ("random_uniform", 2) => add(
+                a[0].clone(),
+                mul(
+                    sub(a[1].clone(), a[0].clone()),
+                    Expr::Runtime(RuntimeFn::Uniform, vec![]),
+                ),
+            ),
+            ("random_negexp", 0) => Expr::Runtime(RuntimeFn::Exponential, vec![c(1.0)]),
+            ("random_negexp", 1) => Expr::Runtime(RuntimeFn::Exponential, a),
+            ("random_normal", 0) => Expr::Runtime(RuntimeFn::Normal, vec![c(0.0), c(1.0)]),
+            ("random_normal", 2) => Expr::Runtime(RuntimeFn::Normal, a),
+            _ => {
+                self.refuse(
+                    span,
+                    &format!("`{n}` with {} argument(s) after the RANDOM variable", a.len()),
+                    "implemented: random_setseq(r, n), random_uniform(r[, a, b]), random_negexp(r[, mean]), random_normal(r[, mean, sd])",
+                );
+                c(0.0)
+            }
+        }
+    }
+
     /// `nrn_ghk(v, ci, co, z)`, NEURON's GHK helper, as an IR function of the mechanism:
     /// `0.001·z·F·(ci·efun(-z·v/ktf) - co·efun(z·v/ktf))`, `ktf = 1000·R·(celsius + 273.15)/F`,
     /// `efun(x) = x/(e^x - 1)` (`1 - x/2` for |x| < 1e-4).
@@ -2808,6 +3147,25 @@ fn ctx_rhs(sink: &DerivSink, i: usize) -> LocalId {
     match sink {
         DerivSink::Kinetic(k) => k.rhs[i],
         _ => unreachable!("only called inside KINETIC"),
+    }
+}
+
+/// Replaces each `fail(NoConvergence, …)` in `s` by `flag = 1` (for SOLVE … IFERROR).
+fn catch_no_convergence(s: &mut ir::Stmt, flag: LocalId) {
+    match s {
+        ir::Stmt::Eval(Expr::Runtime(RuntimeFn::Fail, args))
+            if matches!(args.first(), Some(Expr::Const(code)) if *code == FailCode::NoConvergence as u32 as f64) =>
+        {
+            *s = ir::Stmt::Assign(Place::Local(flag), c(1.0));
+        }
+        ir::Stmt::If {
+            then, otherwise, ..
+        } => then
+            .iter_mut()
+            .chain(otherwise.iter_mut())
+            .for_each(|x| catch_no_convergence(x, flag)),
+        ir::Stmt::While { body, .. } => body.iter_mut().for_each(|x| catch_no_convergence(x, flag)),
+        _ => {}
     }
 }
 

@@ -3,6 +3,7 @@
 //! Cranelift back end (`crate::jit`), both through the ABI in `runtime`.
 
 pub mod compile;
+pub mod ftable;
 pub mod interp;
 pub mod ir;
 pub mod lower;

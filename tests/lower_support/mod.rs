@@ -55,6 +55,8 @@ pub struct Cell {
     pub columns: Vec<Vec<f64>>,
     pub globals: Vec<f64>,
     pub v: f64,
+    pub rhs: f64,
+    pub d: f64,
     pub t: f64,
     pub dt: f64,
     pub rt: Recorder,
@@ -62,7 +64,10 @@ pub struct Cell {
 
 impl Cell {
     pub fn new(src: &str, dt: f64) -> Cell {
-        let mech = compile(src);
+        Cell::from_mechanism(compile(src), dt)
+    }
+
+    pub fn from_mechanism(mech: Mechanism, dt: f64) -> Cell {
         let columns = mech.columns.iter().map(|c| vec![c.default]).collect();
         let globals = mech.globals.iter().map(|g| g.value).collect();
         Cell {
@@ -71,6 +76,8 @@ impl Cell {
             columns,
             globals,
             v: -65.0,
+            rhs: 0.0,
+            d: 0.0,
             t: 0.0,
             dt,
             rt: Recorder { failures: vec![] },
@@ -78,7 +85,7 @@ impl Cell {
     }
 
     pub fn run(&mut self, kind: KernelKind) {
-        let (mut rhs, mut d, area, diam) = (0.0, 0.0, 100.0, 1.0);
+        let (area, diam) = (100.0, 1.0);
         let node_index = [0u32];
         let mut ptrs: Vec<*mut f64> = self.columns.iter_mut().map(|c| c.as_mut_ptr()).collect();
         let mut rref = RuntimeRef {
@@ -91,8 +98,8 @@ impl Cell {
             globals: self.globals.as_mut_ptr(),
             node_index: node_index.as_ptr(),
             node_v: &mut self.v,
-            node_rhs: &mut rhs,
-            node_d: &mut d,
+            node_rhs: &mut self.rhs,
+            node_d: &mut self.d,
             node_area: &area,
             node_diam: &diam,
             ion_index: std::ptr::null(),
@@ -121,6 +128,14 @@ impl Cell {
             "failures {:?}",
             self.rt.failures
         );
+    }
+
+    pub fn global(&mut self, name: &str) -> &mut f64 {
+        let id = self
+            .mech
+            .global(name)
+            .unwrap_or_else(|| panic!("no global {name}"));
+        &mut self.globals[id as usize]
     }
 
     pub fn col(&self, name: &str) -> f64 {
