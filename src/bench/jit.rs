@@ -231,7 +231,8 @@ pub fn run_hh(opts: &Options) -> Result<Vec<Row>, String> {
             .ratio(j / r, "JIT/Rust")
             .target(Target::AtMost(1.2))
             .note(format!(
-                "{count} instances × {rounds} rounds, median of {reps}; JIT f64x2 kernels: {:?}",
+                "{count} instances × {rounds} rounds, median of {reps} ({}); JIT f64x2 kernels: {:?}",
+                paired.spread(true),
                 exe.vectorised
             )),
         );
@@ -281,8 +282,9 @@ pub fn run_simd(opts: &Options) -> Result<Vec<Row>, String> {
                 .ratio(s / v, "scalar/f64x2")
                 .target(Target::AtLeast(1.3))
                 .note(format!(
-                    "f64x2 kernels: {:?}; {count} instances × {rounds} rounds, median of {reps}",
-                    vector.vectorised
+                    "f64x2 kernels: {:?}; {count} instances × {rounds} rounds, median of {reps} ({})",
+                    vector.vectorised,
+                    paired.spread(false)
                 )),
         );
     }

@@ -122,7 +122,8 @@ fn run(opts: &Options, b: &SimBench) -> Result<Vec<Row>, String> {
             .ratio(n / s, "NEURON/sinew")
             .target(Target::AtLeast(b.target))
             .note(format!(
-                "median of {reps}; {spike_note}; sinew in mechanism kernels: {:.0} % (its own counters)",
+                "median of {reps} ({}); {spike_note}; sinew in mechanism kernels: {:.0} % (its own counters)",
+                paired.spread(false),
                 100.0 * *kernel_share.borrow()
             )),
         Row::new(b.name, format!("{}: start-up", b.label))

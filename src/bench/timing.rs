@@ -23,6 +23,26 @@ impl Paired {
     pub fn ratio_b_over_a(&self) -> f64 {
         self.median_b() / self.median_a()
     }
+
+    /// The smallest and largest b/a of the repetitions taken in pairs (round r of each side): how
+    /// much the ratio moved while the benchmark ran.
+    pub fn pair_ratio_range(&self) -> (f64, f64) {
+        let ratios = self.a.iter().zip(&self.b).map(|(a, b)| b / a);
+        ratios.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), r| {
+            (lo.min(r), hi.max(r))
+        })
+    }
+
+    /// "ratio per repetition 0.95–1.10×", with the ratio inverted when `inverse` (a/b).
+    pub fn spread(&self, inverse: bool) -> String {
+        let (lo, hi) = self.pair_ratio_range();
+        let (lo, hi) = if inverse {
+            (1.0 / hi, 1.0 / lo)
+        } else {
+            (lo, hi)
+        };
+        format!("ratio per repetition {lo:.2}–{hi:.2}×")
+    }
 }
 
 /// Runs `warmup` untimed rounds of both sides, then `reps` rounds in alternating order. Each closure
@@ -105,6 +125,14 @@ mod tests {
         assert_eq!(paired.a.len(), 3);
         assert_eq!(paired.b.len(), 3);
         assert_eq!(paired.ratio_b_over_a(), 3.0);
+        assert_eq!(paired.pair_ratio_range(), (3.0, 3.0));
+        let p = Paired {
+            a: vec![1.0, 2.0],
+            b: vec![2.0, 2.0],
+        };
+        assert_eq!(p.pair_ratio_range(), (1.0, 2.0));
+        assert_eq!(p.spread(false), "ratio per repetition 1.00–2.00×");
+        assert_eq!(p.spread(true), "ratio per repetition 0.50–1.00×");
     }
 
     #[test]
