@@ -173,7 +173,15 @@ impl Figure {
             fill: WHITE,
         }];
         let plot_x0 = MARGIN_LEFT;
-        let plot_x1 = w - MARGIN_RIGHT;
+        // Room for the longest legend entry: line, gap, then the name.
+        let longest_name = self
+            .panels
+            .iter()
+            .flat_map(|p| &p.series)
+            .map(|s| super::font::text_width(&s.name) * LABEL_SCALE)
+            .max()
+            .unwrap_or(0) as f64;
+        let plot_x1 = w - MARGIN_RIGHT.max(longest_name + 56.0);
         out.push(text(
             w / 2.0,
             MARGIN_TOP / 2.0,
