@@ -200,3 +200,37 @@ DERIVATIVE d { FROM i = 0 TO 2 { x'[i] = -(i + 1) * x[i] } }
         );
     }
 }
+
+/// NEURON 9.0.2 on `LOOPED` (one segment, dt = 0.025 ms, finitialize(-65) then 200 fadvance;
+/// ca, buf, cab per shell read through `_ref_ca[k]` etc.).
+const NEURON_LOOPED: [[f64; 3]; 4] = [
+    [0.24391833390361833, 0.4695623343516368, 0.5304376656483629],
+    [0.06628671669804549, 0.8246245882754369, 0.175375411724564],
+    [0.04468751706674554, 0.8261589472176878, 0.17384105278231274],
+    [
+        0.057591023819932384,
+        0.7859075153060265,
+        0.21409248469397402,
+    ],
+];
+
+#[test]
+fn looped_diffusion_chain_matches_neuron() {
+    // Both solve the backward-Euler system to convergence; the elimination orders differ, so the
+    // last bits do (measured: ≤ 5e-14 relative).
+    let mut cell = Cell::new(LOOPED, 0.025);
+    cell.simulate(200);
+    let mut worst: f64 = 0.0;
+    for (k, expect) in NEURON_LOOPED.iter().enumerate() {
+        for (arr, want) in ["ca", "buf", "cab"].iter().zip(expect) {
+            let name = if k == 0 {
+                arr.to_string()
+            } else {
+                format!("{arr}[{k}]")
+            };
+            let got = cell.col(&name);
+            worst = worst.max((got - want).abs() / want.abs());
+        }
+    }
+    assert!(worst < 1e-12, "largest relative difference {worst:e}");
+}
