@@ -581,7 +581,7 @@ fn summary_and_figure_of_the_closed_loop() {
     let png = std::fs::read(r.out.join("figure.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
     let svg = std::fs::read_to_string(r.out.join("figure.svg")).unwrap();
-    for label in ["V (mV)", "pull (N)", "hip (rad)", "n1_V", "flexor_pull"] {
+    for label in ["V (mV)", "force (N)", "hip (rad)", "n1_V", "flexor_pull"] {
         assert!(svg.contains(label), "figure.svg lacks `{label}`");
     }
 }

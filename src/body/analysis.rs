@@ -265,7 +265,7 @@ impl Analysis {
         }
         if !self.muscles.is_empty() {
             panels.push(PanelSpec {
-                y_label: "pull (N)".into(),
+                y_label: "force (N)".into(),
                 columns: self
                     .muscles
                     .iter()
