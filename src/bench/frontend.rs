@@ -5,6 +5,7 @@
 
 use super::timing::{interleave, time};
 use super::{Options, Row, seconds};
+use crate::nmodl::bench::bench_frontend;
 use crate::nmodl::check::{CheckOptions, check};
 use crate::nmodl::parse::{ParseOptions, parse};
 use crate::nmodl::source::SourceMap;
@@ -38,41 +39,24 @@ pub fn corpus(opts: &Options) -> Vec<PathBuf> {
     files
 }
 
-/// What one pass over the corpus did.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct FrontendPass {
-    pub files: usize,
-    pub bytes: usize,
-    /// Files that parsed and checked without errors.
-    pub accepted: usize,
-}
-
-/// Parses and checks every file (INCLUDEs are read from disk as part of parsing, as `sinew check`
-/// does). Reading the top-level files is left out of the time: they are read before the clock starts.
-pub fn parse_and_check(files: &[(PathBuf, String)]) -> (FrontendPass, f64) {
-    let (accepted, s) = time(|| {
-        let mut accepted = 0;
-        for (path, text) in files {
+/// How many of the files parse and check without errors (as `sinew check` would accept them).
+pub fn accepted(files: &[(PathBuf, String)]) -> usize {
+    files
+        .iter()
+        .filter(|(path, text)| {
             let mut sources = SourceMap::new();
             let id = sources.add(path.clone(), text.clone());
             let Ok(module) = parse(&mut sources, id, &ParseOptions::default()) else {
-                continue;
+                return false;
             };
-            if !check(&sources, &module, &CheckOptions::default()).has_errors() {
-                accepted += 1;
-            }
-        }
-        accepted
-    });
-    let bytes = files.iter().map(|(_, t)| t.len()).sum();
-    (
-        FrontendPass {
-            files: files.len(),
-            bytes,
-            accepted,
-        },
-        s,
-    )
+            let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned());
+            let options = CheckOptions {
+                default_name: stem,
+                ..Default::default()
+            };
+            !check(&sources, &module, &options).has_errors()
+        })
+        .count()
 }
 
 fn nocmodl(opts: &Options) -> Option<PathBuf> {
@@ -133,68 +117,46 @@ pub fn run(opts: &Options) -> Result<Vec<Row>, String> {
     let reps = opts.reps(5, 1);
     let mb = files.iter().map(|(_, t)| t.len()).sum::<usize>() as f64 / 1e6;
     let n = files.len() as f64;
-    let mut pass = FrontendPass::default();
-    let mut rows = Vec::new();
-    let out_dir = std::env::temp_dir().join(format!("sinew-bench-nocmodl-{}", std::process::id()));
-    let peer = nocmodl(opts);
+    let ok = accepted(&files);
     let corpus_note = format!(
         "{} files ({from_neuron} from NEURON 9.0.2's wheel), {mb:.3} MB",
         files.len()
     );
-    match peer {
-        Some(nocmodl) => {
-            std::fs::create_dir_all(&out_dir).map_err(|e| format!("{}: {e}", out_dir.display()))?;
-            let mut peer_accepted = 0;
-            let paired = interleave(
-                reps,
-                usize::from(!opts.quick),
-                || {
-                    let (p, s) = parse_and_check(&files);
-                    pass = p;
-                    Ok(s)
-                },
-                || {
-                    let (s, a) = time_nocmodl(&nocmodl, &files, &out_dir)?;
-                    peer_accepted = a;
-                    Ok(s)
-                },
-            );
-            let _ = std::fs::remove_dir_all(&out_dir);
-            let paired = paired?;
-            let (s, p) = (paired.median_a(), paired.median_b());
-            rows.push(
-                Row::new("frontend", "parse + check, whole corpus")
-                    .sinew(format!("{:.0} files/s, {:.2} MB/s ({})", n / s, mb / s, seconds(s)))
-                    .peer(format!("nocmodl {:.0} files/s, {:.2} MB/s ({})", n / p, mb / p, seconds(p)))
-                    .ratio(p / s, "nocmodl/sinew")
-                    .note(format!(
-                        "{corpus_note}; accepted: sinew {}, nocmodl {peer_accepted}; nocmodl also writes C++ and is one process per file; median of {reps}",
-                        pass.accepted
-                    )),
-            );
+    // sinew's side is the checker's own measurement: each call repeats the pass for ≥ 0.2 s and
+    // reports the mean per pass
+    let sinew_side = || Ok(bench_frontend(&paths).seconds);
+    let rate = |s: f64| format!("{:.0} files/s, {:.2} MB/s ({})", n / s, mb / s, seconds(s));
+    let Some(nocmodl) = nocmodl(opts) else {
+        let mut samples = Vec::new();
+        for _ in 0..reps {
+            samples.push(sinew_side()?);
         }
-        None => {
-            let mut samples = Vec::new();
-            for _ in 0..reps {
-                let (p, s) = parse_and_check(&files);
-                pass = p;
-                samples.push(s);
-            }
-            let s = super::median(&samples);
-            rows.push(
-                Row::new("frontend", "parse + check, whole corpus")
-                    .sinew(format!(
-                        "{:.0} files/s, {:.2} MB/s ({})",
-                        n / s,
-                        mb / s,
-                        seconds(s)
-                    ))
-                    .note(format!(
-                        "{corpus_note}; accepted {}; nocmodl not found next to --python",
-                        pass.accepted
-                    )),
-            );
-        }
-    }
-    Ok(rows)
+        return Ok(vec![
+            Row::new("frontend", "parse + check, whole corpus")
+                .sinew(rate(super::median(&samples)))
+                .note(format!(
+                    "{corpus_note}; accepted {ok}; nocmodl not found next to --python"
+                )),
+        ]);
+    };
+    let out_dir = std::env::temp_dir().join(format!("sinew-bench-nocmodl-{}", std::process::id()));
+    std::fs::create_dir_all(&out_dir).map_err(|e| format!("{}: {e}", out_dir.display()))?;
+    let mut peer_accepted = 0;
+    let paired = interleave(reps, usize::from(!opts.quick), sinew_side, || {
+        let (s, a) = time_nocmodl(&nocmodl, &files, &out_dir)?;
+        peer_accepted = a;
+        Ok(s)
+    });
+    let _ = std::fs::remove_dir_all(&out_dir);
+    let paired = paired?;
+    let (s, p) = (paired.median_a(), paired.median_b());
+    Ok(vec![
+        Row::new("frontend", "parse + check, whole corpus")
+            .sinew(rate(s))
+            .peer(format!("nocmodl {}", rate(p)))
+            .ratio(p / s, "nocmodl/sinew")
+            .note(format!(
+                "{corpus_note}; accepted: sinew {ok}, nocmodl {peer_accepted}; nocmodl also writes C++ and is one process per file; median of {reps}"
+            )),
+    ])
 }

@@ -4,10 +4,10 @@
 //! by the 201-point table with linear interpolation (`usetable_hh`), the gates by cnexp (one
 //! exponential each), the current at v + 0.001 and at v for the finite-difference conductance, ion
 //! currents and conductances accumulated into the ion arrays and the node's rhs/d. It reads the same
-//! [`Instances`] arrays (node and ion indirection included), so the comparison is one of code quality
+//! `Instances` arrays (`crate::jit::harness`) (node and ion indirection included), so the comparison is one of code quality
 //! alone. The columns are kept in plain `Vec`s of its own, which is how one would write it by hand.
 
-use super::kernel_data::Instances;
+use crate::jit::harness::Instances;
 use crate::mech::ir::{ION_FIELDS, IonField};
 
 /// Steady states and time constants at one potential.
@@ -130,7 +130,7 @@ pub struct Hh {
     pub n: Vec<f64>,
     /// `Some` when `usetable_hh` is on.
     pub table: Option<RateTable>,
-    /// Ion slots of na and k in the [`Instances`] (the order of hh.mod's USEIONs).
+    /// Ion slots of na and k in the `Instances` (the order of hh.mod's USEIONs).
     pub na_slot: usize,
     pub k_slot: usize,
 }
@@ -167,7 +167,7 @@ impl Hh {
     /// INITIAL: every gate at its steady state.
     pub fn init(&mut self, nodes: &Instances) {
         for i in 0..self.m.len() {
-            let v = nodes.v[nodes.node_index[i] as usize];
+            let v = nodes.node_v[nodes.node_index[i] as usize];
             let r = self.rates(v, nodes.celsius);
             self.m[i] = r.minf;
             self.h[i] = r.hinf;
@@ -194,7 +194,7 @@ impl Hh {
             let na = nodes.ion_index[self.na_slot][i] as usize;
             let k = nodes.ion_index[self.k_slot][i] as usize;
             let (ena, ek) = (nodes.ion_fields[na_e][na], nodes.ion_fields[k_e][k]);
-            let v = nodes.v[node];
+            let v = nodes.node_v[node];
             let gna = self.gnabar[i] * self.m[i] * self.m[i] * self.m[i] * self.h[i];
             let gk = self.gkbar[i] * self.n[i] * self.n[i] * self.n[i] * self.n[i];
             let at = |v: f64| {
@@ -215,8 +215,8 @@ impl Hh {
             nodes.ion_fields[k_g][k] += (ik1 - ik) / 0.001;
             nodes.ion_fields[na_i][na] += ina;
             nodes.ion_fields[k_i][k] += ik;
-            nodes.rhs[node] -= ina + ik + il;
-            nodes.d[node] += g;
+            nodes.node_rhs[node] -= ina + ik + il;
+            nodes.node_d[node] += g;
         }
     }
 
@@ -224,7 +224,7 @@ impl Hh {
     pub fn state(&mut self, nodes: &Instances) {
         let dt = nodes.dt;
         for i in 0..self.m.len() {
-            let v = nodes.v[nodes.node_index[i] as usize];
+            let v = nodes.node_v[nodes.node_index[i] as usize];
             let r = self.rates(v, nodes.celsius);
             self.m[i] += (1.0 - (-dt / r.mtau).exp()) * (r.minf - self.m[i]);
             self.h[i] += (1.0 - (-dt / r.htau).exp()) * (r.hinf - self.h[i]);

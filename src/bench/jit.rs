@@ -2,9 +2,10 @@
 //! hand, and what the f64x2 loops gain over the scalar ones.
 
 use super::hh_rust::Hh;
-use super::kernel_data::{Instances, load_mechanism};
+use super::kernel_data::{clear_accumulators, instances, load_mechanism, run, set_global};
 use super::timing::{interleave, time};
 use super::{Options, Row, Target, median, seconds};
+use crate::jit::harness::Instances;
 use crate::jit::{JitMechanism, JitOptions, compile};
 use crate::mech::ir::{KernelKind, Mechanism};
 use std::cell::RefCell;
@@ -176,9 +177,9 @@ fn hh_slots(mech: &Mechanism) -> Result<(usize, usize), String> {
 fn time_kernels(exe: &JitMechanism, inst: &mut Instances, rounds: usize) -> f64 {
     let (_, s) = time(|| {
         for _ in 0..rounds {
-            inst.clear_accumulators();
-            inst.run(exe, KernelKind::Current);
-            inst.run(exe, KernelKind::State);
+            clear_accumulators(inst);
+            run(inst, exe, KernelKind::Current);
+            run(inst, exe, KernelKind::State);
         }
     });
     s / (rounds * inst.count) as f64
@@ -193,14 +194,19 @@ pub fn run_hh(opts: &Options) -> Result<Vec<Row>, String> {
     let reps = opts.reps(9, 3);
     let mut rows = Vec::new();
     for use_table in [true, false] {
-        let mut inst = Instances::new(&mech, count);
-        if !inst.set_global(&mech, "usetable_hh", if use_table { 1.0 } else { 0.0 }) {
+        let mut inst = instances(&mech, count);
+        if !set_global(
+            &mut inst,
+            &mech,
+            "usetable_hh",
+            if use_table { 1.0 } else { 0.0 },
+        ) {
             return Err("hh has no global usetable_hh".into());
         }
-        inst.run(&exe, KernelKind::Init);
+        run(&mut inst, &exe, KernelKind::Init);
         let inst = RefCell::new(inst);
         let mut plain = Hh::new(count, use_table, inst.borrow().celsius, na, k);
-        let mut rust_nodes = Instances::new(&mech, count);
+        let mut rust_nodes = instances(&mech, count);
         plain.init(&rust_nodes);
         let paired = interleave(
             reps,
@@ -209,7 +215,7 @@ pub fn run_hh(opts: &Options) -> Result<Vec<Row>, String> {
             || {
                 let (_, s) = time(|| {
                     for _ in 0..rounds {
-                        rust_nodes.clear_accumulators();
+                        clear_accumulators(&mut rust_nodes);
                         plain.current(&mut rust_nodes);
                         plain.state(&rust_nodes);
                     }
@@ -260,11 +266,11 @@ pub fn run_simd(opts: &Options) -> Result<Vec<Row>, String> {
         let vector = jit(&mech, &JitOptions::default())?;
         let scalar = jit(&mech, &JitOptions::scalar())?;
         let setup = |exe: &JitMechanism| {
-            let mut inst = Instances::new(&mech, count);
+            let mut inst = instances(&mech, count);
             if let Some(u) = usetable {
-                inst.set_global(&mech, &format!("usetable_{}", mech.name), u);
+                set_global(&mut inst, &mech, &format!("usetable_{}", mech.name), u);
             }
-            inst.run(exe, KernelKind::Init);
+            run(&mut inst, exe, KernelKind::Init);
             RefCell::new(inst)
         };
         let (vi, si) = (setup(&vector), setup(&scalar));
@@ -306,17 +312,22 @@ mod tests {
         let (na, k) = hh_slots(&mech).unwrap();
         for use_table in [true, false] {
             let count = 37;
-            let mut jit_side = Instances::new(&mech, count);
-            jit_side.set_global(&mech, "usetable_hh", if use_table { 1.0 } else { 0.0 });
-            let mut rust_side = Instances::new(&mech, count);
+            let mut jit_side = instances(&mech, count);
+            set_global(
+                &mut jit_side,
+                &mech,
+                "usetable_hh",
+                if use_table { 1.0 } else { 0.0 },
+            );
+            let mut rust_side = instances(&mech, count);
             let mut plain = Hh::new(count, use_table, rust_side.celsius, na, k);
-            jit_side.run(&exe, KernelKind::Init);
+            run(&mut jit_side, &exe, KernelKind::Init);
             plain.init(&rust_side);
             for _ in 0..3 {
-                jit_side.clear_accumulators();
-                jit_side.run(&exe, KernelKind::Current);
-                jit_side.run(&exe, KernelKind::State);
-                rust_side.clear_accumulators();
+                clear_accumulators(&mut jit_side);
+                run(&mut jit_side, &exe, KernelKind::Current);
+                run(&mut jit_side, &exe, KernelKind::State);
+                clear_accumulators(&mut rust_side);
                 plain.current(&mut rust_side);
                 plain.state(&rust_side);
             }
@@ -333,8 +344,8 @@ mod tests {
             close(col("h"), &plain.h, "h");
             close(col("n"), &plain.n, "n");
             close(col("ina"), &plain.ina, "ina");
-            close(&jit_side.rhs, &rust_side.rhs, "rhs");
-            close(&jit_side.d, &rust_side.d, "d");
+            close(&jit_side.node_rhs, &rust_side.node_rhs, "rhs");
+            close(&jit_side.node_d, &rust_side.node_d, "d");
         }
     }
 }
