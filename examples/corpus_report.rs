@@ -189,7 +189,7 @@ fn main() {
 
     let mut seen = HashSet::new();
     let (mut total, mut accepted, mut verbatim, mut target, mut target_ok) = (0, 0, 0, 0, 0);
-    let mut other_ok = 0;
+    let mut other_ok = vec![];
     let mut groups: BTreeMap<String, Vec<String>> = BTreeMap::new();
     let mut panics = vec![];
     for path in &files {
@@ -217,7 +217,8 @@ fn main() {
                 if is_target {
                     target_ok += 1
                 } else {
-                    other_ok += 1
+                    let why = if ok_nocmodl { "has VERBATIM" } else { "nocmodl rejects" };
+                    other_ok.push(format!("{shown} ({why})"));
                 }
             }
             Outcome::Failed(key) => {
@@ -245,7 +246,10 @@ fn main() {
         "sinew compiles (lower + JIT), target: {target_ok} ({:.1}%)",
         100.0 * target_ok as f64 / target.max(1) as f64
     );
-    println!("sinew compiles, outside target:     {other_ok}");
+    println!("sinew compiles, outside target:     {}", other_ok.len());
+    for p in &other_ok {
+        println!("  {p}");
+    }
     println!("panics:                             {}", panics.len());
     for p in &panics {
         println!("  PANIC {p}");

@@ -113,13 +113,15 @@ enum DerivSink {
     },
 }
 
+/// A CONSERVE statement: (coefficient per state index, local holding the total, replaced row).
+type Conservation = (Vec<(usize, f64)>, LocalId, usize);
+
 struct Kinetic {
     states: Vec<Place>,
     rhs: Vec<LocalId>,
     jac: Vec<Option<LocalId>>,
     volume: Vec<Option<LocalId>>,
-    /// (coefficients per state index, local holding the total, replaced row)
-    conserve: Vec<(Vec<(usize, f64)>, LocalId, usize)>,
+    conserve: Vec<Conservation>,
     f_flux: Option<LocalId>,
     b_flux: Option<LocalId>,
 }
@@ -1797,7 +1799,7 @@ impl<'m> Lowerer<'m> {
     /// depends on a loop variable. Names that are not STATEs give nothing (a reaction may use an
     /// ASSIGNED or PARAMETER as a fixed concentration, as nocmodl allows).
     fn state_elements(&self, name: &ast::Ident, index: Option<&ast::Expr>) -> Vec<Place> {
-        if !self.states.iter().any(|s| *s == name.name) {
+        if !self.states.contains(&name.name) {
             return vec![];
         }
         let Some(Sym::Column { id, len }) = self.syms.get(&name.name).cloned() else {
@@ -1822,7 +1824,7 @@ impl<'m> Lowerer<'m> {
         name: &ast::Ident,
         index: Option<&ast::Expr>,
     ) -> Option<Place> {
-        if !self.states.iter().any(|s| *s == name.name) {
+        if !self.states.contains(&name.name) {
             self.error(
                 name.span,
                 "undefined-name",
@@ -2383,7 +2385,7 @@ impl<'m> Lowerer<'m> {
         let mut v = vec![];
         for t in terms {
             let coef = t.coefficient.as_ref().map(|c| c.value).unwrap_or(1.0);
-            if self.states.iter().any(|s| *s == t.name.name) {
+            if self.states.contains(&t.name.name) {
                 let unrolled = std::mem::take(&mut ctx.unrolled);
                 let p = self.state_of(&unrolled, &t.name, t.index.as_ref());
                 ctx.unrolled = unrolled;
