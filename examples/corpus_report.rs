@@ -217,7 +217,11 @@ fn main() {
                 if is_target {
                     target_ok += 1
                 } else {
-                    let why = if ok_nocmodl { "has VERBATIM" } else { "nocmodl rejects" };
+                    let why = if ok_nocmodl {
+                        "has VERBATIM"
+                    } else {
+                        "nocmodl rejects"
+                    };
                     other_ok.push(format!("{shown} ({why})"));
                 }
             }

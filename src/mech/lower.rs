@@ -754,28 +754,61 @@ impl<'m> Lowerer<'m> {
         use crate::mech::ftable::{Axis, CAP_1D, CAP_2D, table_1d, table_2d};
         let name = f.name.name.clone();
         if self.funcs.contains_key(&name) || self.ftables.contains_key(&name) {
-            self.error(f.name.span, "duplicate", format!("`{name}` is defined twice"), "second definition");
+            self.error(
+                f.name.span,
+                "duplicate",
+                format!("`{name}` is defined twice"),
+                "second definition",
+            );
             return;
         }
         let axis = |l: &mut Self, suffix: &str, cap: u32| Axis {
-            n: l.add_global(&format!("_ft_{name}_n{suffix}"), VarClass::Internal, 0.0, None, 0),
-            x: l.add_global(&format!("_ft_{name}_x{suffix}"), VarClass::Internal, 0.0, None, cap),
+            n: l.add_global(
+                &format!("_ft_{name}_n{suffix}"),
+                VarClass::Internal,
+                0.0,
+                None,
+                0,
+            ),
+            x: l.add_global(
+                &format!("_ft_{name}_x{suffix}"),
+                VarClass::Internal,
+                0.0,
+                None,
+                cap,
+            ),
             cap,
         };
         let function = match f.params.len() {
             1 => {
                 let a = axis(self, "", CAP_1D);
-                let y = self.add_global(&format!("_ft_{name}_y"), VarClass::Internal, 0.0, None, CAP_1D);
+                let y = self.add_global(
+                    &format!("_ft_{name}_y"),
+                    VarClass::Internal,
+                    0.0,
+                    None,
+                    CAP_1D,
+                );
                 table_1d(&name, &a, y)
             }
             2 => {
                 let a1 = axis(self, "1", CAP_2D);
                 let a2 = axis(self, "2", CAP_2D);
-                let y = self.add_global(&format!("_ft_{name}_y"), VarClass::Internal, 0.0, None, CAP_2D * CAP_2D);
+                let y = self.add_global(
+                    &format!("_ft_{name}_y"),
+                    VarClass::Internal,
+                    0.0,
+                    None,
+                    CAP_2D * CAP_2D,
+                );
                 table_2d(&name, &a1, &a2, y)
             }
             k => {
-                self.refuse(f.name.span, &format!("a FUNCTION_TABLE of {k} arguments"), "one or two arguments are implemented");
+                self.refuse(
+                    f.name.span,
+                    &format!("a FUNCTION_TABLE of {k} arguments"),
+                    "one or two arguments are implemented",
+                );
                 return;
             }
         };
@@ -1233,8 +1266,14 @@ impl<'m> Lowerer<'m> {
         } else {
             (BinaryOp::Sub, BinaryOp::Add)
         };
-        out.push(ir::Stmt::Assign(rhs.clone(), bin(rhs_op, load(&rhs), scaled(total_i))));
-        out.push(ir::Stmt::Assign(d.clone(), bin(d_op, load(&d), scaled(total_g))));
+        out.push(ir::Stmt::Assign(
+            rhs.clone(),
+            bin(rhs_op, load(&rhs), scaled(total_i)),
+        ));
+        out.push(ir::Stmt::Assign(
+            d.clone(),
+            bin(d_op, load(&d), scaled(total_g)),
+        ));
         self.push_kernel(KernelKind::Current, ctx, out);
     }
 
@@ -2970,7 +3009,12 @@ impl<'m> Lowerer<'m> {
         }
         if let Some(&(id, arity)) = self.ftables.get(n) {
             if args.len() != arity {
-                self.error(span, "arity", format!("`{n}` takes {arity} argument(s), {} given", args.len()), "here");
+                self.error(
+                    span,
+                    "arity",
+                    format!("`{n}` takes {arity} argument(s), {} given", args.len()),
+                    "here",
+                );
                 return c(0.0);
             }
             let a = args.iter().map(|a| self.expr(ctx, a)).collect();
@@ -3155,8 +3199,7 @@ fn ctx_rhs(sink: &DerivSink, i: usize) -> LocalId {
 /// Replaces each `fail(NoConvergence, …)` in `s` by `flag = 1` (for SOLVE … IFERROR).
 fn catch_no_convergence(s: &mut ir::Stmt, flag: LocalId) {
     match s {
-        ir::Stmt::Eval(Expr::Runtime(RuntimeFn::Fail, args))
-            if matches!(args.first(), Some(Expr::Const(code)) if *code == FailCode::NoConvergence as u32 as f64) =>
+        ir::Stmt::Eval(Expr::Runtime(RuntimeFn::Fail, args)) if matches!(args.first(), Some(Expr::Const(code)) if *code == FailCode::NoConvergence as u32 as f64) =>
         {
             *s = ir::Stmt::Assign(Place::Local(flag), c(1.0));
         }
