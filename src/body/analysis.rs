@@ -202,7 +202,7 @@ pub fn upward_crossings(t: &[f64], x: &[f64], level: f64) -> Vec<f64> {
     out
 }
 
-/// Index of the first largest value of `f(x)` among the samples `keep` accepts.
+/// Index of the first sample that `keep` accepts and no other accepted sample is `better` than.
 fn arg_best(
     x: &[f64],
     keep: impl Fn(usize) -> bool,
