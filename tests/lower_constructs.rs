@@ -234,3 +234,60 @@ BREAKPOINT { i = g * (v - e) CONDUCTANCE g }
     assert_eq!(with_hint.rhs, default.rhs);
     assert_eq!(with_hint.rhs, -(0.001 * (-52.0 + 70.0)));
 }
+
+const STDP: &str = "
+NEURON { POINT_PROCESS stdp RANGE tpost }
+ASSIGNED { tpost }
+INITIAL { tpost = -1 }
+NET_RECEIVE(w, tp) {
+    if (flag == 2) {
+        tpost = t
+        FOR_NETCONS(w1, tp1) { w1 = w1 + 0.5 * exp((tp1 - t) / 10) }
+    } else {
+        tp = t
+    }
+}
+";
+
+#[test]
+fn for_netcons_runs_its_body_per_netcon_after_net_receive() {
+    let mut cell = Cell::new(STDP, 0.025);
+    cell.run(KernelKind::Init);
+    assert_eq!(cell.col("_fornetcons_pending"), 0.0);
+    cell.t = 3.0;
+    cell.flag = 2.0;
+    cell.run(KernelKind::NetReceive);
+    assert_eq!(cell.col("tpost"), 3.0);
+    assert_eq!(cell.col("_fornetcons_pending"), 1.0);
+    // The simulator's part: the ForNetcons kernel once per NetCon, with its weights.
+    let mut weights = [[1.0, 2.0], [0.2, 3.0]];
+    for w in &mut weights {
+        cell.net_args[..2].copy_from_slice(w);
+        cell.run(KernelKind::ForNetcons);
+        w.copy_from_slice(&cell.net_args[..2]);
+    }
+    assert_eq!(weights[0], [1.0 + 0.5 * (-0.1f64).exp(), 2.0]);
+    assert_eq!(weights[1], [0.2 + 0.5, 3.0]);
+    // Not pending: the kernel does nothing.
+    let id = cell.mech.column("_fornetcons_pending").unwrap() as usize;
+    cell.columns[id][0] = 0.0;
+    cell.net_args[..2].copy_from_slice(&[7.0, 0.0]);
+    cell.run(KernelKind::ForNetcons);
+    assert_eq!(cell.net_args[0], 7.0);
+}
+
+#[test]
+fn for_netcons_is_refused_when_deferring_it_would_change_the_result() {
+    let src = STDP.replace(
+        "tpost = t\n        FOR_NETCONS(w1, tp1) { w1 = w1 + 0.5 * exp((tp1 - t) / 10) }",
+        "FOR_NETCONS(w1, tp1) { w1 = w1 + tpost }\n        tpost = t",
+    );
+    let Err(f) = sinew::mech::compile::compile_str("stdp.mod", &src) else {
+        panic!("must be refused")
+    };
+    let text = sinew::nmodl::diag::render(&f.sources, &f.diagnostics, false);
+    assert!(
+        text.contains("FOR_NETCONS") && text.contains("`tpost`"),
+        "{text}"
+    );
+}

@@ -353,6 +353,14 @@ pub enum KernelKind {
     /// Run it before the simulator's diffusion step, after `State`. A mechanism without
     /// LONGITUDINAL_DIFFUSION has no such kernel.
     LongitudinalDiffusion,
+    /// (Added for FOR_NETCONS.) The body of NET_RECEIVE's `FOR_NETCONS(args) { }` loop. NET_RECEIVE
+    /// sets the internal column `_fornetcons_pending` of its instance to 1 instead of looping; right
+    /// after that NET_RECEIVE call the simulator runs this kernel once per NetCon targeting the
+    /// instance, with `net_args` pointing to that NetCon's weight vector (the loop's arguments are
+    /// its first elements) and `t`/`flag` of the event, and then sets `_fornetcons_pending` back to 0. The kernel loops over all
+    /// instances like `State` but only the pending one does anything. (Lowering refuses a loop whose
+    /// deferral past the rest of NET_RECEIVE would change the result.)
+    ForNetcons,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize)]

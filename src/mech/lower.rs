@@ -213,6 +213,8 @@ struct Lowerer<'m> {
     ftables: HashMap<String, (FunctionId, usize)>,
     /// `LowerOptions::conductance_hints`.
     conductance_hints: bool,
+    /// NET_RECEIVE's body, for FOR_NETCONS's check of the statements after it.
+    net_receive_body: Option<&'m ast::Block>,
 }
 
 fn span_line_msg(what: &str) -> String {
@@ -253,6 +255,7 @@ impl<'m> Lowerer<'m> {
             randoms: vec![],
             ftables: HashMap::new(),
             conductance_hints: false,
+            net_receive_body: None,
         }
     }
 
@@ -1188,6 +1191,70 @@ impl<'m> Lowerer<'m> {
         value
     }
 
+    /// FOR_NETCONS(a1, a2, …) { body } in NET_RECEIVE: the body becomes the `ForNetcons` kernel
+    /// (see `KernelKind::ForNetcons`), which the simulator runs once per NetCon targeting the instance
+    /// with that NetCon's weight vector as the NET_RECEIVE arguments, right after NET_RECEIVE returns;
+    /// NET_RECEIVE itself only sets the instance's `_fornetcons_pending` column. Running the body
+    /// after the rest of NET_RECEIVE is only equivalent when no later statement of NET_RECEIVE
+    /// assigns what the body reads or reads what the body assigns; otherwise the loop is refused.
+    fn for_netcons(
+        &mut self,
+        ctx: &mut Ctx,
+        span: Span,
+        params: &[ast::Param],
+        body: &ast::Block,
+        out: &mut Vec<ir::Stmt>,
+    ) {
+        if !ctx.in_net_receive {
+            self.error(span, "misplaced", "FOR_NETCONS outside NET_RECEIVE", "FOR_NETCONS belongs in NET_RECEIVE");
+            return;
+        }
+        if self.mech.kernel(KernelKind::ForNetcons).is_some() {
+            self.refuse(span, "a second FOR_NETCONS in one NET_RECEIVE", "one FOR_NETCONS loop per mechanism is implemented");
+            return;
+        }
+        if params.len() > self.mech.net_receive_args as usize {
+            self.error(span, "arity", format!("FOR_NETCONS names {} arguments, NET_RECEIVE has {}", params.len(), self.mech.net_receive_args), "too many");
+            return;
+        }
+        let names: Vec<String> = params.iter().map(|p| p.name.name.clone()).collect();
+        let mut later = vec![];
+        if let Some(nr) = self.net_receive_body {
+            collect_assigns(nr, &mut later);
+        }
+        let mut inside = vec![];
+        collect_assigns(body, &mut inside);
+        let mut body_locals = vec![];
+        visit_derivatives(body, &mut |_, _| {}, &mut |d| body_locals.push(d.to_string()));
+        for (_, name) in later.iter().filter(|(at, _)| *at > span.end) {
+            if !names.contains(name) && block_mentions(body, name) {
+                self.refuse(span, "FOR_NETCONS whose body reads a variable assigned after the loop", &format!("`{name}` is assigned later in NET_RECEIVE; sinew runs the loop after NET_RECEIVE"));
+                return;
+            }
+        }
+        let rest_mentions = |name: &str| -> bool {
+            let Some(nr) = self.net_receive_body else { return false };
+            nr.stmts.iter().any(|st| st.span.start > span.end && stmt_mentions(st, name))
+                || nr.stmts.iter().any(|st| st.span.start <= span.start && st.span.end >= span.end && stmt_mentions_after(st, name, span.end))
+        };
+        for (_, name) in &inside {
+            if !names.contains(name) && !body_locals.contains(name) && rest_mentions(name) {
+                self.refuse(span, "FOR_NETCONS whose body assigns a variable used after the loop", &format!("`{name}` is used later in NET_RECEIVE; sinew runs the loop after NET_RECEIVE"));
+                return;
+            }
+        }
+        let pending = self.add_column("_fornetcons_pending", VarClass::Internal, false, 0.0, None, 0);
+        out.push(ir::Stmt::Assign(Place::Column(pending), c(1.0)));
+        let mut kctx = self.kernel_ctx();
+        kctx.net_args = names;
+        kctx.in_net_receive = true;
+        let mut kout = self.kernel_prologue(&mut kctx, 0.0);
+        let mut then = vec![];
+        self.block(&mut kctx, body, &mut then);
+        kout.push(ir::Stmt::If { cond: load(&Place::Column(pending)), then, otherwise: vec![] });
+        self.push_kernel(KernelKind::ForNetcons, kctx, kout);
+    }
+
     /// For each current (in `self.currents` order) the place of its CONDUCTANCE hint, when every
     /// current has one; otherwise None (with a warning if there were hints at all).
     fn hints_for_currents(&mut self, bp: &ast::Block) -> Option<Vec<Place>> {
@@ -1284,6 +1351,7 @@ impl<'m> Lowerer<'m> {
         ctx.net_args = nr.params.iter().map(|p| p.name.name.clone()).collect();
         ctx.in_net_receive = true;
         let mut out = self.kernel_prologue(&mut ctx, 0.0);
+        self.net_receive_body = Some(&nr.body);
         for s in &nr.body.stmts {
             if let StmtKind::Initial(b) = &s.kind {
                 let mut ictx = self.kernel_ctx();
@@ -1639,7 +1707,7 @@ impl<'m> Lowerer<'m> {
             }
             StmtKind::Table { .. } => self.error(s.span, "table", "TABLE outside a FUNCTION or PROCEDURE", "move it into the FUNCTION/PROCEDURE it tabulates"),
             StmtKind::Watch(watches) => self.watch(ctx, s.span, watches, out),
-            StmtKind::ForNetcons { .. } => self.refuse(s.span, "FOR_NETCONS", "iterating over the NetCons of an instance needs a simulator hook that does not exist yet"),
+            StmtKind::ForNetcons { params, body } => self.for_netcons(ctx, s.span, params, body, out),
             StmtKind::Initial(_) => self.error(s.span, "misplaced", "INITIAL inside a block other than NET_RECEIVE", "only NET_RECEIVE may contain INITIAL"),
             StmtKind::Protect(inner) => self.stmt(ctx, inner, out),
             StmtKind::MutexLock | StmtKind::MutexUnlock | StmtKind::Comment(_) => {}
@@ -3193,6 +3261,65 @@ fn ctx_rhs(sink: &DerivSink, i: usize) -> LocalId {
     match sink {
         DerivSink::Kinetic(k) => k.rhs[i],
         _ => unreachable!("only called inside KINETIC"),
+    }
+}
+
+/// (span start, target name) of every assignment (and state_discontinuity) in a block, nested too.
+fn collect_assigns(b: &ast::Block, out: &mut Vec<(u32, String)>) {
+    for s in &b.stmts {
+        collect_assigns_stmt(s, out);
+    }
+}
+
+fn collect_assigns_stmt(s: &ast::Stmt, out: &mut Vec<(u32, String)>) {
+    match &s.kind {
+        StmtKind::Assign { target, .. } => out.push((s.span.start, target.name.name.clone())),
+        StmtKind::Expr(e) => {
+            if let ExprKind::Call { name, args } = &e.kind
+                && name.name == "state_discontinuity"
+                && let Some(first) = args.first()
+            {
+                match &first.kind {
+                    ExprKind::Name(id) | ExprKind::Index { name: id, .. } => {
+                        out.push((s.span.start, id.name.clone()))
+                    }
+                    _ => {}
+                }
+            }
+        }
+        StmtKind::If {
+            then, otherwise, ..
+        } => {
+            collect_assigns(then, out);
+            if let Some(o) = otherwise {
+                collect_assigns(o, out);
+            }
+        }
+        StmtKind::Block(b)
+        | StmtKind::While { body: b, .. }
+        | StmtKind::From { body: b, .. }
+        | StmtKind::ForNetcons { body: b, .. } => collect_assigns(b, out),
+        StmtKind::Protect(inner) => collect_assigns_stmt(inner, out),
+        _ => {}
+    }
+}
+
+/// Whether a statement that encloses position `pos` mentions `name` in a part starting after `pos`.
+fn stmt_mentions_after(s: &ast::Stmt, name: &str, pos: u32) -> bool {
+    let block_after = |b: &ast::Block| {
+        b.stmts.iter().any(|x| {
+            (x.span.start > pos && stmt_mentions(x, name))
+                || (x.span.start <= pos && x.span.end >= pos && stmt_mentions_after(x, name, pos))
+        })
+    };
+    match &s.kind {
+        StmtKind::If {
+            then, otherwise, ..
+        } => block_after(then) || otherwise.as_ref().is_some_and(|o| block_after(o)),
+        StmtKind::Block(b) | StmtKind::While { body: b, .. } | StmtKind::From { body: b, .. } => {
+            block_after(b)
+        }
+        _ => false,
     }
 }
 

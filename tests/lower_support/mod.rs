@@ -59,6 +59,9 @@ pub struct Cell {
     pub d: f64,
     pub t: f64,
     pub dt: f64,
+    /// NET_RECEIVE arguments (`KernelData::net_args`) and the event flag.
+    pub net_args: Vec<f64>,
+    pub flag: f64,
     pub rt: Recorder,
 }
 
@@ -80,6 +83,8 @@ impl Cell {
             d: 0.0,
             t: 0.0,
             dt,
+            net_args: vec![0.0; 8],
+            flag: 0.0,
             rt: Recorder { failures: vec![] },
         }
     }
@@ -105,11 +110,11 @@ impl Cell {
             ion_index: std::ptr::null(),
             ion_fields: std::ptr::null(),
             pointers: std::ptr::null(),
-            net_args: std::ptr::null_mut(),
+            net_args: self.net_args.as_mut_ptr(),
             t: self.t,
             dt: self.dt,
             celsius: 6.3,
-            flag: 0.0,
+            flag: self.flag,
             runtime: &mut rref as *mut RuntimeRef as *mut std::ffi::c_void,
         };
         // SAFETY: one instance, storage sized from the mechanism's own layout; no ions or pointers.
