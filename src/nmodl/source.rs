@@ -12,7 +12,7 @@ pub struct FileId(pub u32);
 /// Spans compare equal whatever their positions: two ASTs are the same program when they differ only in
 /// where their nodes came from (this is what the print → re-parse round trip relies on). Compare
 /// `start`/`end` explicitly where positions matter.
-#[derive(Clone, Copy, Debug, Default, Eq, Hash, Serialize)]
+#[derive(Clone, Copy, Debug, Default, Eq, Serialize)]
 pub struct Span {
     pub file: FileId,
     pub start: u32,
@@ -23,6 +23,11 @@ impl PartialEq for Span {
     fn eq(&self, _other: &Span) -> bool {
         true
     }
+}
+
+/// Consistent with `PartialEq`: every span hashes alike.
+impl std::hash::Hash for Span {
+    fn hash<H: std::hash::Hasher>(&self, _state: &mut H) {}
 }
 
 impl Span {
