@@ -75,7 +75,10 @@ pub enum ItemKind {
     Independent(Vec<IndependentDecl>),
     Initial(Block),
     /// `BREAKPOINT` (or its old synonym `EQUATION`, remembered for printing).
-    Breakpoint { body: Block, equation_keyword: bool },
+    Breakpoint {
+        body: Block,
+        equation_keyword: bool,
+    },
     Derivative(NamedBlock),
     Kinetic(NamedBlock),
     Linear(NamedBlock),
@@ -86,17 +89,29 @@ pub enum ItemKind {
     FunctionTable(FunctionTable),
     NetReceive(NetReceive),
     /// `BEFORE INITIAL|BREAKPOINT|STEP { }`.
-    Before { when: Ident, body: Block },
+    Before {
+        when: Ident,
+        body: Block,
+    },
     /// `AFTER INITIAL|SOLVE { }`.
-    After { when: Ident, body: Block },
+    After {
+        when: Ident,
+        body: Block,
+    },
     Constructor(Block),
     Destructor(Block),
     /// An INCLUDE that was resolved: the file name as written, and the included file's items. The items
     /// are *not* also spliced into the module: consumers flatten `Include` themselves (see
     /// [`Module::flat_items`]); the printer writes the INCLUDE line back, not the contents.
-    Include { file: String, items: Vec<Item> },
+    Include {
+        file: String,
+        items: Vec<Item>,
+    },
     /// `DEFINE NAME value`; uses of NAME are already substituted by the parser.
-    Define { name: Ident, value: Number },
+    Define {
+        name: Ident,
+        value: Number,
+    },
     UnitsOn,
     UnitsOff,
     /// `LOCAL a, b` at top level (outside any block): variables shared by the file's blocks, e.g.
@@ -157,7 +172,10 @@ pub enum MechanismKind {
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub enum NeuronStmtKind {
     /// SUFFIX, POINT_PROCESS or ARTIFICIAL_CELL and the name.
-    Mechanism { kind: MechanismKind, name: Ident },
+    Mechanism {
+        kind: MechanismKind,
+        name: Ident,
+    },
     UseIon(UseIon),
     Range(Vec<Ident>),
     Global(Vec<Ident>),
@@ -187,9 +205,18 @@ pub struct UseIon {
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub enum UnitDef {
     /// `(mV) = (millivolt)`.
-    Alias { name: Unit, definition: Unit, span: Span },
+    Alias {
+        name: Unit,
+        definition: Unit,
+        span: Span,
+    },
     /// `FARADAY = (faraday) (coulomb)`: a named constant whose value comes from the unit library.
-    Constant { name: Ident, value: Unit, unit: Unit, span: Span },
+    Constant {
+        name: Ident,
+        value: Unit,
+        unit: Unit,
+        span: Span,
+    },
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -285,41 +312,99 @@ pub struct ReactTerm {
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub enum StmtKind {
     Local(Vec<LocalDecl>),
-    Assign { target: Target, value: Expr },
+    Assign {
+        target: Target,
+        value: Expr,
+    },
     /// `x' = rhs` (order 1) or `x'' = rhs` (order 2).
-    Derivative { state: Target, order: u8, value: Expr },
+    Derivative {
+        state: Target,
+        order: u8,
+        value: Expr,
+    },
     /// A call used as a statement: `rates(v)`, `net_send(0, 1)`.
     Expr(Expr),
     /// `SOLVE name [METHOD m | STEADYSTATE m] [IFERROR { }]`.
-    Solve { block: Ident, kind: Option<SolveKind>, if_error: Option<Block> },
-    If { cond: Expr, then: Block, otherwise: Option<Block> },
-    While { cond: Expr, body: Block },
+    Solve {
+        block: Ident,
+        kind: Option<SolveKind>,
+        if_error: Option<Block>,
+    },
+    If {
+        cond: Expr,
+        then: Block,
+        otherwise: Option<Block>,
+    },
+    While {
+        cond: Expr,
+        body: Block,
+    },
     /// `FROM i = lo TO hi [BY step] { }`.
-    From { var: Ident, lo: Expr, hi: Expr, by: Option<Expr>, body: Block },
+    From {
+        var: Ident,
+        lo: Expr,
+        hi: Expr,
+        by: Option<Expr>,
+        body: Block,
+    },
     /// `~ lhs <-> rhs (kf, kb)`, `~ lhs -> rhs (kf)`, `~ A << (flux)`.
-    Reaction { lhs: Vec<ReactTerm>, op: ReactionOp, rhs: Vec<ReactTerm>, rates: Vec<Expr> },
+    Reaction {
+        lhs: Vec<ReactTerm>,
+        op: ReactionOp,
+        rhs: Vec<ReactTerm>,
+        rates: Vec<Expr>,
+    },
     /// `~ lhs = rhs` in LINEAR / NONLINEAR blocks.
-    Equation { lhs: Expr, rhs: Expr },
+    Equation {
+        lhs: Expr,
+        rhs: Expr,
+    },
     /// `CONSERVE A + B + C = total`.
-    Conserve { lhs: Vec<ReactTerm>, rhs: Expr },
+    Conserve {
+        lhs: Vec<ReactTerm>,
+        rhs: Expr,
+    },
     /// `COMPARTMENT [i, ] volume { states }`.
-    Compartment { index: Option<Ident>, volume: Expr, states: Vec<Ident> },
+    Compartment {
+        index: Option<Ident>,
+        volume: Expr,
+        states: Vec<Ident>,
+    },
     /// `LONGITUDINAL_DIFFUSION [i, ] flux { states }`.
-    LongitudinalDiffusion { index: Option<Ident>, flux: Expr, states: Vec<Ident> },
+    LongitudinalDiffusion {
+        index: Option<Ident>,
+        flux: Expr,
+        states: Vec<Ident>,
+    },
     /// `TABLE vars DEPEND deps FROM lo TO hi WITH n`.
-    Table { vars: Vec<Ident>, depend: Vec<Ident>, from: Expr, to: Expr, with: Expr },
+    Table {
+        vars: Vec<Ident>,
+        depend: Vec<Ident>,
+        from: Expr,
+        to: Expr,
+        with: Expr,
+    },
     /// `LAG x BY tau`.
-    Lag { var: Ident, by: Ident },
+    Lag {
+        var: Ident,
+        by: Ident,
+    },
     /// `WATCH (cond) flag, …`.
     Watch(Vec<(Expr, Expr)>),
-    ForNetcons { params: Vec<Param>, body: Block },
+    ForNetcons {
+        params: Vec<Param>,
+        body: Block,
+    },
     /// `INITIAL { }` inside NET_RECEIVE.
     Initial(Block),
     Protect(Box<Stmt>),
     MutexLock,
     MutexUnlock,
     /// `CONDUCTANCE g [USEION ion]`.
-    Conductance { name: Ident, ion: Option<Ident> },
+    Conductance {
+        name: Ident,
+        ion: Option<Ident>,
+    },
     Verbatim(String),
     Comment(String),
     /// A nested `{ … }`.
@@ -358,12 +443,28 @@ pub enum BinaryOp {
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub enum ExprKind {
     /// A literal, with the unit written after it if any: `3 (mm)`.
-    Number { value: Number, unit: Option<Unit> },
+    Number {
+        value: Number,
+        unit: Option<Unit>,
+    },
     Name(Ident),
-    Index { name: Ident, index: Box<Expr> },
-    Call { name: Ident, args: Vec<Expr> },
-    Unary { op: UnaryOp, operand: Box<Expr> },
-    Binary { op: BinaryOp, lhs: Box<Expr>, rhs: Box<Expr> },
+    Index {
+        name: Ident,
+        index: Box<Expr>,
+    },
+    Call {
+        name: Ident,
+        args: Vec<Expr>,
+    },
+    Unary {
+        op: UnaryOp,
+        operand: Box<Expr>,
+    },
+    Binary {
+        op: BinaryOp,
+        lhs: Box<Expr>,
+        rhs: Box<Expr>,
+    },
     /// A string literal, only as a call argument: `printf("v = %g\n", v)`. The text between the quotes
     /// as written (escapes not interpreted).
     String(String),
