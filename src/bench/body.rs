@@ -239,7 +239,7 @@ pub fn closed_loop<N: NeuralSide>(
             .ratio(lock / mj, "sinew/MuJoCo")
             .target(Target::AtMost(1.25))
             .note(format!(
-                "{note}; inside sinew's loop: {}",
+                "{note}; inside sinew's loop (its own clock, last repetition): {}",
                 split_text(&lock_split)
             )),
         Row::new("body-closedloop", what("lockstep vs Python loop"))
@@ -265,7 +265,7 @@ pub fn closed_loop<N: NeuralSide>(
         .ratio(py / multi, "Python/sinew")
         .target(Target::AtLeast(50.0))
         .note(format!(
-            "{note}; inside sinew's loop: {}",
+            "{note}; inside sinew's loop (its own clock, last repetition): {}",
             split_text(&multi_split)
         )),
         Row::new("body-closedloop", what("hip angle, multi-rate vs lockstep"))
