@@ -35,6 +35,9 @@ enum Command {
     /// NEURON 9.0.2, closed loop vs MuJoCo alone and the Python loop) alternates repetitions of both
     /// sides in one run and compares medians. `--quick` is a short smoke run that asserts nothing;
     /// `--only sim` (a name or group) selects; `--list` names them. See docs/performance.md.
+    ///
+    /// Exit status: 0 when every selected benchmark ran, 1 when one could not (missing NEURON venv,
+    /// model, …), 2 on a usage error. Timings never affect it.
     Bench(sinew::cli::bench::BenchArgs),
 }
 

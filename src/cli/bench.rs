@@ -32,6 +32,8 @@ pub struct BenchArgs {
     pub quiet: bool,
 }
 
+/// Exit status: 0 when every selected benchmark ran, 1 when any could not (the table lists why), 2 for
+/// an unknown `--only` name. Timings never change the status.
 pub fn bench(args: BenchArgs) -> ExitCode {
     let all = bench::all();
     if args.list {
@@ -101,5 +103,10 @@ pub fn bench(args: BenchArgs) -> ExitCode {
         }
     );
     print!("{}", bench::table::render(&rows, &skipped));
-    ExitCode::SUCCESS
+    // a benchmark that could not run is a failure (CI runs --quick to find out); slow ones are not
+    if skipped.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    }
 }
