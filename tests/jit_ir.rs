@@ -497,3 +497,67 @@ fn vectorised_kernel_without_exp_is_exact() {
     assert_eq!(jit.vectorised, vec![KernelKind::State]);
     check(&m);
 }
+
+/// The f64x2 exp against libm's over the whole range where exp is finite and non-zero, and its edges:
+/// within 1e-15 relative for normal results (the documented bound; the differential test allows
+/// 1e-12), the right infinity, zero or subnormal beyond, NaN for NaN.
+#[test]
+fn vector_exp_is_accurate_everywhere() {
+    let body = vec![Stmt::Assign(
+        col(1),
+        Expr::Math(MathFn::Exp, vec![ld(col(0))]),
+    )];
+    let m = mechanism(
+        ["x", "y"]
+            .iter()
+            .map(|n| column(n, VarClass::State, 1))
+            .collect(),
+        vec![],
+        vec![(KernelKind::State, kernel(0, body))],
+    );
+    let jit = compile(&m, &JitOptions::default()).unwrap();
+    assert_eq!(jit.vectorised, vec![KernelKind::State]);
+    let mut rng = Rng::new(99);
+    let mut xs: Vec<f64> = (0..20000).map(|_| rng.range(-745.0, 709.7)).collect();
+    xs.extend((0..20000).map(|_| rng.range(-2.0, 2.0)));
+    // Half-way points of the range reduction, where |r| is largest.
+    xs.extend((-40..40).map(|k| (k as f64 + 0.5) * std::f64::consts::LN_2));
+    xs.extend([
+        0.0,
+        -0.0,
+        1e-300,
+        -708.5,
+        -740.0,
+        -745.2,
+        -746.0,
+        -800.0,
+        -1e300,
+        709.78,
+        709.8,
+        710.0,
+        1e300,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NAN,
+    ]);
+    if xs.len() % 2 == 1 {
+        xs.push(1.0);
+    }
+    let mut inst = Instances::new(&m, xs.len());
+    inst.columns[0] = xs.clone();
+    inst.run(&jit, KernelKind::State, 0, &mut Recorder::default());
+    for (x, got) in xs.iter().zip(&inst.columns[1]) {
+        let want = x.exp();
+        let ok = if want.is_nan() {
+            got.is_nan()
+        } else if want == 0.0 || want.is_infinite() {
+            *got == want
+        } else if want < f64::MIN_POSITIVE {
+            // Subnormal results keep fewer significant bits.
+            (got - want).abs() <= 4.0 * f64::from_bits(1)
+        } else {
+            (got - want).abs() <= 1e-15 * want
+        };
+        assert!(ok, "exp({x:e}): libm {want:e}, f64x2 {got:e}");
+    }
+}

@@ -398,9 +398,226 @@ pub struct Scalar<'s, 'a, 'b> {
     pub bases: Bases,
     /// Where `Return` jumps: the function's exit, or the kernel's next instance.
     pub ret_block: cranelift_codegen::ir::Block,
+    /// Values of memory places already loaded or stored on the current path (see [`Cached`]).
+    cache: HashMap<Cached, Variable>,
+    /// The cached places whose variable holds the place's current value on every path reaching the
+    /// code being emitted.
+    valid: BTreeSet<Cached>,
+    /// Functions being inlined (outermost first), so recursion is never inlined.
+    inlining: Vec<u32>,
+    /// Expression nodes inlined so far (bounds code size and compile time).
+    inlined_size: usize,
+}
+
+/// A memory place of the current instance whose value the scalar emitter keeps in an SSA variable
+/// once loaded or stored, so a kernel reads each column, global and node or ion field of an
+/// instance once and not at every mention (hh's `current` mentions `m` six times). Stores still go
+/// to memory at once (write-through), so memory is always current and nothing has to be flushed;
+/// only writes that may hit any place (through a POINTER, an indexed array, a non-inlined call or a
+/// runtime call) forget what is cached. Loads and stores keep their IR order and values, so results
+/// stay bit-identical.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+enum Cached {
+    Column(ColumnId),
+    Global(u32),
+    Node(u8),
+    Ion(u32, u32),
+    /// The instance's entry of `node_index` (i64), read-only for kernels.
+    NodeIndex,
+    /// The instance's entry of `ion_index[slot]` (i64), read-only for kernels.
+    IonIndex(u32),
+    Time,
+    Dt,
+    Celsius,
+    Flag,
+}
+
+impl Cached {
+    fn of(p: &Place) -> Option<Cached> {
+        Some(match p {
+            Place::Column(c) => Cached::Column(*c),
+            Place::Global(g) => Cached::Global(*g),
+            Place::Node(f) => Cached::Node(*f as u8),
+            Place::Ion { slot, field } => Cached::Ion(*slot, *field as u32),
+            Place::Time => Cached::Time,
+            Place::Dt => Cached::Dt,
+            Place::Celsius => Cached::Celsius,
+            Place::Flag => Cached::Flag,
+            _ => return None,
+        })
+    }
+}
+
+/// Largest function body (in expression nodes) the scalar path inlines, and the most it inlines into
+/// one generated function.
+const INLINE_MAX: usize = 400;
+const INLINE_TOTAL: usize = 4000;
+
+/// Number of expression nodes of a body (a size measure for inlining).
+pub fn body_size(body: &[Stmt]) -> usize {
+    fn exprs(body: &[Stmt]) -> usize {
+        let mut n = 0;
+        for s in body {
+            n += 1;
+            match s {
+                Stmt::Assign(_, e) | Stmt::Eval(e) => n += expr_size(e),
+                Stmt::If {
+                    cond,
+                    then,
+                    otherwise,
+                } => n += expr_size(cond) + exprs(then) + exprs(otherwise),
+                Stmt::While { cond, body } => n += expr_size(cond) + exprs(body),
+                Stmt::SolveDense { a, b, .. } => {
+                    n += a.iter().chain(b).map(expr_size).sum::<usize>()
+                }
+                Stmt::Return => {}
+            }
+        }
+        n
+    }
+    exprs(body)
+}
+
+fn expr_size(e: &Expr) -> usize {
+    1 + match e {
+        Expr::Const(_) | Expr::Load(_) => 0,
+        Expr::Unary(_, a) => expr_size(a),
+        Expr::Binary(_, a, b) => expr_size(a) + expr_size(b),
+        Expr::Math(_, args) | Expr::Call(_, args) | Expr::Runtime(_, args) => {
+            args.iter().map(expr_size).sum()
+        }
+        Expr::Select(c, a, b) => expr_size(c) + expr_size(a) + expr_size(b),
+    }
+}
+
+/// Whether `Return` appears in a body other than as its last top-level statement.
+fn returns_early(body: &[Stmt]) -> bool {
+    fn any_return(body: &[Stmt]) -> bool {
+        body.iter().any(|s| match s {
+            Stmt::Return => true,
+            Stmt::If {
+                then, otherwise, ..
+            } => any_return(then) || any_return(otherwise),
+            Stmt::While { body, .. } => any_return(body),
+            _ => false,
+        })
+    }
+    match body.split_last() {
+        Some((Stmt::Return, rest)) => any_return(rest),
+        _ => any_return(body),
+    }
+}
+
+impl<'s, 'a, 'b> Scalar<'s, 'a, 'b> {
+    pub fn new(
+        sh: &'s mut Shared<'a>,
+        b: &'s mut FunctionBuilder<'b>,
+        data: Value,
+        instance: Value,
+        locals: Vec<Variable>,
+        bases: Bases,
+        ret_block: cranelift_codegen::ir::Block,
+    ) -> Self {
+        Scalar {
+            sh,
+            b,
+            data,
+            instance,
+            locals,
+            bases,
+            ret_block,
+            cache: HashMap::new(),
+            valid: BTreeSet::new(),
+            inlining: Vec::new(),
+            inlined_size: 0,
+        }
+    }
 }
 
 impl Scalar<'_, '_, '_> {
+    /// The cached value of `key`, or what `load` emits (then cached).
+    fn cached(&mut self, key: Cached, ty: Type, load: impl FnOnce(&mut Self) -> Value) -> Value {
+        if self.valid.contains(&key) {
+            let var = self.cache[&key];
+            return self.b.use_var(var);
+        }
+        let v = load(self);
+        self.remember(key, ty, v);
+        v
+    }
+
+    fn remember(&mut self, key: Cached, ty: Type, v: Value) {
+        let var = match self.cache.get(&key) {
+            Some(&var) => var,
+            None => {
+                let var = self.b.declare_var(ty);
+                self.cache.insert(key, var);
+                var
+            }
+        };
+        self.b.def_var(var, v);
+        self.valid.insert(key);
+    }
+
+    /// Forgets every cached column and global (after a write that may have hit any of them).
+    fn forget_memory(&mut self) {
+        self.valid.retain(|k| {
+            matches!(
+                k,
+                Cached::NodeIndex
+                    | Cached::IonIndex(_)
+                    | Cached::Time
+                    | Cached::Dt
+                    | Cached::Celsius
+                    | Cached::Flag
+            )
+        });
+    }
+
+    /// Whether a call of `f` is emitted inline (non-recursive, small, no early `return`).
+    fn inlines(&self, fid: u32) -> bool {
+        let Some(f) = self.sh.mech.functions.get(fid as usize) else {
+            return false;
+        };
+        !self.inlining.contains(&fid)
+            && !returns_early(&f.body)
+            && body_size(&f.body) <= INLINE_MAX
+            && self.inlined_size + body_size(&f.body) <= INLINE_TOTAL
+    }
+
+    /// Emits the body of function `fid` in place, with `args` as its parameters; returns its result.
+    fn inline(&mut self, fid: u32, args: &[Value]) -> Result<Value, JitError> {
+        let mech = self.sh.mech;
+        let f = &mech.functions[fid as usize];
+        self.inlined_size += body_size(&f.body);
+        let n = local_count(f.locals.len().max(f.params as usize), &f.body);
+        let frame = zeroed_locals(self.b, n, types::F64);
+        for (k, &a) in args.iter().enumerate() {
+            self.b.def_var(frame[k], a);
+        }
+        // The trailing `return` (the only one `inlines` admits) just falls through.
+        let body = match f.body.split_last() {
+            Some((Stmt::Return, rest)) => rest,
+            _ => &f.body[..],
+        };
+        let saved = std::mem::replace(&mut self.locals, frame);
+        self.inlining.push(fid);
+        let r = self.stmts(body);
+        self.inlining.pop();
+        let frame = std::mem::replace(&mut self.locals, saved);
+        r?;
+        Ok(match f.result {
+            Some(l) => {
+                let var = frame.get(l as usize).copied().ok_or_else(|| {
+                    self.sh
+                        .err(format!("{}: result local {l} is not declared", f.name))
+                })?;
+                self.b.use_var(var)
+            }
+            None => self.b.ins().f64const(0.0),
+        })
+    }
+
     fn val(&mut self, op: Op) -> Value {
         match op {
             Op::K(k) => self.b.ins().f64const(k),
@@ -461,13 +678,18 @@ impl Scalar<'_, '_, '_> {
                     self.b.create_block(),
                 );
                 self.b.ins().brif(c, tb, &[], eb, &[]);
+                let before = self.valid.clone();
                 self.b.switch_to_block(tb);
                 self.stmts(then)?;
                 self.b.ins().jump(merge, &[]);
+                let after_then = std::mem::replace(&mut self.valid, before);
                 self.b.switch_to_block(eb);
                 self.stmts(otherwise)?;
                 self.b.ins().jump(merge, &[]);
                 self.b.switch_to_block(merge);
+                // What both branches leave cached is cached after the merge (the variables become
+                // block parameters).
+                self.valid.retain(|k| after_then.contains(k));
             }
             Stmt::While { cond, body } => {
                 let (header, body_block, exit) = (
@@ -475,16 +697,21 @@ impl Scalar<'_, '_, '_> {
                     self.b.create_block(),
                     self.b.create_block(),
                 );
+                // The header is also reached from the end of the body: nothing cached before the
+                // loop is known to hold there.
+                self.valid.clear();
                 self.b.ins().jump(header, &[]);
                 self.b.switch_to_block(header);
                 let c = self.expr(cond)?;
                 let c = self.val(c);
                 let c = self.truth(c);
                 self.b.ins().brif(c, body_block, &[], exit, &[]);
+                let at_header = self.valid.clone();
                 self.b.switch_to_block(body_block);
                 self.stmts(body)?;
                 self.b.ins().jump(header, &[]);
                 self.b.switch_to_block(exit);
+                self.valid = at_header;
             }
             Stmt::SolveDense { n, a, b, out } => self.solve_dense(*n, a, b, out)?,
             Stmt::Return => {
@@ -629,18 +856,22 @@ impl Scalar<'_, '_, '_> {
                     .iadd_imm_s(self.bases.globals.unwrap(), *g as i64 * 8)
             }
             Place::Node(f) => {
-                let o = self.instance_offset(2);
-                let at = self.b.ins().iadd(self.bases.node_index.unwrap(), o);
-                let node = self.b.ins().uload32(mem(), at, 0);
+                let node = self.cached(Cached::NodeIndex, types::I64, |s| {
+                    let o = s.instance_offset(2);
+                    let at = s.b.ins().iadd(s.bases.node_index.unwrap(), o);
+                    s.b.ins().uload32(mem(), at, 0)
+                });
                 let node8 = self.b.ins().ishl_imm_u(node, 3);
                 self.b
                     .ins()
                     .iadd(self.bases.node_fields[&(*f as u8)], node8)
             }
             Place::Ion { slot, field } => {
-                let o = self.instance_offset(2);
-                let at = self.b.ins().iadd(self.bases.ion_index[slot], o);
-                let idx = self.b.ins().uload32(mem(), at, 0);
+                let idx = self.cached(Cached::IonIndex(*slot), types::I64, |s| {
+                    let o = s.instance_offset(2);
+                    let at = s.b.ins().iadd(s.bases.ion_index[slot], o);
+                    s.b.ins().uload32(mem(), at, 0)
+                });
                 let idx8 = self.b.ins().ishl_imm_u(idx, 3);
                 self.b
                     .ins()
@@ -732,10 +963,20 @@ impl Scalar<'_, '_, '_> {
                     Ok(Some(s.b.ins().load(types::F64, mem(), at, 0)))
                 })?
             }
-            _ => {
-                let at = self.address(p)?;
-                self.b.ins().load(types::F64, mem(), at, 0)
-            }
+            _ => match Cached::of(p) {
+                Some(key) if self.valid.contains(&key) => {
+                    let var = self.cache[&key];
+                    self.b.use_var(var)
+                }
+                key => {
+                    let at = self.address(p)?;
+                    let v = self.b.ins().load(types::F64, mem(), at, 0);
+                    if let Some(key) = key {
+                        self.remember(key, types::F64, v);
+                    }
+                    v
+                }
+            },
         }))
     }
 
@@ -758,10 +999,16 @@ impl Scalar<'_, '_, '_> {
                     s.b.ins().store(mem(), v, at, 0);
                     Ok(None)
                 })?;
+                self.forget_memory();
             }
             _ => {
                 let at = self.address(p)?;
                 self.b.ins().store(mem(), v, at, 0);
+                match Cached::of(p) {
+                    Some(key) => self.remember(key, types::F64, v),
+                    // A POINTER may point at anything, this mechanism's columns included.
+                    None => self.forget_memory(),
+                }
             }
         }
         Ok(())
@@ -832,9 +1079,14 @@ impl Scalar<'_, '_, '_> {
                     let v = self.expr(a)?;
                     vs.push(self.val(v));
                 }
+                if self.inlines(*fid) {
+                    return Ok(Op::V(self.inline(*fid, &vs[2..])?));
+                }
                 let id = self.sh.functions[*fid as usize];
                 let f = self.sh.func_ref(self.b, id);
                 let call = self.b.ins().call(f, &vs);
+                // The function may have written any column or global.
+                self.forget_memory();
                 Op::V(self.b.inst_results(call)[0])
             }
             Expr::Select(c, a, b) => {
@@ -851,15 +1103,18 @@ impl Scalar<'_, '_, '_> {
                 );
                 let result = self.b.append_block_param(merge, types::F64);
                 self.b.ins().brif(c, tb, &[], eb, &[]);
+                let before = self.valid.clone();
                 self.b.switch_to_block(tb);
                 let va = self.expr(a)?;
                 let va = self.val(va);
                 self.b.ins().jump(merge, &[BlockArg::Value(va)]);
+                let after_a = std::mem::replace(&mut self.valid, before);
                 self.b.switch_to_block(eb);
                 let vb = self.expr(b)?;
                 let vb = self.val(vb);
                 self.b.ins().jump(merge, &[BlockArg::Value(vb)]);
                 self.b.switch_to_block(merge);
+                self.valid.retain(|k| after_a.contains(k));
                 Op::V(result)
             }
             Expr::Runtime(f, args) => {
@@ -880,7 +1135,10 @@ impl Scalar<'_, '_, '_> {
                     .load(self.sh.ptr, ro(), self.data, off::RUNTIME);
                 vs.insert(0, rt);
                 vs.insert(1, self.instance);
-                Op::V(self.sh.call1(self.b, name, &vs))
+                let r = self.sh.call1(self.b, name, &vs);
+                // The simulator's side of the call is outside what the cache can see.
+                self.forget_memory();
+                Op::V(r)
             }
         })
     }
@@ -1032,17 +1290,10 @@ pub fn build_function(
     for (k, &p) in params[2..].iter().enumerate() {
         b.def_var(locals[k], p);
     }
-    let bases = Bases::load(b, ptr, data, &Uses::of(&f.body));
+    // Inlined callees use the caller's base pointers.
+    let bases = Bases::load(b, ptr, data, &Uses::of_with_calls(sh.mech, &f.body));
     let ret_block = b.create_block();
-    let mut s = Scalar {
-        sh,
-        b,
-        data,
-        instance,
-        locals,
-        bases,
-        ret_block,
-    };
+    let mut s = Scalar::new(sh, b, data, instance, locals, bases, ret_block);
     s.stmts(&f.body)?;
     s.b.ins().jump(ret_block, &[]);
     s.b.switch_to_block(ret_block);
@@ -1079,25 +1330,14 @@ pub fn build_kernel(
     b.switch_to_block(entry);
     let data = b.block_params(entry)[0];
     let n = local_count(k.locals.len(), &k.body);
-    let uses = if vector {
-        Uses::of_with_calls(sh.mech, &k.body)
-    } else {
-        Uses::of(&k.body)
-    };
+    // Both paths inline function calls, which use the kernel's base pointers.
+    let uses = Uses::of_with_calls(sh.mech, &k.body);
     let bases = Bases::load(b, ptr, data, &uses);
     if single_instance(kind) {
         let instance = b.ins().load(types::I64, ro(), data, off::INSTANCE);
         let locals = zeroed_locals(b, n, types::F64);
         let ret_block = b.create_block();
-        let mut s = Scalar {
-            sh,
-            b,
-            data,
-            instance,
-            locals,
-            bases,
-            ret_block,
-        };
+        let mut s = Scalar::new(sh, b, data, instance, locals, bases, ret_block);
         s.stmts(&k.body)?;
         s.b.ins().jump(ret_block, &[]);
         b.switch_to_block(ret_block);
@@ -1119,15 +1359,7 @@ pub fn build_kernel(
         let exprs = super::vector::hoistable(sh.mech, &k.body);
         // Pure expressions never return; this block is never filled or reached.
         let unused = b.create_block();
-        let mut s = Scalar {
-            sh,
-            b,
-            data,
-            instance: zero,
-            locals: Vec::new(),
-            bases: bases.clone(),
-            ret_block: unused,
-        };
+        let mut s = Scalar::new(sh, b, data, zero, Vec::new(), bases.clone(), unused);
         for e in exprs {
             let v = s.expr(&e)?;
             let v = s.val(v);
@@ -1161,15 +1393,7 @@ pub fn build_kernel(
     }
     b.switch_to_block(body);
     rezero_locals(b, &locals, types::F64);
-    let mut s = Scalar {
-        sh,
-        b,
-        data,
-        instance: i,
-        locals,
-        bases,
-        ret_block: next,
-    };
+    let mut s = Scalar::new(sh, b, data, i, locals, bases, next);
     s.stmts(&k.body)?;
     s.b.ins().jump(next, &[]);
     b.switch_to_block(next);
