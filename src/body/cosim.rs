@@ -111,7 +111,8 @@ impl From<std::io::Error> for CosimError {
 pub struct TimeSplit {
     pub mujoco_s: f64,
     pub neural_s: f64,
-    /// Reading and writing the coupled values and recording the body.
+    /// The rest of the loop: reading and writing the coupled values, recording the body, the
+    /// progress bar.
     pub coupling_s: f64,
 }
 
@@ -253,8 +254,9 @@ pub fn cosimulate<N: NeuralSide>(
     let mut split = TimeSplit::default();
     let mut mujoco_steps = 0u64;
     let start = Instant::now();
+    // Three clock reads per step (a read costs ~20 ns, as much as a small neural step's overhead):
+    // neural and MuJoCo time are measured, the coupling is the rest of the loop.
     for i in 0..nsteps {
-        let t0 = Instant::now();
         if i % k == 0 {
             for d in &link.drives {
                 body.set_ctrl(d.actuator, d.ctrl(neural.get(d.var)));
@@ -278,8 +280,6 @@ pub fn cosimulate<N: NeuralSide>(
         }
         let t3 = Instant::now();
         sample(body, &mut body_cols);
-        let t4 = Instant::now();
-        split.coupling_s += (t1 - t0).as_secs_f64() + (t4 - t3).as_secs_f64();
         split.neural_s += (t2 - t1).as_secs_f64();
         split.mujoco_s += (t3 - t2).as_secs_f64();
         progress.update(i + 1);
@@ -289,6 +289,7 @@ pub fn cosimulate<N: NeuralSide>(
         }
     }
     let wall_s = start.elapsed().as_secs_f64();
+    split.coupling_s = (wall_s - split.neural_s - split.mujoco_s).max(0.0);
     progress.finish();
 
     // join: the neural traces' times pick the body samples (one per neural step)

@@ -598,6 +598,7 @@ impl Simulation {
             netcon_args: Vec::new(),
             recorder: Recorder::new(every),
             counters: Default::default(),
+            plan: Default::default(),
             initialized: false,
         };
         sim.cable.v.fill(sim.v_init);
@@ -737,6 +738,7 @@ impl Simulation {
                 .map_err(|e| err(format!("record[{i}].var"), e))?;
             sim.recorder.add(r.name.clone(), v);
         }
+        sim.plan = step::KernelPlan::new(&sim.mechs);
         Ok(sim)
     }
 

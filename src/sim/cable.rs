@@ -65,6 +65,9 @@ pub struct Cable {
     pub cm: Vec<f64>,
     /// Segment centres have membrane (mechanisms, capacitance); section-end nodes do not.
     pub membrane: Vec<bool>,
+    /// The number of root nodes: nodes `0..roots` have no parent, every later node has one (so
+    /// the matrix loops need no test for a parent).
+    pub roots: usize,
     /// Section index of each node (the ends of a section belong to it; a child's start node is its
     /// parent's).
     pub section_of: Vec<u32>,
@@ -180,6 +183,11 @@ impl Cable {
                 cable.b[i] = -100.0 * r / cable.area[i];
             }
         }
+        cable.roots = roots.len();
+        debug_assert!(
+            cable.parent[..cable.roots].iter().all(|&p| p == NO_PARENT)
+                && cable.parent[cable.roots..].iter().all(|&p| p != NO_PARENT)
+        );
         cable.v = vec![0.0; count];
         cable.rhs = vec![0.0; count];
         cable.d = vec![0.0; count];
@@ -201,42 +209,44 @@ impl Cable {
     /// Adds capacitance (cm·0.001·cj on membrane nodes) and the axial terms to the matrix, after the
     /// mechanisms' currents were accumulated into rhs and d.
     pub fn add_capacitance_and_axial(&mut self, cj: f64) {
-        for i in 0..self.len() {
-            if self.membrane[i] {
-                self.d[i] += self.cm[i] * 0.001 * cj;
-            }
+        let n = self.len();
+        let (d, cm) = (&mut self.d[..n], &self.cm[..n]);
+        // cm is 0 on the nodes without membrane, where this adds +0.0: d there is a sum that started
+        // at +0.0, so it is never -0.0 and adding +0.0 leaves it bit for bit unchanged. Without the
+        // membrane test the loop vectorises.
+        for (d, &cm) in d.iter_mut().zip(cm) {
+            *d += cm * 0.001 * cj;
         }
-        for i in 0..self.len() {
-            let p = self.parent[i];
-            if p == NO_PARENT {
-                continue;
-            }
-            let p = p as usize;
-            let dv = self.v[p] - self.v[i];
-            self.rhs[i] -= self.b[i] * dv;
-            self.rhs[p] += self.a[i] * dv;
-            self.d[i] -= self.b[i];
-            self.d[p] -= self.a[i];
+        let (v, rhs, d) = (&self.v[..n], &mut self.rhs[..n], &mut self.d[..n]);
+        let (a, b) = (&self.a[..n], &self.b[..n]);
+        for i in self.roots..n {
+            let p = self.parent[i] as usize;
+            let dv = v[p] - v[i];
+            rhs[i] -= b[i] * dv;
+            rhs[p] += a[i] * dv;
+            d[i] -= b[i];
+            d[p] -= a[i];
         }
     }
 
     /// Hines elimination; rhs becomes Δv.
     pub fn solve(&mut self) {
-        for i in (0..self.len()).rev() {
-            let p = self.parent[i];
-            if p == NO_PARENT {
-                continue;
-            }
-            let f = self.a[i] / self.d[i];
-            self.d[p as usize] -= f * self.b[i];
-            self.rhs[p as usize] -= f * self.rhs[i];
+        let n = self.len();
+        let (rhs, d) = (&mut self.rhs[..n], &mut self.d[..n]);
+        let (a, b, parent) = (&self.a[..n], &self.b[..n], &self.parent[..n]);
+        for i in (self.roots..n).rev() {
+            let p = parent[i] as usize;
+            let f = a[i] / d[i];
+            d[p] -= f * b[i];
+            rhs[p] -= f * rhs[i];
         }
-        for i in 0..self.len() {
-            let p = self.parent[i];
-            if p != NO_PARENT {
-                self.rhs[i] -= self.b[i] * self.rhs[p as usize];
-            }
-            self.rhs[i] /= self.d[i];
+        for i in 0..self.roots {
+            rhs[i] /= d[i];
+        }
+        for i in self.roots..n {
+            let p = parent[i] as usize;
+            rhs[i] -= b[i] * rhs[p];
+            rhs[i] /= d[i];
         }
     }
 }

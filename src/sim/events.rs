@@ -69,6 +69,11 @@ impl EventQueue {
         });
     }
 
+    /// Whether an event is due at or before `until`.
+    pub fn has_due(&self, until: f64) -> bool {
+        self.heap.peek().is_some_and(|e| e.t <= until)
+    }
+
     /// The earliest event if it is due at or before `until`.
     pub fn pop_due(&mut self, until: f64) -> Option<Event> {
         if self.heap.peek().is_some_and(|e| e.t <= until) {

@@ -84,6 +84,9 @@ pub struct Ion {
     /// Whether a concentration is written at the entry (then reset to ci0/co0 at finitialize).
     pub conc_written: Vec<bool>,
     pub entry_of_node: HashMap<u32, u32>,
+    /// The entries whose style is `NernstEveryStep` (found by `initialize`), so that the step does
+    /// not scan every entry's style.
+    every_step: Vec<u32>,
 }
 
 /// NEURON's defaults: (valence, ci0, co0, e0). `None` for an ion NEURON does not know.
@@ -110,6 +113,7 @@ impl Ion {
             style: Vec::new(),
             conc_written: Vec::new(),
             entry_of_node: HashMap::new(),
+            every_step: Vec::new(),
         }
     }
 
@@ -150,6 +154,12 @@ impl Ion {
     /// finitialize: written concentrations back to their initial values, then Nernst where the style
     /// computes e.
     pub fn initialize(&mut self, celsius: f64) {
+        self.every_step.clear();
+        for k in 0..self.node.len() {
+            if self.style[k] == ReversalStyle::NernstEveryStep {
+                self.every_step.push(k as u32);
+            }
+        }
         for k in 0..self.node.len() {
             if self.conc_written[k] {
                 self.fields[IonField::Ci as usize][k] = self.ci0;
@@ -166,10 +176,9 @@ impl Ion {
     pub fn before_currents(&mut self, celsius: f64) {
         self.fields[IonField::I as usize].fill(0.0);
         self.fields[IonField::Didv as usize].fill(0.0);
-        for k in 0..self.node.len() {
-            if self.style[k] == ReversalStyle::NernstEveryStep {
-                self.update_reversal(k, celsius);
-            }
+        for j in 0..self.every_step.len() {
+            let k = self.every_step[j] as usize;
+            self.update_reversal(k, celsius);
         }
     }
 

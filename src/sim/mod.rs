@@ -17,7 +17,7 @@ pub mod step;
 
 use crate::mech::Executable;
 use crate::mech::ir::{IonField, KernelKind, MechanismKind};
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
 use std::fmt;
 use std::path::PathBuf;
 use std::time::Duration;
@@ -149,17 +149,38 @@ impl MechSet {
 }
 
 /// Time spent in kernels, by kind, and step counts: the `time_in_kernels` counters.
+///
+/// Kernel time is measured once per phase of a step (all mechanisms' kernels of one kind, or all
+/// events delivered at one point), not per kernel call: a clock read costs about as much as one of
+/// the small kernels of a co-simulation model.
 #[derive(Clone, Debug, Default)]
 pub struct Counters {
     pub steps: u64,
     pub kernel_calls: u64,
-    pub kernel_time: HashMap<KernelKind, Duration>,
+    /// Indexed by `KernelKind as usize` (grown on first use of a kind).
+    kernel_time: Vec<Duration>,
     pub events_delivered: u64,
 }
 
 impl Counters {
     pub fn time_in_kernels(&self) -> Duration {
-        self.kernel_time.values().sum()
+        self.kernel_time.iter().sum()
+    }
+
+    /// Time spent in kernels of one kind.
+    pub fn kernel_time(&self, kind: KernelKind) -> Duration {
+        self.kernel_time
+            .get(kind as usize)
+            .copied()
+            .unwrap_or_default()
+    }
+
+    pub(crate) fn add_kernel_time(&mut self, kind: KernelKind, spent: Duration) {
+        let k = kind as usize;
+        if k >= self.kernel_time.len() {
+            self.kernel_time.resize(k + 1, Duration::ZERO);
+        }
+        self.kernel_time[k] += spent;
     }
 }
 
@@ -190,6 +211,8 @@ pub struct Simulation {
     pub(crate) netcon_args: Vec<Vec<f64>>,
     pub(crate) recorder: record::Recorder,
     pub(crate) counters: Counters,
+    /// Which mechanisms run which kernels (rebuilt by finitialize).
+    pub(crate) plan: step::KernelPlan,
     pub(crate) initialized: bool,
 }
 
@@ -272,19 +295,7 @@ impl Simulation {
 
     /// Reads a variable.
     pub fn get(&self, r: VarRef) -> f64 {
-        match r {
-            VarRef::Time => self.t,
-            VarRef::V(n) => self.cable.v[n as usize],
-            VarRef::Column {
-                mech,
-                column,
-                instance,
-            } => self.mechs[mech as usize].columns[column as usize][instance as usize],
-            VarRef::Global { mech, global } => self.mechs[mech as usize].globals[global as usize],
-            VarRef::Ion { ion, entry, field } => {
-                self.ions[ion as usize].fields[field as usize][entry as usize]
-            }
-        }
+        read_var(self.t, &self.cable, &self.mechs, &self.ions, r)
     }
 
     /// Writes a variable (setting `t` moves the clock).
@@ -396,6 +407,31 @@ impl Simulation {
             }
         }
         known
+    }
+}
+
+/// Reads a variable from the parts of a simulation (so that recording can borrow them while it
+/// writes the recorder).
+#[inline]
+pub(crate) fn read_var(
+    t: f64,
+    cable: &cable::Cable,
+    mechs: &[MechSet],
+    ions: &[ions::Ion],
+    r: VarRef,
+) -> f64 {
+    match r {
+        VarRef::Time => t,
+        VarRef::V(n) => cable.v[n as usize],
+        VarRef::Column {
+            mech,
+            column,
+            instance,
+        } => mechs[mech as usize].columns[column as usize][instance as usize],
+        VarRef::Global { mech, global } => mechs[mech as usize].globals[global as usize],
+        VarRef::Ion { ion, entry, field } => {
+            ions[ion as usize].fields[field as usize][entry as usize]
+        }
     }
 }
 

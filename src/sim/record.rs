@@ -34,12 +34,27 @@ impl Recorder {
         }
     }
 
+    /// Makes room for the samples of a run of `steps` steps, so that recording every step does not
+    /// regrow and copy the columns while the run goes on (at most 2²² samples per column are
+    /// reserved; longer runs grow as usual).
+    pub fn reserve_for(&mut self, steps: u64) {
+        if self.names.is_empty() {
+            return;
+        }
+        let samples = (steps / self.every + 2).min(1 << 22) as usize;
+        self.t.reserve(samples.saturating_sub(self.t.len()));
+        for c in &mut self.columns {
+            c.reserve(samples.saturating_sub(c.len()));
+        }
+    }
+
     /// Whether step number `step` (1 for the first step after finitialize; 0 for finitialize) is
     /// sampled.
     pub fn due(&self, step: u64) -> bool {
         step.is_multiple_of(self.every)
     }
 
+    #[inline]
     pub fn sample(&mut self, t: f64, get: impl Fn(VarRef) -> f64) {
         self.t.push(t);
         for (col, r) in self.columns.iter_mut().zip(&self.refs) {

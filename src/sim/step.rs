@@ -178,9 +178,7 @@ fn run_kernel(
     counters: &mut super::Counters,
     call: Call,
 ) -> Result<(), SimError> {
-    if set.count == 0 || !set.exe.has(call.kind) {
-        return Ok(());
-    }
+    // The caller checked (through the `KernelPlan`) that the kernel exists and there are instances.
     // The pointer tables are refilled on every call (no allocation: the buffers keep their
     // capacity), so they are always derived after any safe access to the storage.
     let has_nodes = set.kind() != MechanismKind::ArtificialCell;
@@ -238,12 +236,10 @@ fn run_kernel(
         flag: call.flag,
         runtime: &mut rref as *mut RuntimeRef<'_> as *mut std::ffi::c_void,
     };
-    let start = Instant::now();
     // SAFETY: every array above was laid out by `build` for this mechanism's IR (one column per IR
     // column, one ion slot per USEION, one pointer array per POINTER, `count` entries each, node and
     // ion indices in range), and none is resized while the kernel runs.
     unsafe { set.exe.run(call.kind, &mut data) };
-    *counters.kernel_time.entry(call.kind).or_default() += start.elapsed();
     counters.kernel_calls += 1;
     if let Some((instance, code, value)) = calls.failure {
         let what = match code {
@@ -276,8 +272,72 @@ fn run_kernel(
     Ok(())
 }
 
+/// Which mechanisms run each kernel kind, worked out once from the IRs and instance counts so that
+/// a step does not search kernel lists or call mechanisms that have nothing to do.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct KernelPlan {
+    /// `by_kind[kind as usize]`: the mechanisms that have the kernel and at least one instance, in
+    /// mechanism order.
+    by_kind: Vec<Vec<u32>>,
+    /// Per mechanism: bit `kind as usize` is set when it has that kernel and instances.
+    kinds_of_mech: Vec<u64>,
+    /// Per mechanism: its State kernel takes dt/2 under second order.
+    halve_dt: Vec<bool>,
+    /// (mechanism, column) of every STATE column, for the finiteness check.
+    state_columns: Vec<(u32, u32)>,
+}
+
+impl KernelPlan {
+    pub(crate) fn new(mechs: &[MechSet]) -> KernelPlan {
+        let mut plan = KernelPlan::default();
+        for (m, set) in mechs.iter().enumerate() {
+            let ir = set.exe.ir();
+            let mut bits = 0u64;
+            for &(kind, _) in &ir.kernels {
+                let k = kind as usize;
+                if set.count == 0 || k >= 64 || !set.exe.has(kind) || bits & (1 << k) != 0 {
+                    continue;
+                }
+                bits |= 1 << k;
+                if k >= plan.by_kind.len() {
+                    plan.by_kind.resize(k + 1, Vec::new());
+                }
+                plan.by_kind[k].push(m as u32);
+            }
+            plan.kinds_of_mech.push(bits);
+            plan.halve_dt.push(ir.halve_dt_for_second_order);
+            for (c, col) in ir.columns.iter().enumerate() {
+                if col.class == VarClass::State && set.count > 0 {
+                    plan.state_columns.push((m as u32, c as u32));
+                }
+            }
+        }
+        plan
+    }
+
+    fn mechs(&self, kind: KernelKind) -> &[u32] {
+        self.by_kind
+            .get(kind as usize)
+            .map(Vec::as_slice)
+            .unwrap_or(&[])
+    }
+
+    fn has(&self, m: usize, kind: KernelKind) -> bool {
+        let k = kind as usize;
+        k < 64
+            && self
+                .kinds_of_mech
+                .get(m)
+                .is_some_and(|bits| bits & (1 << k) != 0)
+    }
+}
+
 impl Simulation {
+    /// Runs one kernel when mechanism `m` has it (and instances); not timed.
     fn kernel(&mut self, m: usize, call: Call) -> Result<(), SimError> {
+        if !self.plan.has(m, call.kind) {
+            return Ok(());
+        }
         run_kernel(
             m as u32,
             &mut self.mechs[m],
@@ -291,22 +351,55 @@ impl Simulation {
         )
     }
 
-    /// Runs a looping kernel kind for all mechanisms, in mechanism order.
-    fn all(&mut self, kind: KernelKind, t: f64) -> Result<(), SimError> {
-        for m in 0..self.mechs.len() {
-            self.kernel(m, Call::looping(kind, t, self.dt))?;
+    /// [`Simulation::kernel`], timed into the kernel counters.
+    fn timed_kernel(&mut self, m: usize, call: Call) -> Result<(), SimError> {
+        if !self.plan.has(m, call.kind) {
+            return Ok(());
         }
-        Ok(())
+        let start = Instant::now();
+        let result = self.kernel(m, call);
+        self.counters.add_kernel_time(call.kind, start.elapsed());
+        result
+    }
+
+    /// Runs a looping kernel kind for all mechanisms, in mechanism order (one clock read before and
+    /// one after, and none when no mechanism has the kernel).
+    fn all(&mut self, kind: KernelKind, t: f64) -> Result<(), SimError> {
+        let count = self.plan.mechs(kind).len();
+        if count == 0 {
+            return Ok(());
+        }
+        let start = Instant::now();
+        let mut result = Ok(());
+        for j in 0..count {
+            let m = self.plan.mechs(kind)[j] as usize;
+            let dt = if kind == KernelKind::State && self.secondorder > 0 && self.plan.halve_dt[m] {
+                0.5 * self.dt
+            } else {
+                self.dt
+            };
+            result = self.kernel(m, Call::looping(kind, t, dt));
+            if result.is_err() {
+                break;
+            }
+        }
+        self.counters.add_kernel_time(kind, start.elapsed());
+        result
     }
 
     /// NEURON's finitialize(v_init) (§2.3).
     pub fn finitialize(&mut self) -> Result<(), SimError> {
+        self.plan = KernelPlan::new(&self.mechs);
         self.t = 0.0;
         self.events.queue.clear();
         for r in &mut self.events.spike_records {
             r.times.clear();
         }
         self.recorder.clear();
+        if self.tstop.is_finite() && self.tstop > 0.0 && self.dt > 0.0 {
+            self.recorder
+                .reserve_for((self.tstop / self.dt).round() as u64);
+        }
         self.counters.steps = 0;
         self.cable.v.fill(self.v_init);
         for ion in &mut self.ions {
@@ -321,7 +414,7 @@ impl Simulation {
         for artificial in [false, true] {
             for m in 0..self.mechs.len() {
                 if (self.mechs[m].kind() == MechanismKind::ArtificialCell) == artificial {
-                    self.kernel(m, Call::looping(KernelKind::Init, 0.0, self.dt))?;
+                    self.timed_kernel(m, Call::looping(KernelKind::Init, 0.0, self.dt))?;
                 }
             }
         }
@@ -335,7 +428,7 @@ impl Simulation {
                     flag: 0.0,
                     netcon: Some(nc as u32),
                 };
-                self.kernel(target.mech as usize, call)?;
+                self.timed_kernel(target.mech as usize, call)?;
             }
         }
         self.all(KernelKind::AfterInitial, 0.0)?;
@@ -352,7 +445,14 @@ impl Simulation {
     }
 
     /// Delivers every queued event due at or before `until`, each with t set to its own time.
+    /// The whole delivery loop is timed as NetReceive kernel time (one clock read before and one
+    /// after, none when nothing is due).
     fn deliver(&mut self, until: f64) -> Result<(), SimError> {
+        if !self.events.queue.has_due(until) {
+            return Ok(());
+        }
+        let start = Instant::now();
+        let mut result = Ok(());
         while let Some(e) = self.events.queue.pop_due(until) {
             self.counters.events_delivered += 1;
             let call = Call {
@@ -363,9 +463,14 @@ impl Simulation {
                 flag: e.flag,
                 netcon: e.netcon,
             };
-            self.kernel(e.target.mech as usize, call)?;
+            result = self.kernel(e.target.mech as usize, call);
+            if result.is_err() {
+                break;
+            }
         }
-        Ok(())
+        self.counters
+            .add_kernel_time(KernelKind::NetReceive, start.elapsed());
+        result
     }
 
     /// rhs and d from the mechanisms' currents at `t`, then capacitance and axial terms (§2.2 step 3).
@@ -411,11 +516,7 @@ impl Simulation {
         }
         self.t += 0.5 * dt;
         let t = self.t;
-        for m in 0..self.mechs.len() {
-            let halve = self.secondorder > 0 && self.mechs[m].exe.ir().halve_dt_for_second_order;
-            let state_dt = if halve { 0.5 * dt } else { dt };
-            self.kernel(m, Call::looping(KernelKind::State, t, state_dt))?;
-        }
+        self.all(KernelKind::State, t)?;
         self.all(KernelKind::AfterSolve, t)?;
         self.all(KernelKind::BeforeStep, t)?;
         self.counters.steps += 1;
@@ -443,15 +544,24 @@ impl Simulation {
 
     fn sample(&mut self) {
         let t = self.t;
-        let recorder = std::mem::take(&mut self.recorder);
-        let mut recorder = recorder;
-        recorder.sample(t, |r| self.get(r));
-        self.recorder = recorder;
+        let (cable, mechs, ions) = (&self.cable, &self.mechs, &self.ions);
+        self.recorder
+            .sample(t, |r| super::read_var(t, cable, mechs, ions, r));
     }
 
     /// NaN or Inf in a voltage or a state stops the run, naming the mechanism, variable, place and
     /// time.
     fn check_finite(&self) -> Result<(), SimError> {
+        // The common case, everything finite, is one branch-free pass per array; the search for
+        // what went wrong runs only when something did.
+        let states_finite = self
+            .plan
+            .state_columns
+            .iter()
+            .all(|&(m, c)| all_finite(&self.mechs[m as usize].columns[c as usize]));
+        if states_finite && all_finite(&self.cable.v) {
+            return Ok(());
+        }
         if let Some(n) = self.cable.v.iter().position(|v| !v.is_finite()) {
             let sec = &self.cable.sections[self.cable.section_of[n] as usize];
             return Err(SimError {
@@ -494,6 +604,26 @@ impl Simulation {
     }
 }
 
+/// Whether every value is finite. x − x is +0.0 for a finite x and NaN for NaN or ±Inf, so the sum
+/// over all values is +0.0 exactly when all are finite; four running sums and no early exit let the
+/// loop run at the speed of memory (this runs every step over every voltage and STATE).
+#[allow(clippy::eq_op)] // x − x is the point: it is not 0 for NaN and ±Inf
+fn all_finite(xs: &[f64]) -> bool {
+    let mut sums = [0.0f64; 4];
+    let chunks = xs.chunks_exact(4);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for k in 0..4 {
+            sums[k] += c[k] - c[k];
+        }
+    }
+    let mut total = sums[0] + sums[1] + sums[2] + sums[3];
+    for x in rest {
+        total += x - x;
+    }
+    total == 0.0
+}
+
 /// Detector bookkeeping used by `build`.
 pub(crate) fn add_detector(events: &mut EventState, node: u32, threshold: f64) -> u32 {
     if let Some(k) = events
@@ -517,5 +647,25 @@ pub(crate) fn source_detector(events: &mut EventState, source: Source) -> Option
     match source {
         Source::Voltage { node, threshold } => Some(add_detector(events, node, threshold)),
         Source::Cell(_) => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::all_finite;
+
+    #[test]
+    fn all_finite_finds_nan_and_infinities_anywhere() {
+        let mut xs = vec![1.5, -2.0, 0.0, -0.0, 1e308, -1e-308, 3.0];
+        assert!(all_finite(&xs));
+        assert!(all_finite(&[]));
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            for k in 0..xs.len() {
+                let keep = xs[k];
+                xs[k] = bad;
+                assert!(!all_finite(&xs), "{bad} at {k}");
+                xs[k] = keep;
+            }
+        }
     }
 }
