@@ -1,8 +1,10 @@
 //! Real-world corpus report: how many .mod files NEURON's nocmodl accepts, how many use VERBATIM, and
 //! how many sinew compiles (parse → check → lower → JIT), with the failures grouped by error message.
+//! With `--check` it compares `sinew check` (parse + check only) with nocmodl instead: agree-accept,
+//! agree-reject, false-reject (with sinew's first error), false-accept (with nocmodl's message), panics.
 //!
 //! ```text
-//! cargo run --release --example corpus_report -- [DIR ...] [--list]
+//! cargo run --release --example corpus_report -- [DIR ...] [--list] [--check]
 //! ```
 //! Default folders: `target/realworld/src` and `target/neuron-mods` (see scripts/realworld-corpus.md
 //! for how they are filled). Every file is compiled inside `catch_unwind` on a thread with a large
@@ -19,6 +21,8 @@ use std::process::Command;
 
 const NOCMODL: &str = ".venv/lib/python3.11/site-packages/neuron/.data/bin/nocmodl";
 const CACHE: &str = "target/realworld/nocmodl-cache.tsv";
+/// `--check` mode's cache: content hash, verdict (1 = translated without error), nocmodl's error line.
+const VERDICTS: &str = "target/realworld/nocmodl-verdicts.tsv";
 
 fn mod_files(dir: &Path, out: &mut Vec<PathBuf>) {
     let Ok(entries) = std::fs::read_dir(dir) else {
@@ -88,6 +92,155 @@ fn nocmodl_accepts(path: &Path) -> bool {
         .status()
         .map(|s| s.success())
         .unwrap_or(false)
+}
+
+/// nocmodl's verdict with its first error line: accepted only when it exits 0 and prints no `Error`.
+/// Runs like [`nocmodl_accepts`], in a temp copy of the file's folder.
+fn nocmodl_verdict(path: &Path) -> (bool, String) {
+    let Ok(tmp) = tempfile::tempdir() else {
+        return (false, "(no temp folder)".into());
+    };
+    if let Some(dir) = path.parent()
+        && let Ok(entries) = std::fs::read_dir(dir)
+    {
+        for e in entries.flatten() {
+            let p = e.path();
+            if p.is_file() && p.metadata().map(|m| m.len() < 1 << 20).unwrap_or(false) {
+                let _ = std::fs::copy(&p, tmp.path().join(e.file_name()));
+            }
+        }
+    }
+    let name = path.file_name().unwrap();
+    let output = Command::new(Path::new(env!("CARGO_MANIFEST_DIR")).join(NOCMODL))
+        .arg(name)
+        .current_dir(tmp.path())
+        .output();
+    let Ok(output) = output else {
+        return (false, "(nocmodl did not run)".into());
+    };
+    let text = format!(
+        "{}\n{}",
+        String::from_utf8_lossy(&output.stdout),
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let error = text
+        .lines()
+        .find(|l| l.contains("Error") || l.contains("error:"))
+        .map(|l| l.trim().replace('\t', " "));
+    match (output.status.success(), error) {
+        (true, None) => (true, String::new()),
+        (_, Some(e)) => (false, e),
+        (false, None) => (false, format!("exit status {}", output.status)),
+    }
+}
+
+/// What `sinew check` says of one file: `Ok(None)` valid, `Ok(Some(first error))`, `Err(panic)`.
+fn sinew_check(path: &Path) -> Result<Option<String>, String> {
+    let path = path.to_path_buf();
+    let worker = std::thread::Builder::new()
+        .stack_size(256 << 20)
+        .spawn(move || {
+            std::panic::catch_unwind(|| match sinew::cli::check::check_file(&path, false) {
+                Ok(report) => report.diagnostics.iter().find(|d| d.is_error()).map(|d| {
+                    let line = d.labels.first().map_or(0, |l| {
+                        let file = report.sources.file(l.span.file);
+                        file.line_col(l.span.start as usize).0
+                    });
+                    format!("[{}] line {line}: {}", d.code, d.message)
+                }),
+                Err(msg) => Some(format!("(I/O) {msg}")),
+            })
+        })
+        .expect("spawning the check thread");
+    match worker.join() {
+        Ok(Ok(o)) => Ok(o),
+        Ok(Err(p)) | Err(p) => Err(p
+            .downcast_ref::<String>()
+            .cloned()
+            .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+            .unwrap_or_else(|| "(non-string panic)".into())),
+    }
+}
+
+/// `--check`: `sinew check` against nocmodl over every distinct file.
+fn check_mode(root: &Path, files: &[PathBuf], list: bool) {
+    let cache_path = root.join(VERDICTS);
+    let mut cache: HashMap<u64, (bool, String)> = std::fs::read_to_string(&cache_path)
+        .unwrap_or_default()
+        .lines()
+        .filter_map(|l| {
+            let mut parts = l.splitn(3, '\t');
+            let h = parts.next()?.parse().ok()?;
+            let v = parts.next()? == "1";
+            Some((h, (v, parts.next().unwrap_or("").to_string())))
+        })
+        .collect();
+    let mut seen = HashSet::new();
+    let (mut total, mut agree_accept, mut agree_reject) = (0usize, 0usize, 0usize);
+    let (mut false_reject, mut false_accept, mut panics) = (vec![], vec![], vec![]);
+    let mut agree_reject_list = vec![];
+    for path in files {
+        let Ok(text) = std::fs::read_to_string(path) else {
+            continue;
+        };
+        let hash = content_hash(&text);
+        if !seen.insert(hash) {
+            continue;
+        }
+        total += 1;
+        let (ok_nocmodl, why) = cache
+            .entry(hash)
+            .or_insert_with(|| nocmodl_verdict(path))
+            .clone();
+        let shown = path
+            .strip_prefix(root)
+            .unwrap_or(path)
+            .display()
+            .to_string();
+        match (sinew_check(path), ok_nocmodl) {
+            (Err(p), _) => panics.push(format!("{shown}: {p}")),
+            (Ok(None), true) => agree_accept += 1,
+            (Ok(Some(e)), false) => {
+                agree_reject += 1;
+                agree_reject_list.push(format!(
+                    "{shown}\n        sinew:   {e}\n        nocmodl: {why}"
+                ));
+            }
+            (Ok(Some(e)), true) => false_reject.push(format!("{shown}\n        {e}")),
+            (Ok(None), false) => false_accept.push(format!("{shown}\n        nocmodl: {why}")),
+        }
+    }
+    let text: String = cache
+        .iter()
+        .map(|(h, (v, m))| format!("{h}\t{}\t{m}\n", *v as u8))
+        .collect();
+    let _ = std::fs::write(&cache_path, text);
+    let accepted = agree_accept + false_reject.len();
+    println!("files (distinct contents): {total}");
+    println!("nocmodl accepts:           {accepted}");
+    println!(
+        "agree-accept:              {agree_accept} ({:.1}% of nocmodl-accepted)",
+        100.0 * agree_accept as f64 / accepted.max(1) as f64
+    );
+    println!("agree-reject:              {agree_reject}");
+    println!("false-reject:              {}", false_reject.len());
+    for f in &false_reject {
+        println!("  {f}");
+    }
+    println!("false-accept:              {}", false_accept.len());
+    for f in &false_accept {
+        println!("  {f}");
+    }
+    println!("panics:                    {}", panics.len());
+    for p in &panics {
+        println!("  PANIC {p}");
+    }
+    if list {
+        println!("\nagree-reject:");
+        for f in &agree_reject_list {
+            println!("  {f}");
+        }
+    }
 }
 
 enum Outcome {
@@ -176,6 +329,10 @@ fn main() {
         mod_files(d, &mut files);
     }
     std::panic::set_hook(Box::new(|_| {}));
+    if args.iter().any(|a| a == "--check") {
+        check_mode(root, &files, list);
+        return;
+    }
 
     let cache_path = root.join(CACHE);
     let mut cache: HashMap<u64, bool> = std::fs::read_to_string(&cache_path)

@@ -69,3 +69,42 @@ fn bad_inputs() {
     }
     assert!(wrong.is_empty(), "verdicts differ:\n{}", wrong.join("\n"));
 }
+
+/// The good test files (tests/data/mod/, all accepted by nocmodl 9.0.2) pass `check` with no error:
+/// the other side of the bad-input cases, e.g. LOCAL placement that nocmodl allows.
+#[test]
+fn good_inputs_have_no_error() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/mod");
+    let mut files: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|e| e == "mod"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 10, "only {} good test files", files.len());
+    let mut wrong = vec![];
+    for path in &files {
+        let mut sources = SourceMap::new();
+        let id = sources.load(path).unwrap();
+        let diags = match parse(&mut sources, id, &ParseOptions::default()) {
+            Ok(module) => {
+                let stem = path.file_stem().unwrap().to_string_lossy().into_owned();
+                let options = CheckOptions {
+                    units: false,
+                    default_name: Some(stem),
+                };
+                check(&sources, &module, &options).diagnostics
+            }
+            Err(d) => d,
+        };
+        if diags.iter().any(|d| d.is_error()) {
+            wrong.push(diag::render(&sources, &diags, false));
+        }
+    }
+    assert!(
+        wrong.is_empty(),
+        "errors in good files:\n{}",
+        wrong.join("\n")
+    );
+}

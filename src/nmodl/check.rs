@@ -1280,6 +1280,25 @@ impl<'a> Checker<'a> {
                     continue;
                 };
                 let i = self.neuron_name(n);
+                if self.table.symbols[i].class == VarClass::Constant {
+                    // NEURON supplies the ion's value per instance; nocmodl refuses a CONSTANT for it.
+                    let declared = self.table.symbols[i].span;
+                    self.emit(
+                        Diagnostic::error(
+                            "ion-constant",
+                            format!(
+                                "`{}` used in USEION statement can not be re-declared in a CONSTANT block",
+                                n.name
+                            ),
+                        )
+                        .with_label(declared, "declared as CONSTANT here")
+                        .with_label(n.span, format!("named in USEION {ion_name}"))
+                        .with_help(format!(
+                            "declare `{}` in ASSIGNED (or PARAMETER for a default value), or drop it from USEION",
+                            n.name
+                        )),
+                    );
+                }
                 let sym = &mut self.table.symbols[i];
                 let iv = sym.ion.get_or_insert(IonVar {
                     ion: index,

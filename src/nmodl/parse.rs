@@ -154,6 +154,20 @@ impl Ctx<'_> {
         Span::new(self.file, s.start(), s.end())
     }
 
+    /// The span of a pair without the whitespace and comments it may end in (for underlining).
+    fn text_span(&self, p: &P<'_>) -> Span {
+        let s = p.as_span();
+        let text = s.as_str();
+        let mut end = text.trim_end().len();
+        // A statement pair can swallow a trailing `: comment`; stop at the last line's code.
+        if let Some(nl) = text[..end].rfind('\n')
+            && text[nl..end].trim_start().starts_with([':', '?'])
+        {
+            end = text[..nl].trim_end().len();
+        }
+        Span::new(self.file, s.start(), s.start() + end)
+    }
+
     fn error(&mut self, span: Span, message: impl Into<String>, label: impl Into<String>) {
         self.diags
             .push(Diagnostic::error("syntax", message).with_label(span, label));
@@ -687,8 +701,31 @@ impl Ctx<'_> {
             };
         }
         let mut stmts = Vec::new();
+        // nocmodl's grammar takes one LOCAL statement, and only as the first statement of a `{ }` list;
+        // a later one is its "Illegal block" syntax error. `:` comments do not count, but a COMMENT …
+        // ENDCOMMENT block does (nocmodl lexes it as a statement).
+        let mut first_stmt: Option<Span> = None;
         for c in p.clone().into_inner() {
             let rule = c.as_rule();
+            if rule == Rule::local_stmt
+                && let Some(before) = first_stmt
+            {
+                let span = self.text_span(&c);
+                self.diags.push(
+                    Diagnostic::error(
+                        "local-not-first",
+                        "LOCAL must be the first statement of its block",
+                    )
+                    .with_label(span, "LOCAL after other statements")
+                    .with_label(before, "the block's first statement")
+                    .with_help(
+                        "move the names into one LOCAL statement at the top of the block (nocmodl: \"Illegal block\")",
+                    ),
+                );
+            }
+            if !is_keyword(rule) && first_stmt.is_none() {
+                first_stmt = Some(self.text_span(&c));
+            }
             if rule == Rule::comment_block {
                 let text = c
                     .clone()
