@@ -561,3 +561,61 @@ fn vector_exp_is_accurate_everywhere() {
         assert!(ok, "exp({x:e}): libm {want:e}, f64x2 {got:e}");
     }
 }
+
+/// Lane-varying `if`s run one side when both lanes agree and the if-converted form when they do not;
+/// with a table read by a lane-varying (sometimes out-of-range) index inside, and an `if` nested
+/// in a lane-uniform branch whose other branch cannot be vectorised (a guard that only matters on
+/// that path). Exact against the interpreter, failure reports included.
+#[test]
+fn lane_varying_ifs_with_gathers_inside_are_exact() {
+    let table_read = ld(Place::GlobalIndexed {
+        base: 0,
+        len: 3,
+        index: Box::new(bin(BinaryOp::Mul, ld(col(0)), c(4.0))),
+    });
+    let body = vec![
+        Stmt::If {
+            cond: bin(BinaryOp::Gt, ld(col(0)), c(0.3)),
+            then: vec![
+                Stmt::Assign(col(1), bin(BinaryOp::Add, table_read.clone(), c(1.0))),
+                Stmt::If {
+                    cond: bin(BinaryOp::Lt, ld(col(0)), c(0.6)),
+                    then: vec![Stmt::Assign(col(2), table_read)],
+                    otherwise: vec![Stmt::Assign(col(2), c(-3.0))],
+                },
+            ],
+            otherwise: vec![Stmt::Assign(col(1), ld(col(0)))],
+        },
+        Stmt::If {
+            cond: bin(
+                BinaryOp::Eq,
+                ld(Place::GlobalIndexed {
+                    base: 0,
+                    len: 3,
+                    index: Box::new(c(1.0)),
+                }),
+                c(-1.0),
+            ),
+            then: vec![Stmt::If {
+                cond: bin(BinaryOp::Gt, ld(Place::Global(0)), c(100.0)),
+                then: vec![Stmt::While {
+                    cond: c(0.0),
+                    body: vec![],
+                }],
+                otherwise: vec![Stmt::Assign(col(2), bin(BinaryOp::Mul, ld(col(2)), c(2.0)))],
+            }],
+            otherwise: vec![Stmt::Assign(col(2), c(7.0))],
+        },
+    ];
+    let m = mechanism(
+        ["x", "y", "z"]
+            .iter()
+            .map(|n| column(n, VarClass::State, 1))
+            .collect(),
+        vec![],
+        vec![(KernelKind::State, kernel(0, body))],
+    );
+    let jit = compile(&m, &JitOptions::default()).unwrap();
+    assert_eq!(jit.vectorised, vec![KernelKind::State]);
+    check(&m);
+}

@@ -94,6 +94,7 @@ pub fn plan(mech: &Mechanism, kind: KernelKind, k: &Kernel) -> Result<Plan, Stri
         mech,
         masked: 0,
         stack: Vec::new(),
+        path: Vec::new(),
         st: State::default(),
         plan: Plan::default(),
     };
@@ -144,10 +145,13 @@ struct State {
 
 struct Check<'m> {
     mech: &'m Mechanism,
-    /// Depth of lane-varying (if-converted) branches around the code being analysed.
+    /// Depth of if-converted `Select`s around the code being analysed.
     masked: u32,
     /// Functions being inlined (to refuse recursion).
     stack: Vec<u32>,
+    /// The lane-uniform `if` branches around the code being analysed: condition, and whether it is
+    /// the `then` side.
+    path: Vec<(Expr, bool)>,
     st: State,
     plan: Plan,
 }
@@ -179,6 +183,28 @@ impl Check<'_> {
         (r, st, plan)
     }
 
+    /// The guard "`cond` is `want`" for an `if` inside lane-uniform branches: it only has to hold
+    /// when those branches are taken (hh's table refresh check matters only with usetable on).
+    fn guard_on_path(&self, cond: &Expr, want: bool) -> (Expr, bool) {
+        if self.path.is_empty() {
+            return (cond.clone(), want);
+        }
+        let zero = || Box::new(Expr::Const(0.0));
+        let holds = |c: &Expr, want: bool| {
+            if want {
+                Expr::Binary(BinaryOp::Ne, Box::new(c.clone()), zero())
+            } else {
+                Expr::Unary(UnaryOp::Not, Box::new(c.clone()))
+            }
+        };
+        let mut g = holds(cond, want);
+        for (c, side) in self.path.iter().rev() {
+            // Off this path (the enclosing condition has the other value) the guard holds.
+            g = Expr::Binary(BinaryOp::Or, Box::new(holds(c, !side)), Box::new(g));
+        }
+        (g, true)
+    }
+
     fn join(&mut self, a: State, b: State) {
         self.st.written = a.written.union(&b.written).copied().collect();
         self.st.definite = a.definite.intersection(&b.definite).copied().collect();
@@ -202,11 +228,17 @@ impl Check<'_> {
                     let mut globals = BTreeSet::new();
                     let is_uniform = uniform(cond, &mut globals);
                     self.expr(cond)?;
-                    let varying = u32::from(!is_uniform);
-                    self.masked += varying;
+                    if is_uniform {
+                        self.path.push((cond.clone(), true));
+                    }
                     let (rt, st_t, plan_t) = self.branch(then);
+                    if is_uniform {
+                        self.path.last_mut().unwrap().1 = false;
+                    }
                     let (re, st_e, plan_e) = self.branch(otherwise);
-                    self.masked -= varying;
+                    if is_uniform {
+                        self.path.pop();
+                    }
                     let key = s as *const Stmt as usize;
                     match (rt, re) {
                         (Ok(()), Ok(())) => {
@@ -227,7 +259,8 @@ impl Check<'_> {
                             self.plan = plan;
                             self.st = st;
                             self.plan.decisions.insert(key, Decision::Assume(take_then));
-                            self.plan.guards.push((cond.clone(), take_then));
+                            let guard = self.guard_on_path(cond, take_then);
+                            self.plan.guards.push(guard);
                             self.st.uniform_reads.extend(globals);
                         }
                         (Err(e), _) | (_, Err(e)) => return Err(e),
@@ -283,8 +316,9 @@ impl Check<'_> {
                 self.read_global(*g);
                 Ok(())
             }
-            // A lane-varying index costs two checked scalar loads; inside if-converted code every
-            // branch pays them (hh's table look-up: slower than scalar code), so only unmasked.
+            // A lane-varying index costs two checked scalar loads; inside an if-converted `Select`
+            // both sides pay them (slower than scalar code), so not there. (Lane-varying `if`
+            // statements run only the taken side when both lanes agree, so they do not count.)
             Place::ColumnIndexed { .. } | Place::GlobalIndexed { .. }
                 if self.masked > 0
                     && !matches!(p, Place::ColumnIndexed { index, len, .. } | Place::GlobalIndexed { index, len, .. } if const_index(index, *len).is_some()) =>
@@ -556,11 +590,44 @@ impl Vector<'_, '_, '_> {
                     }
                     let c = self.val(c);
                     let t = self.truth(c);
+                    let merge = match mask {
+                        Some(_) => None,
+                        None => {
+                            // Both lanes usually agree: then only the taken side runs, unmasked
+                            // (what the scalar code does); the if-converted form below is for
+                            // pairs that disagree.
+                            let (all_then, check_else, all_else, mixed, merge) = (
+                                self.b.create_block(),
+                                self.b.create_block(),
+                                self.b.create_block(),
+                                self.b.create_block(),
+                                self.b.create_block(),
+                            );
+                            let all = self.b.ins().vall_true(t);
+                            self.b.ins().brif(all, all_then, &[], check_else, &[]);
+                            self.b.switch_to_block(all_then);
+                            self.stmts(then, None)?;
+                            self.b.ins().jump(merge, &[]);
+                            self.b.switch_to_block(check_else);
+                            let any = self.b.ins().vany_true(t);
+                            self.b.ins().brif(any, mixed, &[], all_else, &[]);
+                            self.b.switch_to_block(all_else);
+                            self.stmts(otherwise, None)?;
+                            self.b.ins().jump(merge, &[]);
+                            self.b.switch_to_block(mixed);
+                            self.b.set_cold_block(mixed);
+                            Some(merge)
+                        }
+                    };
                     let m_then = self.and_mask(mask, t);
                     let not_t = self.b.ins().bnot(t);
                     let m_else = self.and_mask(mask, not_t);
                     self.stmts(then, Some(m_then))?;
                     self.stmts(otherwise, Some(m_else))?;
+                    if let Some(merge) = merge {
+                        self.b.ins().jump(merge, &[]);
+                        self.b.switch_to_block(merge);
+                    }
                 }
                 // The last statement of an inlined function (eligibility refused every other).
                 Stmt::Return => {}
