@@ -131,7 +131,9 @@ fn kids<'i>(p: &P<'i>) -> Vec<P<'i>> {
 
 /// COMMENT blocks inside a statement or item (not inside its nested `{ }` blocks, which keep their own).
 fn collect_comments(p: &P<'_>, out: &mut Vec<(String, Span, usize)>, file: FileId) {
-    for c in p.clone().into_inner() {
+    // A worklist, not recursion: the pairs of a long `else if` chain nest thousands deep.
+    let mut pending: Vec<P<'_>> = p.clone().into_inner().rev().collect();
+    while let Some(c) = pending.pop() {
         match c.as_rule() {
             Rule::comment_block => {
                 let text = c
@@ -143,7 +145,7 @@ fn collect_comments(p: &P<'_>, out: &mut Vec<(String, Span, usize)>, file: FileI
                 out.push((text, Span::new(file, s.start(), s.end()), s.start()));
             }
             Rule::block => {}
-            _ => collect_comments(&c, out, file),
+            _ => pending.extend(c.into_inner().rev()),
         }
     }
 }
