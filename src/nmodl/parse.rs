@@ -687,25 +687,12 @@ impl Ctx<'_> {
     // ------------------------------------------------------------------------------------------------
     // Statements
 
-    fn block(&mut self, p: &P<'_>) -> Block {
-        let span = self.span(p);
-        self.block_depth += 1;
-        if self.block_depth > MAX_BLOCK_DEPTH {
-            self.block_depth -= 1;
-            self.error(
-                span,
-                format!("blocks are nested more than {MAX_BLOCK_DEPTH} deep"),
-                "too deeply nested",
-            );
-            return Block {
-                stmts: vec![],
-                span,
-            };
-        }
-        let mut stmts = Vec::new();
-        // nocmodl's grammar takes one LOCAL statement, and only as the first statement of a `{ }` list;
-        // a later one is its "Illegal block" syntax error. `:` comments do not count, but a COMMENT …
-        // ENDCOMMENT block does (nocmodl lexes it as a statement).
+    /// nocmodl's grammar takes one LOCAL statement, and only as the first statement of a `{ }` list;
+    /// a later one is its "Illegal block" syntax error. `:` comments do not count, but a COMMENT …
+    /// ENDCOMMENT block does (nocmodl lexes it as a statement). Kept out of `block` so that the
+    /// recursion through nested blocks keeps a small stack frame.
+    #[inline(never)]
+    fn check_local_placement(&mut self, p: &P<'_>) {
         let mut first_stmt: Option<Span> = None;
         for c in p.clone().into_inner() {
             let rule = c.as_rule();
@@ -728,6 +715,28 @@ impl Ctx<'_> {
             if !is_keyword(rule) && first_stmt.is_none() {
                 first_stmt = Some(self.text_span(&c));
             }
+        }
+    }
+
+    fn block(&mut self, p: &P<'_>) -> Block {
+        let span = self.span(p);
+        self.block_depth += 1;
+        if self.block_depth > MAX_BLOCK_DEPTH {
+            self.block_depth -= 1;
+            self.error(
+                span,
+                format!("blocks are nested more than {MAX_BLOCK_DEPTH} deep"),
+                "too deeply nested",
+            );
+            return Block {
+                stmts: vec![],
+                span,
+            };
+        }
+        let mut stmts = Vec::new();
+        self.check_local_placement(p);
+        for c in p.clone().into_inner() {
+            let rule = c.as_rule();
             if rule == Rule::comment_block {
                 let text = c
                     .clone()
