@@ -43,6 +43,22 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // The front end and the lowering walk trees recursively; a big stack keeps pathological but
+    // legal inputs (deeply nested blocks, long else-if chains) from overflowing it.
+    let worker = std::thread::Builder::new()
+        .stack_size(256 << 20)
+        .spawn(move || dispatch(cli));
+    match worker.map(|w| w.join()) {
+        Ok(Ok(code)) => code,
+        Ok(Err(_)) => ExitCode::from(101),
+        Err(e) => {
+            eprintln!("sinew: cannot start the worker thread: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn dispatch(cli: Cli) -> ExitCode {
     match cli.command {
         Command::Check(args) => sinew::cli::check::check(args),
         Command::Parse(args) => sinew::cli::check::parse(args),
