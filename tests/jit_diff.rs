@@ -145,28 +145,21 @@ fn test_mechanisms_agree_with_the_interpreter() {
 
 /// The f64x2 path is taken where it should be: Hodgkin-Huxley-style `state` kernels qualify (pb_naf:
 /// rates and cnexp updates; hh: the same with its GLOBAL rates kept per lane and the TABLE look-up
-/// guarded by the table being up to date); `current` kernels (they accumulate into node rhs/d, which
-/// instances share) never do, and `JitOptions::scalar()` turns it off.
+/// gathered), and so do their `current` kernels (the accumulations into node rhs/d and the ion
+/// currents, which instances share, run lane by lane); `JitOptions::scalar()` turns it off.
 #[test]
-fn state_kernels_are_vectorised_and_current_kernels_are_not() {
+fn state_and_current_kernels_are_vectorised() {
     for file in ["models/mechanisms/pb_naf.mod", "mechanisms/hh.mod"] {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(file);
         let loaded = load_mechanism(&path, &[]).unwrap_or_else(|_| panic!("{file} does not lower"));
         let m = &loaded.mechanism;
         let jit = compile(m, &JitOptions::default()).unwrap();
-        assert!(
-            !jit.vectorised.contains(&KernelKind::Current),
-            "{file}: vectorised {:?}",
-            jit.vectorised
-        );
-        let current = m.kernel(KernelKind::Current).unwrap();
-        assert!(sinew::jit::vector::eligible(m, KernelKind::Current, current).is_err());
-        {
-            let state = m.kernel(KernelKind::State).unwrap();
-            let why = sinew::jit::vector::eligible(m, KernelKind::State, state);
+        for kind in [KernelKind::State, KernelKind::Current] {
+            let kernel = m.kernel(kind).unwrap();
+            let why = sinew::jit::vector::eligible(m, kind, kernel);
             assert!(
-                jit.vectorised.contains(&KernelKind::State),
-                "{file}: state kernel: {why:?}"
+                jit.vectorised.contains(&kind),
+                "{file}: {kind:?} kernel: {why:?}"
             );
         }
         let scalar = compile(m, &JitOptions::scalar()).unwrap();

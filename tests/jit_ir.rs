@@ -619,3 +619,60 @@ fn lane_varying_ifs_with_gathers_inside_are_exact() {
     assert_eq!(jit.vectorised, vec![KernelKind::State]);
     check(&m);
 }
+
+/// A `current`-like kernel vectorises: instances that share a node (the random data puts pairs on
+/// one node) accumulate into rhs/d and the ion current lane after lane, exactly as the scalar loop
+/// does. Reading an accumulated field elsewhere keeps the kernel scalar (a lane could see the other
+/// lane's partial sum).
+#[test]
+fn accumulations_into_shared_nodes_vectorise_exactly() {
+    let i = bin(
+        BinaryOp::Mul,
+        ld(col(0)),
+        bin(BinaryOp::Sub, ld(Place::Node(NodeField::V)), ld(col(1))),
+    );
+    let ina = Place::Ion {
+        slot: 0,
+        field: IonField::I,
+    };
+    let body = vec![
+        Stmt::Assign(local(0), i),
+        Stmt::Assign(
+            Place::Node(NodeField::Rhs),
+            bin(BinaryOp::Sub, ld(Place::Node(NodeField::Rhs)), ld(local(0))),
+        ),
+        Stmt::Assign(
+            Place::Node(NodeField::D),
+            bin(BinaryOp::Add, ld(Place::Node(NodeField::D)), ld(col(0))),
+        ),
+        Stmt::Assign(
+            ina.clone(),
+            bin(BinaryOp::Add, ld(ina.clone()), ld(local(0))),
+        ),
+    ];
+    let columns = || {
+        ["g", "e"]
+            .iter()
+            .map(|n| column(n, VarClass::Parameter, 1))
+            .collect()
+    };
+    let m = mechanism(
+        columns(),
+        vec![],
+        vec![(KernelKind::Current, kernel(1, body.clone()))],
+    );
+    let jit = compile(&m, &JitOptions::default()).unwrap();
+    assert_eq!(jit.vectorised, vec![KernelKind::Current]);
+    check(&m);
+
+    let mut peeking = body;
+    peeking.push(Stmt::Assign(col(1), ld(Place::Node(NodeField::Rhs))));
+    let m = mechanism(
+        columns(),
+        vec![],
+        vec![(KernelKind::Current, kernel(1, peeking))],
+    );
+    let jit = compile(&m, &JitOptions::default()).unwrap();
+    assert!(jit.vectorised.is_empty(), "{:?}", jit.vectorised);
+    check(&m);
+}

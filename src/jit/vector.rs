@@ -95,11 +95,14 @@ pub fn plan(mech: &Mechanism, kind: KernelKind, k: &Kernel) -> Result<Plan, Stri
         masked: 0,
         stack: Vec::new(),
         path: Vec::new(),
+        varying_ifs: 0,
+        accumulated: Vec::new(),
+        shared_reads: Vec::new(),
         st: State::default(),
         plan: Plan::default(),
     };
     check.stmts(&k.body, false)?;
-    let st = check.st;
+    let st = std::mem::take(&mut check.st);
     // A private global must be written before it is read on every path (so no lane sees the other
     // lane's value, which sequential execution would show it), and be written on every path (so
     // the second lane's copy is the value the sequential loop leaves behind).
@@ -123,6 +126,11 @@ pub fn plan(mech: &Mechanism, kind: KernelKind, k: &Kernel) -> Result<Plan, Stri
                 "branches on global {}, which it writes",
                 mech.globals[*g as usize].name
             ));
+        }
+    }
+    for p in &check.accumulated {
+        if check.shared_reads.contains(p) {
+            return Err(format!("reads {p:?} besides accumulating into it"));
         }
     }
     let mut plan = check.plan;
@@ -152,6 +160,12 @@ struct Check<'m> {
     /// The lane-uniform `if` branches around the code being analysed: condition, and whether it is
     /// the `then` side.
     path: Vec<(Expr, bool)>,
+    /// Depth of lane-varying `if`s around the code being analysed.
+    varying_ifs: u32,
+    /// Node and ion places the kernel accumulates into (`rhs = rhs - i`), once each.
+    accumulated: Vec<Place>,
+    /// Node and ion places the kernel reads other than in those accumulations.
+    shared_reads: Vec<Place>,
     st: State,
     plan: Plan,
 }
@@ -217,6 +231,20 @@ impl Check<'_> {
         for (n, s) in body.iter().enumerate() {
             match s {
                 Stmt::Assign(p, e) => {
+                    if let Some(added) = accumulation(p, e) {
+                        // Lane by lane at the store, so instances sharing a node add up in order.
+                        if self.varying_ifs > 0 || self.masked > 0 {
+                            return Err(format!(
+                                "accumulates into {p:?} under a lane-varying condition"
+                            ));
+                        }
+                        if self.accumulated.contains(p) {
+                            return Err(format!("accumulates into {p:?} twice"));
+                        }
+                        self.accumulated.push(p.clone());
+                        self.expr(added)?;
+                        continue;
+                    }
                     self.expr(e)?;
                     self.store(p)?;
                 }
@@ -230,6 +258,8 @@ impl Check<'_> {
                     self.expr(cond)?;
                     if is_uniform {
                         self.path.push((cond.clone(), true));
+                    } else {
+                        self.varying_ifs += 1;
                     }
                     let (rt, st_t, plan_t) = self.branch(then);
                     if is_uniform {
@@ -238,6 +268,8 @@ impl Check<'_> {
                     let (re, st_e, plan_e) = self.branch(otherwise);
                     if is_uniform {
                         self.path.pop();
+                    } else {
+                        self.varying_ifs -= 1;
                     }
                     let key = s as *const Stmt as usize;
                     match (rt, re) {
@@ -303,6 +335,9 @@ impl Check<'_> {
     }
 
     fn load(&mut self, p: &Place) -> Result<(), String> {
+        if matches!(p, Place::Node(_) | Place::Ion { .. }) {
+            self.shared_reads.push(p.clone());
+        }
         match p {
             Place::Local(_)
             | Place::Column(_)
@@ -394,6 +429,20 @@ impl Check<'_> {
                 r
             }
         }
+    }
+}
+
+/// `p = p + e` or `p = p - e` into a node or ion place (a current or conductance accumulated by
+/// `current`): the added expression `e`.
+fn accumulation<'e>(p: &Place, e: &'e Expr) -> Option<&'e Expr> {
+    if !matches!(p, Place::Node(_) | Place::Ion { .. }) {
+        return None;
+    }
+    match e {
+        Expr::Binary(BinaryOp::Add | BinaryOp::Sub, a, added) if matches!(&**a, Expr::Load(q) if q == p) => {
+            Some(added)
+        }
+        _ => None,
     }
 }
 
@@ -542,6 +591,12 @@ impl Vector<'_, '_, '_> {
         for s in body {
             match s {
                 Stmt::Assign(p, e) => {
+                    if let (Some(added), Expr::Binary(op, _, _)) = (accumulation(p, e), e) {
+                        let v = self.expr(added, mask)?;
+                        let v = self.val(v);
+                        self.accumulate(p, *op, v)?;
+                        continue;
+                    }
                     let v = self.expr(e, mask)?;
                     let v = self.val(v);
                     self.store(p, v, mask)?;
@@ -695,6 +750,44 @@ impl Vector<'_, '_, '_> {
             None => v,
         };
         self.b.ins().store(vmem(), v, at, 0);
+        Ok(())
+    }
+
+    /// The address of a node or ion place for instance `i` (i64).
+    fn shared_address(&mut self, p: &Place, i: Value) -> Result<Value, JitError> {
+        let (index, base) = match p {
+            Place::Node(f) => (
+                self.bases.node_index.unwrap(),
+                self.bases.node_fields[&(*f as u8)],
+            ),
+            Place::Ion { slot, field } => (
+                self.bases.ion_index[slot],
+                self.bases.ion_fields[&(*slot, *field as u32)],
+            ),
+            _ => return Err(self.sh.err(format!("f64x2 accumulation into {p:?}"))),
+        };
+        let o = self.b.ins().ishl_imm_u(i, 2);
+        let at = self.b.ins().iadd(index, o);
+        let k = self.b.ins().uload32(mem(), at, 0);
+        let k8 = self.b.ins().ishl_imm_u(k, 3);
+        Ok(self.b.ins().iadd(base, k8))
+    }
+
+    /// `p = p op v` for lane 0's instance, then lane 1's: what the scalar loop does, so instances
+    /// on the same node accumulate in order and bit for bit.
+    fn accumulate(&mut self, p: &Place, op: BinaryOp, v: Value) -> Result<(), JitError> {
+        for lane in 0..2u8 {
+            let i = self.b.ins().iadd_imm_s(self.i, lane as i64);
+            let at = self.shared_address(p, i)?;
+            let old = self.b.ins().load(types::F64, mem(), at, 0);
+            let x = self.b.ins().extractlane(v, lane);
+            let new = if op == BinaryOp::Add {
+                self.b.ins().fadd(old, x)
+            } else {
+                self.b.ins().fsub(old, x)
+            };
+            self.b.ins().store(mem(), new, at, 0);
+        }
         Ok(())
     }
 
