@@ -7,7 +7,7 @@
 //! cargo run --release --example corpus_report -- [DIR ...] [--list] [--check]
 //! ```
 //! Default folders: `target/realworld/src` and `target/neuron-mods` (see scripts/realworld-corpus.md
-//! for how they are filled). Every file is compiled inside `catch_unwind` on a thread with a large
+//! for how they are filled), plus `target/realworld/src2` with `--check` (docs/diagnostics.md). Every file is compiled inside `catch_unwind` on a thread with a large
 //! stack, so a panic is reported as a failure of its own kind instead of ending the run. nocmodl runs
 //! in a temporary folder holding a copy of the file's folder (INCLUDEd files resolve as for NEURON);
 //! its verdicts are cached in `target/realworld/nocmodl-cache.tsv` by content hash.
@@ -329,7 +329,12 @@ fn main() {
         mod_files(d, &mut files);
     }
     std::panic::set_hook(Box::new(|_| {}));
-    if args.iter().any(|a| a == "--check") {
+    let check = args.iter().any(|a| a == "--check");
+    if check && args.iter().all(|a| a.starts_with("--")) {
+        // The check calibration also reads the extra packages listed in docs/diagnostics.md.
+        mod_files(&root.join("target/realworld/src2"), &mut files);
+    }
+    if check {
         check_mode(root, &files, list);
         return;
     }
