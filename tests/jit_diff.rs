@@ -32,7 +32,7 @@ fn compare(m: &Mechanism, jit: &JitMechanism, rel: f64, seed: u64, label: &str) 
     // so both the table look-up and the formulas are compared.
     let count = if seed % 2 == 1 { 7 } else { 8 };
     let mut a = Instances::random(m, count, &mut rng);
-    if seed % 2 == 0 {
+    if seed.is_multiple_of(2) {
         for (g, x) in m.globals.iter().zip(a.globals.iter_mut()) {
             if g.name.starts_with("usetable_") {
                 *x = 0.0;
