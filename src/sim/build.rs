@@ -555,6 +555,8 @@ impl Simulation {
             }
         }
 
+        super::function_tables::fill(file, &model.function_tables, &mut sets)?;
+
         let mut streams = Vec::new();
         for (m, set) in sets.iter().enumerate() {
             streams.push(
@@ -600,6 +602,8 @@ impl Simulation {
             counters: Default::default(),
             plan: Default::default(),
             initialized: false,
+            for_netcons: Default::default(),
+            diffusion: Default::default(),
         };
         sim.cable.v.fill(sim.v_init);
 
@@ -667,6 +671,9 @@ impl Simulation {
             });
             sim.netcon_args.push(args);
         }
+
+        sim.for_netcons = super::fornetcons::ForNetcons::new(&sim.mechs, &sim.events.netcons);
+        sim.diffusion = super::diffusion::Diffusion::new(&sim.cable, &sim.mechs);
 
         // Spike records.
         for (i, s) in model.spikes.iter().enumerate() {

@@ -9,7 +9,10 @@
 
 pub mod build;
 pub mod cable;
+pub mod diffusion;
 pub mod events;
+pub mod fornetcons;
+pub mod function_tables;
 pub mod ions;
 pub mod model;
 pub mod record;
@@ -214,6 +217,9 @@ pub struct Simulation {
     /// Which mechanisms run which kernels (rebuilt by finitialize).
     pub(crate) plan: step::KernelPlan,
     pub(crate) initialized: bool,
+    /// FOR_NETCONS loops (`fornetcons`) and LONGITUDINAL_DIFFUSION (`diffusion`), set up by build.
+    pub(crate) for_netcons: fornetcons::ForNetcons,
+    pub(crate) diffusion: diffusion::Diffusion,
 }
 
 impl Simulation {

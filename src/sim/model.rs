@@ -68,6 +68,10 @@ pub struct ModelFile {
     pub records: Vec<RecordSpec>,
     #[serde(default)]
     pub spikes: Vec<SpikeSpec>,
+    /// FUNCTION_TABLE values by mechanism and function (`super::function_tables`).
+    #[serde(default)]
+    pub function_tables:
+        BTreeMap<String, BTreeMap<String, super::function_tables::TableSpec>>,
 }
 
 fn default_dt() -> f64 {

@@ -334,7 +334,7 @@ impl KernelPlan {
 
 impl Simulation {
     /// Runs one kernel when mechanism `m` has it (and instances); not timed.
-    fn kernel(&mut self, m: usize, call: Call) -> Result<(), SimError> {
+    pub(super) fn kernel(&mut self, m: usize, call: Call) -> Result<(), SimError> {
         if !self.plan.has(m, call.kind) {
             return Ok(());
         }
@@ -464,6 +464,9 @@ impl Simulation {
                 netcon: e.netcon,
             };
             result = self.kernel(e.target.mech as usize, call);
+            if self.for_netcons.used() && result.is_ok() {
+                result = self.run_for_netcons(e.target, e.t, e.flag);
+            }
             if result.is_err() {
                 break;
             }
@@ -517,6 +520,9 @@ impl Simulation {
         self.t += 0.5 * dt;
         let t = self.t;
         self.all(KernelKind::State, t)?;
+        if self.diffusion.used() {
+            self.longitudinal_diffusion(t)?;
+        }
         self.all(KernelKind::AfterSolve, t)?;
         self.all(KernelKind::BeforeStep, t)?;
         self.counters.steps += 1;

@@ -239,6 +239,7 @@ class NeuronModel:
         self.load_mechanisms()
         self.build_sections()
         self.set_globals_and_ions()
+        self.fill_function_tables()
         self.build_points()
         self.build_netcons()
         self.bind_pointers()
@@ -385,6 +386,37 @@ class NeuronModel:
                     if h.ismembrane(f"{ion}_ion", sec=sec):
                         for seg in sec:
                             setattr(seg, f"e{ion}", e)
+
+    def fill_function_tables(self):
+        """[function_tables.<mechanism>.<f>]: `value`, `x`/`y` or `csv` (one-argument tables), the way
+        a NEURON user calls table_<f>_<suffix>(value) or table_<f>_<suffix>(yvec, xvec)."""
+        h = self.h
+        for mech, tables in table(self.data, "function_tables", self.file).items():
+            for name, spec in tables.items():
+                where = f"{self.file}: [function_tables.{mech}.{name}]"
+                try:
+                    fill = getattr(h, f"table_{name}_{mech}")
+                except AttributeError:
+                    raise ModelError(f"{where}: NEURON has no table_{name}_{mech}") from None
+                if "value" in spec:
+                    fill(number(spec, "value", where))
+                    continue
+                if "csv" in spec:
+                    rows = []
+                    for line in (self.file.parent / text(spec, "csv", where)).read_text().splitlines():
+                        cells = [c.strip() for c in line.split("#")[0].split(",") if c.strip()]
+                        try:
+                            rows.append([float(c) for c in cells])
+                        except ValueError:
+                            continue  # the header
+                    xs, ys = [r[0] for r in rows], [r[1] for r in rows]
+                elif "x" in spec and "y" in spec:
+                    xs, ys = spec["x"], spec["y"]
+                else:
+                    raise ModelError(f"{where}: the harness fills one-argument tables (value, x/y or csv)")
+                yvec, xvec = h.Vector(ys), h.Vector(xs)
+                self.keep.extend([yvec, xvec])
+                fill(yvec, xvec)
 
     def ion_exists(self, ion):
         try:
