@@ -88,16 +88,24 @@ pub(crate) fn invalid(msg: String) -> io::Error {
 /// Formats a number so that parsing it gives back exactly the same f64 (the shortest such text).
 /// Plain decimal notation for moderate magnitudes, exponent notation otherwise.
 pub fn format_f64(x: f64) -> String {
+    let mut s = String::new();
+    push_f64(&mut s, x);
+    s
+}
+
+/// [`format_f64`] appended to `out` (no allocation per number: traces have millions of them).
+fn push_f64(out: &mut String, x: f64) {
+    use std::fmt::Write;
     let a = x.abs();
-    if x == 0.0 || (1e-5..1e15).contains(&a) {
-        format!("{x}")
+    let _ = if x == 0.0 || (1e-5..1e15).contains(&a) {
+        write!(out, "{x}")
     } else if x.is_nan() {
-        "nan".into()
+        write!(out, "nan")
     } else if x.is_infinite() {
-        if x > 0.0 { "inf".into() } else { "-inf".into() }
+        write!(out, "{}", if x > 0.0 { "inf" } else { "-inf" })
     } else {
-        format!("{x:e}")
-    }
+        write!(out, "{x:e}")
+    };
 }
 
 /// `traces.csv`: a header `t,<name>,...` and one row per time sample, full precision.
@@ -116,10 +124,10 @@ pub fn traces_csv(traces: &Traces) -> io::Result<String> {
     }
     s.push('\n');
     for (i, t) in traces.t.iter().enumerate() {
-        s.push_str(&format_f64(*t));
+        push_f64(&mut s, *t);
         for col in &traces.columns {
             s.push(',');
-            s.push_str(&format_f64(col[i]));
+            push_f64(&mut s, col[i]);
         }
         s.push('\n');
     }
