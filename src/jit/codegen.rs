@@ -3,7 +3,9 @@
 //! Every kernel becomes `extern "C" fn(*mut KernelData)` looping over instances; every IR function
 //! becomes `fn(data, instance, args…) -> f64`. Arithmetic is emitted in exactly the IR's order (no
 //! reassociation, no FMA contraction) and libm is reached through the same symbols the interpreter's
-//! `f64` methods call, so results are bit-identical to the interpreter's.
+//! `f64` methods call, so results are bit-identical to the interpreter's. Small non-recursive
+//! FUNCTION/PROCEDURE calls are inlined (hh's `rates` and `vtrap`), and within one instance every
+//! column, global and node or ion field is loaded once and then kept in SSA form (see `Cached`).
 
 use super::JitError;
 use super::module::{fold_math, fold_pow, libm_symbol, math_arity, runtime_symbol};
@@ -407,6 +409,8 @@ pub struct Scalar<'s, 'a, 'b> {
     inlining: Vec<u32>,
     /// Expression nodes inlined so far (bounds code size and compile time).
     inlined_size: usize,
+    /// Depth of `while` loops around the code being emitted.
+    loops: u32,
 }
 
 /// A memory place of the current instance whose value the scalar emitter keeps in an SSA variable
@@ -530,6 +534,7 @@ impl<'s, 'a, 'b> Scalar<'s, 'a, 'b> {
             valid: BTreeSet::new(),
             inlining: Vec::new(),
             inlined_size: 0,
+            loops: 0,
         }
     }
 }
@@ -579,7 +584,10 @@ impl Scalar<'_, '_, '_> {
         let Some(f) = self.sh.mech.functions.get(fid as usize) else {
             return false;
         };
-        !self.inlining.contains(&fid)
+        // Loops in kernels are cold set-up code (hh's table construction), where the extra code
+        // only costs compile time.
+        self.loops == 0
+            && !self.inlining.contains(&fid)
             && !returns_early(&f.body)
             && body_size(&f.body) <= INLINE_MAX
             && self.inlined_size + body_size(&f.body) <= INLINE_TOTAL
@@ -702,13 +710,16 @@ impl Scalar<'_, '_, '_> {
                 self.valid.clear();
                 self.b.ins().jump(header, &[]);
                 self.b.switch_to_block(header);
+                self.loops += 1;
                 let c = self.expr(cond)?;
                 let c = self.val(c);
                 let c = self.truth(c);
                 self.b.ins().brif(c, body_block, &[], exit, &[]);
                 let at_header = self.valid.clone();
                 self.b.switch_to_block(body_block);
-                self.stmts(body)?;
+                let r = self.stmts(body);
+                self.loops -= 1;
+                r?;
                 self.b.ins().jump(header, &[]);
                 self.b.switch_to_block(exit);
                 self.valid = at_header;

@@ -3,7 +3,8 @@
 //! [`compile`] turns a [`Mechanism`] into a [`JitMechanism`]: each kernel one
 //! `extern "C" fn(*mut KernelData)` looping over the instances (`codegen`), with an f64x2 loop in front
 //! when the kernel's instances cannot interfere (`vector`, `math` for its exp), each IR function a
-//! real Cranelift function (recursion works). The scalar path is bit-identical to the reference
+//! real Cranelift function (recursion works) that small non-recursive calls are inlined in place of.
+//! The scalar path is bit-identical to the reference
 //! interpreter; the f64x2 path differs only where its vector `exp` is used (≤ 1e-15 relative).
 
 pub mod codegen;

@@ -174,7 +174,11 @@ pub fn new_env() -> Result<JitEnv, JitError> {
     set(&mut flags, "use_colocated_libcalls", "false")?;
     set(&mut flags, "is_pic", "false")?;
     // The IR verifier is a large share of compile time; debug builds (and so the tests) keep it.
-    let verify = if cfg!(debug_assertions) { "true" } else { "false" };
+    let verify = if cfg!(debug_assertions) {
+        "true"
+    } else {
+        "false"
+    };
     set(&mut flags, "enable_verifier", verify)?;
     let isa_builder =
         cranelift_native::builder().map_err(|e| JitError::Setup(format!("host target: {e}")))?;

@@ -3,11 +3,16 @@
 //! A kernel qualifies ([`plan`]) when it makes no runtime calls, has no loops or solves, and writes
 //! only its locals, its columns and globals it writes before reading on every path (hh's `minf`…:
 //! each lane keeps a private copy and the second lane's value is stored back, as sequential execution
-//! would leave it). Node and ion arrays, which instances can share, are only read (gathered).
-//! `if`/`Select` on lane-varying conditions are if-converted (both sides computed, results blended by
-//! a lane mask); `if`s on lane-uniform conditions (globals the loop does not write, t, dt, celsius)
-//! become real branches, or, when one branch cannot be vectorised (hh's table construction), a guard
-//! checked before each pair that sends the pair through the scalar code instead. FUNCTION calls are
+//! would leave it). Node and ion arrays, which instances can share, are read (gathered) and written
+//! only by accumulations `p = p ± e` (a `current` kernel's rhs, d, ion currents and conductances), each
+//! place at most once and read nowhere else: `e` is computed for both lanes and the read-add-store
+//! runs for lane 0's instance, then lane 1's, as the scalar loop would.
+//! `if`s on lane-varying conditions run only the taken side, unmasked, when both lanes agree, and are
+//! if-converted (both sides computed, results blended by a lane mask) for a pair that disagrees;
+//! `Select`s are always if-converted. `if`s on lane-uniform conditions (globals the loop does not
+//! write, t, dt, celsius) become real branches, or, when one branch cannot be vectorised (hh's table
+//! construction), a guard checked before each pair (only where the enclosing uniform branches lead to
+//! it) that sends the pair through the scalar code instead. FUNCTION calls are
 //! inlined (non-recursive ones whose only `return` is the last statement); array reads with varying
 //! indices are gathered lane by lane with the scalar path's bounds check (a failing lane records
 //! `IndexOutOfRange` for its instance; with both lanes failing, lane 0's report comes first even if
@@ -89,6 +94,13 @@ pub fn eligible(mech: &Mechanism, kind: KernelKind, k: &Kernel) -> Result<(), St
 pub fn plan(mech: &Mechanism, kind: KernelKind, k: &Kernel) -> Result<Plan, String> {
     if super::codegen::single_instance(kind) {
         return Err("runs for one instance".into());
+    }
+    if matches!(
+        kind,
+        KernelKind::Init | KernelKind::BeforeInitial | KernelKind::AfterInitial
+    ) {
+        // Once per simulation: a second copy of the code would cost more compile time than it saves.
+        return Err("runs once per simulation".into());
     }
     let mut check = Check {
         mech,
