@@ -815,6 +815,66 @@ impl Vector<'_, '_, '_> {
         self.b.ins().insertlane(v, v1, 1)
     }
 
+    /// The address of array element `k` (i64) for instance `i + lane`.
+    fn element_address(&mut self, base: u32, column: bool, k: Value, lane: u8) -> Value {
+        let slot = self.b.ins().iadd_imm_s(k, base as i64);
+        let slot8 = self.b.ins().ishl_imm_u(slot, 3);
+        if column {
+            let table = self.bases.columns_table.unwrap();
+            let at = self.b.ins().iadd(table, slot8);
+            let col = self.b.ins().load(self.sh.ptr, ro(), at, 0);
+            let inst = self.b.ins().iadd_imm_s(self.i, lane as i64);
+            let o = self.b.ins().ishl_imm_u(inst, 3);
+            self.b.ins().iadd(col, o)
+        } else {
+            self.b.ins().iadd(self.bases.globals.unwrap(), slot8)
+        }
+    }
+
+    /// [`Self::checked_gather`] for both lanes active: one branch on both indices being in range
+    /// (the usual case) to two plain loads; otherwise the lane-by-lane checks and reports.
+    fn checked_gather_both(&mut self, x: Value, base: u32, len: u32, column: bool) -> Value {
+        let mut ks = [None; 2];
+        let mut ok = None;
+        for (lane, k_out) in ks.iter_mut().enumerate() {
+            let xl = self.b.ins().extractlane(x, lane as u8);
+            let k = self.b.ins().fcvt_to_sint_sat(types::I64, xl);
+            let in_len = self
+                .b
+                .ins()
+                .icmp_imm_u(IntCC::UnsignedLessThan, k, len as i64);
+            let not_nan = self.b.ins().fcmp(FloatCC::Ordered, xl, xl);
+            let lane_ok = self.b.ins().band(in_len, not_nan);
+            ok = Some(match ok {
+                Some(o) => self.b.ins().band(o, lane_ok),
+                None => lane_ok,
+            });
+            *k_out = Some(k);
+        }
+        let (fast, slow, merge) = (
+            self.b.create_block(),
+            self.b.create_block(),
+            self.b.create_block(),
+        );
+        let result = self.b.append_block_param(merge, types::F64X2);
+        self.b.ins().brif(ok.unwrap(), fast, &[], slow, &[]);
+        self.b.switch_to_block(fast);
+        let mut vs = [None; 2];
+        for (lane, v) in vs.iter_mut().enumerate() {
+            let at = self.element_address(base, column, ks[lane].unwrap(), lane as u8);
+            *v = Some(self.b.ins().load(types::F64, mem(), at, 0));
+        }
+        let v = self.b.ins().splat(types::F64X2, vs[0].unwrap());
+        let v = self.b.ins().insertlane(v, vs[1].unwrap(), 1);
+        self.b.ins().jump(merge, &[BlockArg::Value(v)]);
+        self.b.switch_to_block(slow);
+        self.b.set_cold_block(slow);
+        let v = self.checked_gather(x, base, len, column, None);
+        self.b.ins().jump(merge, &[BlockArg::Value(v)]);
+        self.b.switch_to_block(merge);
+        result
+    }
+
     /// A load through a lane-varying array index: each active lane's index is checked as the
     /// scalar code checks it (out of range records `IndexOutOfRange` for that instance and reads
     /// 0.0); inactive lanes read 0.0 without a check.
@@ -925,7 +985,10 @@ impl Vector<'_, '_, '_> {
                 let x = self.expr(index, mask)?;
                 let x = self.val(x);
                 let column = matches!(p, Place::ColumnIndexed { .. });
-                self.checked_gather(x, *base, *len, column, mask)
+                match mask {
+                    None => self.checked_gather_both(x, *base, *len, column),
+                    Some(_) => self.checked_gather(x, *base, *len, column, mask),
+                }
             }
             Place::Node(f) => {
                 let (index, field) = (
