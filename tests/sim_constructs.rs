@@ -287,3 +287,51 @@ fn diffusion_acts_only_through_gradients() {
     assert!(along(&none, "dend(0.1)", "dend(0.9)") < 1e-15);
     assert!(along(&none, "soma(0.1)", "soma(0.9)") < 1e-15);
 }
+
+#[test]
+fn two_argument_tables_from_rows_and_csv() {
+    let dir = std::env::temp_dir().join(format!("sinew_ft2_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(
+        dir.join("ft2.mod"),
+        "NEURON { SUFFIX ft2 RANGE a, b, y }\nFUNCTION_TABLE tab2(a, b)\n\
+         PARAMETER { a = 0.5 b = 1.5 }\nASSIGNED { y }\nINITIAL { y = tab2(a, b) }\n",
+    )
+    .unwrap();
+    // f(a, b) = 1 + 2a − b + ab/2 is bilinear, so interpolation on any grid reproduces it.
+    let f = |a: f64, b: f64| 1.0 + 2.0 * a - b + 0.5 * a * b;
+    let (x1, x2) = ([0.0, 1.0, 3.0], [-1.0, 2.0]);
+    let rows: Vec<String> = x1
+        .iter()
+        .map(|&a| format!("[{}, {}]", f(a, x2[0]), f(a, x2[1])))
+        .collect();
+    let mut csv = String::from("a\\b,-1,2\n");
+    for &a in &x1 {
+        csv.push_str(&format!("{a},{},{}\n", f(a, x2[0]), f(a, x2[1])));
+    }
+    std::fs::write(dir.join("grid.csv"), csv).unwrap();
+    let base =
+        "[simulation]\nmechanisms = [\".\"]\n[[section]]\nname = \"s\"\n[section.insert.ft2]\n";
+    let inline = format!(
+        "{base}[function_tables.ft2.tab2]\nx1 = [0, 1, 3]\nx2 = [-1, 2]\ny = [{}]\n",
+        rows.join(", ")
+    );
+    let from_csv = format!("{base}[function_tables.ft2.tab2]\ncsv = \"grid.csv\"\n");
+    let file = dir.join("model.toml");
+    for text in [inline, from_csv] {
+        let m = model::parse(&file, &text).unwrap();
+        let mut sim = Simulation::from_model(&file, &m, SimOptions::default()).unwrap();
+        sim.finitialize().unwrap();
+        let y = sim.get(sim.resolve("s(0.5).ft2.y").unwrap());
+        assert!((y - f(0.5, 1.5)).abs() < 1e-12, "y = {y}");
+    }
+    let wrong =
+        format!("{base}[function_tables.ft2.tab2]\nx1 = [0, 1]\nx2 = [-1, 2]\ny = [[1, 2]]\n");
+    let m = model::parse(&file, &wrong).unwrap();
+    let err = match Simulation::from_model(&file, &m, SimOptions::default()) {
+        Ok(_) => panic!("a table with a missing row was accepted"),
+        Err(e) => e.to_string(),
+    };
+    assert!(err.contains("expected 2 rows"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}

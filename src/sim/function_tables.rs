@@ -40,6 +40,7 @@ pub enum TableValues {
 }
 
 /// A table's points, checked and ready to be written.
+#[derive(Debug)]
 enum Points {
     One {
         x: Vec<f64>,
