@@ -9,6 +9,7 @@ pub mod body;
 pub mod cli;
 pub mod jit;
 pub mod mech;
+pub mod names;
 pub mod nmodl;
 pub mod out;
 pub mod sim;

@@ -1,20 +1,6 @@
 //! "Did you mean …?" for unknown names: the closest known name by edit distance.
 
-/// Levenshtein distance (insertions, deletions and substitutions cost 1), over chars.
-pub fn edit_distance(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut prev: Vec<usize> = (0..=b.len()).collect();
-    let mut cur = vec![0; b.len() + 1];
-    for (i, ca) in a.chars().enumerate() {
-        cur[0] = i + 1;
-        for (j, cb) in b.iter().enumerate() {
-            let subst = prev[j] + usize::from(ca != *cb);
-            cur[j + 1] = subst.min(prev[j + 1] + 1).min(cur[j] + 1);
-        }
-        std::mem::swap(&mut prev, &mut cur);
-    }
-    prev[b.len()]
-}
+pub use crate::names::edit_distance;
 
 /// The known name closest to `name`, if it is close enough to be a plausible typo (at most a third of
 /// the name's length, and at least 2, edits away; case differences count as half).

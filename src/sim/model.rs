@@ -70,8 +70,7 @@ pub struct ModelFile {
     pub spikes: Vec<SpikeSpec>,
     /// FUNCTION_TABLE values by mechanism and function (`super::function_tables`).
     #[serde(default)]
-    pub function_tables:
-        BTreeMap<String, BTreeMap<String, super::function_tables::TableSpec>>,
+    pub function_tables: BTreeMap<String, BTreeMap<String, super::function_tables::TableSpec>>,
 }
 
 fn default_dt() -> f64 {
@@ -382,25 +381,7 @@ fn is_identifier(s: &str) -> bool {
         && chars.all(|c| c.is_ascii_alphanumeric() || c == '_')
 }
 
-/// Levenshtein distance, for "did you mean" suggestions.
-fn edit_distance(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut row: Vec<usize> = (0..=b.len()).collect();
-    for (i, ca) in a.chars().enumerate() {
-        let mut prev = row[0];
-        row[0] = i + 1;
-        for (j, cb) in b.iter().enumerate() {
-            let cur = row[j + 1];
-            row[j + 1] = if ca == *cb {
-                prev
-            } else {
-                1 + prev.min(cur).min(row[j])
-            };
-            prev = cur;
-        }
-    }
-    row[b.len()]
-}
+use crate::names::edit_distance;
 
 /// "`x` is not a … ; did you mean `y`? (… are: a, b, c)": the tail of an unknown-name message.
 pub fn unknown(what: &str, name: &str, known: &[String]) -> String {
