@@ -46,12 +46,11 @@ fn build(mechs: Mechs, file: &Path, edit: impl FnOnce(&mut ModelFile)) -> Simula
 
 /// Index of the sample at t (the traces are sampled every step).
 fn at(traces: &sinew::out::Traces, t: f64) -> usize {
-    let i = traces
+    traces
         .t
         .iter()
         .position(|&x| (x - t).abs() < 1e-9)
-        .unwrap_or_else(|| panic!("no sample at t = {t}"));
-    i
+        .unwrap_or_else(|| panic!("no sample at t = {t}"))
 }
 
 /// Upward crossings of `thr`, linearly interpolated, as the NEURON drivers compute them.
