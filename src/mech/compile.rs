@@ -17,6 +17,24 @@ use crate::nmodl::parse::{ParseOptions, parse};
 use crate::nmodl::source::SourceMap;
 use std::path::{Path, PathBuf};
 
+/// How a mechanism is compiled beyond lowering.
+#[derive(Clone, Debug)]
+pub struct CompileOptions {
+    pub lower: LowerOptions,
+    /// Run the bit-identical IR optimisation ([`super::opt`]: CSE, loop-invariant code motion).
+    /// On by default; off gives the IR exactly as lowered.
+    pub optimize: bool,
+}
+
+impl Default for CompileOptions {
+    fn default() -> CompileOptions {
+        CompileOptions {
+            lower: LowerOptions::default(),
+            optimize: true,
+        }
+    }
+}
+
 /// A compiled mechanism with its sources and the non-error diagnostics.
 pub struct Loaded {
     pub mechanism: Mechanism,
@@ -33,6 +51,15 @@ pub struct Failed {
 /// Parses, checks and lowers the .mod file at `path`. INCLUDE looks in the file's folder, then in
 /// `include_paths`. The mechanism's default name (no SUFFIX) is the file stem, as in NEURON.
 pub fn load_mechanism(path: &Path, include_paths: &[PathBuf]) -> Result<Loaded, Failed> {
+    load_mechanism_with(path, include_paths, &CompileOptions::default())
+}
+
+/// [`load_mechanism`] with non-default options (e.g. without the IR optimisation).
+pub fn load_mechanism_with(
+    path: &Path,
+    include_paths: &[PathBuf],
+    options: &CompileOptions,
+) -> Result<Loaded, Failed> {
     let mut sources = SourceMap::new();
     let file = match sources.load(path) {
         Ok(f) => f,
@@ -43,10 +70,10 @@ pub fn load_mechanism(path: &Path, include_paths: &[PathBuf]) -> Result<Loaded, 
             });
         }
     };
-    let options = ParseOptions {
+    let parse_options = ParseOptions {
         include_paths: include_paths.to_vec(),
     };
-    let module = match parse(&mut sources, file, &options) {
+    let module = match parse(&mut sources, file, &parse_options) {
         Ok(m) => m,
         Err(diagnostics) => {
             return Err(Failed {
@@ -59,7 +86,7 @@ pub fn load_mechanism(path: &Path, include_paths: &[PathBuf]) -> Result<Loaded, 
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "mechanism".into());
-    lower_module(sources, &module, &stem, &LowerOptions::default())
+    lower_module(sources, &module, &stem, options)
 }
 
 /// Compiles .mod text held in memory (tests, tools); `name` is the file name used in diagnostics.
@@ -69,6 +96,22 @@ pub fn compile_str(name: &str, text: &str) -> Result<Loaded, Failed> {
 
 /// [`compile_str`] with non-default lowering options (e.g. CONDUCTANCE hints).
 pub fn compile_str_with(name: &str, text: &str, options: &LowerOptions) -> Result<Loaded, Failed> {
+    compile_str_opts(
+        name,
+        text,
+        &CompileOptions {
+            lower: options.clone(),
+            optimize: true,
+        },
+    )
+}
+
+/// [`compile_str`] with every compile option.
+pub fn compile_str_opts(
+    name: &str,
+    text: &str,
+    options: &CompileOptions,
+) -> Result<Loaded, Failed> {
     let mut sources = SourceMap::new();
     let file = sources.add(name, text);
     let module = match parse(&mut sources, file, &ParseOptions::default()) {
@@ -91,7 +134,7 @@ fn lower_module(
     sources: SourceMap,
     module: &Module,
     stem: &str,
-    options: &LowerOptions,
+    options: &CompileOptions,
 ) -> Result<Loaded, Failed> {
     let checked = check(
         &sources,
@@ -110,8 +153,11 @@ fn lower_module(
     }
     // The checker reports what nocmodl would reject; lowering adds what sinew cannot compile. Both
     // may mention VERBATIM (the checker as a note): keep the lowering's error only.
-    match lower(module, stem, options) {
-        Ok((mechanism, more)) => {
+    match lower(module, stem, &options.lower) {
+        Ok((mut mechanism, more)) => {
+            if options.optimize {
+                super::opt::optimize(&mut mechanism);
+            }
             diagnostics.extend(more);
             Ok(Loaded {
                 mechanism,

@@ -7,6 +7,7 @@ pub mod ftable;
 pub mod interp;
 pub mod ir;
 pub mod lower;
+pub mod opt;
 pub mod print;
 pub mod runtime;
 pub mod solve;

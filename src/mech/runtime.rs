@@ -156,6 +156,21 @@ pub unsafe extern "C" fn sinew_solve_dense(n: u64, a: *mut f64, b: *mut f64) -> 
 
 /// Safe form of [`sinew_solve_dense`]: returns false when the matrix is singular.
 pub fn solve_dense(n: usize, a: &mut [f64], b: &mut [f64]) -> bool {
+    // The sizes Newton solves most often get their own copies of the one elimination below, with `n`
+    // a constant, so the compiler unrolls the pivot search and the loops: the same operations in the
+    // same order, only without the loop and index overhead.
+    match n {
+        1 => eliminate(1, a, b),
+        2 => eliminate(2, a, b),
+        3 => eliminate(3, a, b),
+        _ => eliminate(n, a, b),
+    }
+}
+
+/// Gaussian elimination with partial pivoting (the pivot is the last row of largest magnitude).
+#[inline(always)]
+fn eliminate(n: usize, a: &mut [f64], b: &mut [f64]) -> bool {
+    let (a, b) = (&mut a[..n * n], &mut b[..n]);
     for col in 0..n {
         let pivot = (col..n)
             .max_by(|&i, &j| a[i * n + col].abs().total_cmp(&a[j * n + col].abs()))

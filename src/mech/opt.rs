@@ -1,0 +1,942 @@
+//! IR optimisation that keeps every result bit-identical: common-subexpression elimination (CSE) and
+//! loop-invariant code motion (LICM) of pure expressions into new locals.
+//!
+//! Nothing is reassociated or rewritten algebraically: a repeated expression is evaluated once, with
+//! exactly the operations of its first occurrence, and later occurrences load that value. Both back
+//! ends execute the optimised IR, so the interpreter and the JIT still agree, and they agree with the
+//! unoptimised IR because every replaced value is the same f64.
+//!
+//! What may be shared or moved ("pure"): arithmetic, comparisons, `Math` calls (libm functions have
+//! no side effects and never trap), `Select`, loads of non-indexed places, and calls of FUNCTIONs whose
+//! bodies only write their own locals and contain none of: runtime calls, indexed places (they may
+//! record an out-of-range failure), `SolveDense` (it may record a singular matrix), impure calls,
+//! recursion. Indexed loads and runtime calls are never shared.
+//!
+//! Value numbering: every pure expression gets a number from its operator and its operands' numbers;
+//! a load's number includes the *version* of its place, and every write (or possible write) of a place
+//! gives that place a fresh version, so a value computed before a write is never reused after it.
+//! A POINTER may point to any variable, so writing any non-local place gives every pointer a fresh
+//! version, and writing through a pointer (or calling an impure FUNCTION/PROCEDURE) refreshes every
+//! non-local place.
+//!
+//! Each statement list is walked twice with identical decisions: the first walk counts how often each
+//! value is met where its first computation is still valid; the second puts a value met at least
+//! twice into a new local `_cse<k>` right before the statement of its first occurrence (only where it
+//! is evaluated unconditionally: not inside a `Select` branch, not in a `while` condition) and loads
+//! that local afterwards. An assignment `%l = e` makes `%l` the holder of `e`'s value while `%l` keeps
+//! its version. Inside a `while` body (its own statements, not nested `if`s) a value whose operands
+//! are not written anywhere in the loop is computed once into `_inv<k>` before the loop.
+//!
+//! Statements that contain an impure call are left as they are (the call may write what the rest of
+//! the statement reads).
+
+use super::ir::*;
+use std::collections::HashMap;
+
+/// Optimises every kernel and FUNCTION/PROCEDURE body of `mech` in place.
+pub fn optimize(mech: &mut Mechanism) {
+    let purity = Purity::of(mech);
+    for id in 0..mech.functions.len() {
+        let body = std::mem::take(&mut mech.functions[id].body);
+        let mut locals = std::mem::take(&mut mech.functions[id].locals);
+        mech.functions[id].body = optimize_body(&body, &mut locals, &purity);
+        mech.functions[id].locals = locals;
+    }
+    for (_, kernel) in &mut mech.kernels {
+        let body = std::mem::take(&mut kernel.body);
+        kernel.body = optimize_body(&body, &mut kernel.locals, &purity);
+    }
+}
+
+/// Runs the two walks over one body; `locals` gets the names of the new locals.
+fn optimize_body(body: &[Stmt], locals: &mut Vec<String>, purity: &Purity) -> Vec<Stmt> {
+    let mut counting = Walker::new(purity, Mode::Count, locals.len() as u32);
+    counting.block(body);
+    let counts = counting.counts;
+    let mut rewriting = Walker::new(purity, Mode::Rewrite(counts), locals.len() as u32);
+    let out = rewriting.block(body);
+    locals.extend(rewriting.new_locals);
+    out
+}
+
+/// Which FUNCTIONs are pure, and the non-local places each one reads (including through callees).
+pub struct Purity {
+    reads: Vec<Option<Vec<PlaceKey>>>,
+}
+
+impl Purity {
+    pub fn of(mech: &Mechanism) -> Purity {
+        let n = mech.functions.len();
+        let mut reads: Vec<Option<Vec<PlaceKey>>> = Vec::with_capacity(n);
+        let mut calls: Vec<Vec<FunctionId>> = Vec::with_capacity(n);
+        for f in &mech.functions {
+            let (mut found, mut callees) = (Vec::new(), Vec::new());
+            let pure = stmts_pure(&f.body, &mut found, &mut callees);
+            reads.push(pure.then_some(found));
+            calls.push(callees);
+        }
+        // Recursion is not pure: sharing a call could change how often a deep or endless recursion
+        // runs.
+        for (id, r) in reads.iter_mut().enumerate() {
+            if reaches(&calls, id, id) {
+                *r = None;
+            }
+        }
+        // A caller of an impure function is impure, and reads what its callees read: repeat until
+        // nothing changes.
+        loop {
+            let mut changed = false;
+            for id in 0..n {
+                let Some(mine) = reads[id].clone() else {
+                    continue;
+                };
+                let mut grown = mine.clone();
+                let mut pure = true;
+                for &c in &calls[id] {
+                    match reads.get(c as usize) {
+                        Some(Some(theirs)) => {
+                            for p in theirs {
+                                if !grown.contains(p) {
+                                    grown.push(*p);
+                                }
+                            }
+                        }
+                        _ => pure = false,
+                    }
+                }
+                if !pure {
+                    reads[id] = None;
+                    changed = true;
+                } else if grown.len() != mine.len() {
+                    reads[id] = Some(grown);
+                    changed = true;
+                }
+            }
+            if !changed {
+                break;
+            }
+        }
+        Purity { reads }
+    }
+
+    pub fn is_pure(&self, id: FunctionId) -> bool {
+        matches!(self.reads.get(id as usize), Some(Some(_)))
+    }
+
+    fn reads(&self, id: FunctionId) -> Option<&[PlaceKey]> {
+        self.reads.get(id as usize)?.as_deref()
+    }
+}
+
+/// Whether `from` calls `target` directly or indirectly.
+fn reaches(calls: &[Vec<FunctionId>], from: usize, target: usize) -> bool {
+    let mut seen = vec![false; calls.len()];
+    let mut work = vec![from];
+    while let Some(f) = work.pop() {
+        for &c in &calls[f] {
+            let c = c as usize;
+            if c == target {
+                return true;
+            }
+            if c < seen.len() && !seen[c] {
+                seen[c] = true;
+                work.push(c);
+            }
+        }
+    }
+    false
+}
+
+/// Whether a function body is pure apart from its calls (collected into `callees`); the non-local
+/// places it reads go to `reads`.
+fn stmts_pure(body: &[Stmt], reads: &mut Vec<PlaceKey>, callees: &mut Vec<FunctionId>) -> bool {
+    let mut pure = true;
+    for s in body {
+        pure &= match s {
+            Stmt::Assign(Place::Local(_), e) | Stmt::Eval(e) => expr_pure(e, reads, callees),
+            Stmt::Assign(..) | Stmt::SolveDense { .. } => false,
+            Stmt::If {
+                cond,
+                then,
+                otherwise,
+            } => {
+                expr_pure(cond, reads, callees)
+                    & stmts_pure(then, reads, callees)
+                    & stmts_pure(otherwise, reads, callees)
+            }
+            Stmt::While { cond, body } => {
+                expr_pure(cond, reads, callees) & stmts_pure(body, reads, callees)
+            }
+            Stmt::Return => true,
+        };
+    }
+    pure
+}
+
+fn expr_pure(e: &Expr, reads: &mut Vec<PlaceKey>, callees: &mut Vec<FunctionId>) -> bool {
+    match e {
+        Expr::Const(_) => true,
+        Expr::Load(p) => match PlaceKey::of(p) {
+            Some(PlaceKey::Local(_)) => true,
+            Some(k) => {
+                if !reads.contains(&k) {
+                    reads.push(k);
+                }
+                true
+            }
+            None => false,
+        },
+        Expr::Unary(_, a) => expr_pure(a, reads, callees),
+        Expr::Binary(_, a, b) => expr_pure(a, reads, callees) & expr_pure(b, reads, callees),
+        Expr::Math(_, args) => args
+            .iter()
+            .fold(true, |ok, a| expr_pure(a, reads, callees) & ok),
+        Expr::Call(id, args) => {
+            callees.push(*id);
+            args.iter()
+                .fold(true, |ok, a| expr_pure(a, reads, callees) & ok)
+        }
+        Expr::Select(a, b, c) => {
+            expr_pure(a, reads, callees)
+                & expr_pure(b, reads, callees)
+                & expr_pure(c, reads, callees)
+        }
+        Expr::Runtime(..) => false,
+    }
+}
+
+/// A non-indexed place, hashable.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum PlaceKey {
+    Local(LocalId),
+    Column(ColumnId),
+    Global(GlobalId),
+    Node(u8),
+    Ion(u32, u32),
+    Pointer(u32),
+    NetArg(u32),
+    Time,
+    Dt,
+    Celsius,
+    Flag,
+}
+
+impl PlaceKey {
+    fn of(p: &Place) -> Option<PlaceKey> {
+        Some(match p {
+            Place::Local(l) => PlaceKey::Local(*l),
+            Place::Column(c) => PlaceKey::Column(*c),
+            Place::Global(g) => PlaceKey::Global(*g),
+            Place::Node(f) => PlaceKey::Node(*f as u8),
+            Place::Ion { slot, field } => PlaceKey::Ion(*slot, *field as u32),
+            Place::Pointer(k) => PlaceKey::Pointer(*k),
+            Place::NetArg(k) => PlaceKey::NetArg(*k),
+            Place::Time => PlaceKey::Time,
+            Place::Dt => PlaceKey::Dt,
+            Place::Celsius => PlaceKey::Celsius,
+            Place::Flag => PlaceKey::Flag,
+            Place::ColumnIndexed { .. } | Place::GlobalIndexed { .. } => return None,
+        })
+    }
+}
+
+/// What a write may change.
+#[derive(Clone, Copy, Debug)]
+enum Target {
+    Local(LocalId),
+    /// Columns `base..base + len`.
+    Columns(u32, u32),
+    /// Globals `base..base + len`.
+    Globals(u32, u32),
+    Other(PlaceKey),
+    /// Anything that is not a local (a write through a POINTER, an impure call).
+    AllNonLocal,
+}
+
+impl Target {
+    fn of(p: &Place) -> Target {
+        match p {
+            Place::Local(l) => Target::Local(*l),
+            Place::Column(c) => Target::Columns(*c, 1),
+            Place::ColumnIndexed { base, len, .. } => Target::Columns(*base, *len),
+            Place::Global(g) => Target::Globals(*g, 1),
+            Place::GlobalIndexed { base, len, .. } => Target::Globals(*base, *len),
+            Place::Pointer(_) => Target::AllNonLocal,
+            other => Target::Other(PlaceKey::of(other).expect("non-indexed place")),
+        }
+    }
+
+    /// Whether writing `self` may change the value read from `read` (a non-local place).
+    fn may_change(&self, read: &PlaceKey) -> bool {
+        let within = |x: u32, base: u32, len: u32| x >= base && x - base < len;
+        match (self, read) {
+            (Target::Local(_), _) => false,
+            (Target::AllNonLocal, _) => true,
+            // A POINTER may point to any variable of any mechanism or node.
+            (_, PlaceKey::Pointer(_)) => true,
+            (Target::Columns(base, len), PlaceKey::Column(c)) => within(*c, *base, *len),
+            (Target::Globals(base, len), PlaceKey::Global(g)) => within(*g, *base, *len),
+            (Target::Other(w), r) => w == r,
+            _ => false,
+        }
+    }
+}
+
+/// A value number.
+type Vn = u32;
+
+#[derive(Clone, PartialEq, Eq, Hash)]
+enum Key {
+    Const(u64),
+    Load(PlaceKey, u64),
+    Unary(u32, Vn),
+    Binary(u32, Vn, Vn),
+    Math(u32, Vec<Vn>),
+    /// Function, argument values, versions of the places the function reads.
+    Call(FunctionId, Vec<Vn>, Vec<u64>),
+    Select(Vn, Vn, Vn),
+}
+
+#[derive(Clone, Copy)]
+enum Holder {
+    /// Met once so far, evaluated in place (its definition number indexes the counts).
+    Pending(usize),
+    /// In a local, valid while the local keeps this version.
+    Local(LocalId, u64),
+}
+
+enum Mode {
+    Count,
+    /// With the counts of the counting walk.
+    Rewrite(Vec<u32>),
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum Ctx {
+    /// Evaluated whenever its statement runs: may start sharing.
+    Always,
+    /// Maybe not evaluated (a `Select` branch) or evaluated repeatedly (a `while` condition): may
+    /// only use values already available.
+    ReuseOnly,
+}
+
+struct LoopFrame {
+    /// Versions issued from here on belong to places the loop may change.
+    marker: u64,
+    /// Scope level of the loop's preheader.
+    level: usize,
+    /// Invariant computations to put before the loop.
+    preheader: Vec<Stmt>,
+}
+
+struct Walker<'a> {
+    purity: &'a Purity,
+    mode: Mode,
+    first_new_local: u32,
+    new_locals: Vec<String>,
+    interned: HashMap<Key, Vn>,
+    /// Per value number: the newest version any of its loads depends on.
+    newest: Vec<u64>,
+    versions: HashMap<PlaceKey, u64>,
+    /// Version component shared by every non-local place (refreshed by writes that may change any).
+    epoch: u64,
+    next_version: u64,
+    available: HashMap<Vn, Holder>,
+    /// Per scope level: what to restore when it ends.
+    undo: Vec<Vec<(Vn, Option<Holder>)>>,
+    counts: Vec<u32>,
+    next_def: usize,
+    loops: Vec<LoopFrame>,
+    /// Whether the statements being walked are the top level of the innermost loop's body.
+    at_loop_top: bool,
+    /// Statements to put before the statement being walked.
+    pre: Vec<Stmt>,
+    /// Version of the latest non-local write: a POINTER first read after it may point to what it
+    /// wrote.
+    pointers_written: u64,
+}
+
+impl<'a> Walker<'a> {
+    fn new(purity: &'a Purity, mode: Mode, first_new_local: u32) -> Walker<'a> {
+        Walker {
+            purity,
+            mode,
+            first_new_local,
+            new_locals: Vec::new(),
+            interned: HashMap::new(),
+            newest: Vec::new(),
+            versions: HashMap::new(),
+            epoch: 0,
+            next_version: 1,
+            available: HashMap::new(),
+            undo: vec![Vec::new()],
+            counts: Vec::new(),
+            next_def: 0,
+            loops: Vec::new(),
+            at_loop_top: false,
+            pre: Vec::new(),
+            pointers_written: 0,
+        }
+    }
+
+    fn fresh(&mut self) -> u64 {
+        let v = self.next_version;
+        self.next_version += 1;
+        v
+    }
+
+    fn version(&self, p: &PlaceKey) -> u64 {
+        let own = self.versions.get(p).copied().unwrap_or(0);
+        match p {
+            PlaceKey::Local(_) => own,
+            _ => own.max(self.epoch),
+        }
+    }
+
+    fn intern(&mut self, key: Key, newest: u64) -> Vn {
+        if let Some(&vn) = self.interned.get(&key) {
+            return vn;
+        }
+        let vn = self.newest.len() as Vn;
+        self.newest.push(newest);
+        self.interned.insert(key, vn);
+        vn
+    }
+
+    fn write(&mut self, target: Target) {
+        match target {
+            Target::Local(l) => {
+                let v = self.fresh();
+                self.versions.insert(PlaceKey::Local(l), v);
+            }
+            Target::AllNonLocal => self.epoch = self.fresh(),
+            _ => {
+                let changed: Vec<PlaceKey> = self
+                    .versions
+                    .keys()
+                    .filter(|k| !matches!(k, PlaceKey::Local(_)) && target.may_change(k))
+                    .copied()
+                    .collect();
+                for k in changed {
+                    let v = self.fresh();
+                    self.versions.insert(k, v);
+                }
+                // Places not seen yet: record the write for them too, so a later read inside a loop
+                // body is not taken for invariant.
+                let own = match target {
+                    Target::Columns(base, 1) => Some(PlaceKey::Column(base)),
+                    Target::Globals(base, 1) => Some(PlaceKey::Global(base)),
+                    Target::Other(k) => Some(k),
+                    _ => None,
+                };
+                if let Some(k) = own {
+                    let v = self.fresh();
+                    self.versions.insert(k, v);
+                } else if let Target::Columns(base, len) | Target::Globals(base, len) = target {
+                    for x in base..base + len {
+                        let k = match target {
+                            Target::Columns(..) => PlaceKey::Column(x),
+                            _ => PlaceKey::Global(x),
+                        };
+                        let v = self.fresh();
+                        self.versions.insert(k, v);
+                    }
+                }
+                // Pointers not seen yet may point to what was written.
+                self.pointer_epoch_bump();
+            }
+        }
+    }
+
+    /// After a non-local write, pointers read later must not match values from before it; pointers
+    /// already seen were refreshed by `write`, and an unseen pointer gets its first version now.
+    fn pointer_epoch_bump(&mut self) {
+        self.pointers_written = self.fresh();
+    }
+
+    fn valid(&self, h: Holder) -> bool {
+        match h {
+            Holder::Pending(_) => true,
+            Holder::Local(l, v) => self.version(&PlaceKey::Local(l)) == v,
+        }
+    }
+
+    fn register(&mut self, level: usize, vn: Vn, holder: Holder) {
+        let prev = self.available.insert(vn, holder);
+        self.undo[level].push((vn, prev));
+    }
+
+    fn push_scope(&mut self) {
+        self.undo.push(Vec::new());
+    }
+
+    fn pop_scope(&mut self) {
+        let log = self.undo.pop().unwrap_or_default();
+        for (vn, prev) in log.into_iter().rev() {
+            match prev {
+                Some(h) => self.available.insert(vn, h),
+                None => self.available.remove(&vn),
+            };
+        }
+    }
+
+    fn new_local(&mut self, prefix: &str) -> LocalId {
+        let id = self.first_new_local + self.new_locals.len() as u32;
+        self.new_locals
+            .push(format!("{prefix}{}", self.new_locals.len()));
+        id
+    }
+
+    fn block(&mut self, stmts: &[Stmt]) -> Vec<Stmt> {
+        let mut out = Vec::with_capacity(stmts.len());
+        for s in stmts {
+            let done = self.stmt(s);
+            out.append(&mut self.pre);
+            out.extend(done);
+        }
+        out
+    }
+
+    fn has_impure_call(&self, e: &Expr) -> bool {
+        match e {
+            Expr::Const(_) => false,
+            Expr::Load(p) => match p {
+                Place::ColumnIndexed { index, .. } | Place::GlobalIndexed { index, .. } => {
+                    self.has_impure_call(index)
+                }
+                _ => false,
+            },
+            Expr::Unary(_, a) => self.has_impure_call(a),
+            Expr::Binary(_, a, b) => self.has_impure_call(a) || self.has_impure_call(b),
+            Expr::Math(_, args) | Expr::Runtime(_, args) => {
+                args.iter().any(|a| self.has_impure_call(a))
+            }
+            Expr::Call(id, args) => {
+                !self.purity.is_pure(*id) || args.iter().any(|a| self.has_impure_call(a))
+            }
+            Expr::Select(a, b, c) => {
+                self.has_impure_call(a) || self.has_impure_call(b) || self.has_impure_call(c)
+            }
+        }
+    }
+
+    fn place_has_impure_call(&self, p: &Place) -> bool {
+        match p {
+            Place::ColumnIndexed { index, .. } | Place::GlobalIndexed { index, .. } => {
+                self.has_impure_call(index)
+            }
+            _ => false,
+        }
+    }
+
+    /// One statement, rewritten; statements it needs first go to `self.pre`.
+    fn stmt(&mut self, s: &Stmt) -> Vec<Stmt> {
+        match s {
+            Stmt::Assign(place, e) => {
+                if self.has_impure_call(e) || self.place_has_impure_call(place) {
+                    self.write(Target::AllNonLocal);
+                    self.write(Target::of(place));
+                    return vec![s.clone()];
+                }
+                let is_local = matches!(place, Place::Local(_));
+                let (e2, vn) = if is_local {
+                    self.top_expr(e)
+                } else {
+                    self.expr(e, Ctx::Always)
+                };
+                self.write(Target::of(place));
+                if let (Place::Local(l), Some(vn)) = (place, vn)
+                    && !self.is_available(vn)
+                {
+                    let v = self.version(&PlaceKey::Local(*l));
+                    let level = self.undo.len() - 1;
+                    self.register(level, vn, Holder::Local(*l, v));
+                }
+                vec![Stmt::Assign(place.clone(), e2)]
+            }
+            Stmt::Eval(e) => {
+                if self.has_impure_call(e) {
+                    self.write(Target::AllNonLocal);
+                    return vec![s.clone()];
+                }
+                let (e2, _) = self.expr(e, Ctx::Always);
+                vec![Stmt::Eval(e2)]
+            }
+            Stmt::If {
+                cond,
+                then,
+                otherwise,
+            } => {
+                let cond2 = if self.has_impure_call(cond) {
+                    self.write(Target::AllNonLocal);
+                    cond.clone()
+                } else {
+                    self.expr(cond, Ctx::Always).0
+                };
+                let pre = std::mem::take(&mut self.pre);
+                let at_top = std::mem::replace(&mut self.at_loop_top, false);
+                let before = (self.versions.clone(), self.epoch, self.pointers_written);
+                self.push_scope();
+                let then2 = self.block(then);
+                self.pop_scope();
+                let after_then = (
+                    std::mem::replace(&mut self.versions, before.0.clone()),
+                    self.epoch,
+                    self.pointers_written,
+                );
+                self.epoch = before.1;
+                self.pointers_written = before.2;
+                self.push_scope();
+                let otherwise2 = self.block(otherwise);
+                self.pop_scope();
+                self.merge(&before, &after_then);
+                self.at_loop_top = at_top;
+                self.pre = pre;
+                vec![Stmt::If {
+                    cond: cond2,
+                    then: then2,
+                    otherwise: otherwise2,
+                }]
+            }
+            Stmt::While { cond, body } => self.while_loop(cond, body),
+            Stmt::SolveDense { n, a, b, out } => {
+                if a.iter().chain(b).any(|e| self.has_impure_call(e)) {
+                    self.write(Target::AllNonLocal);
+                    out.iter().for_each(|l| self.write(Target::Local(*l)));
+                    return vec![s.clone()];
+                }
+                let a2 = a.iter().map(|e| self.expr(e, Ctx::Always).0).collect();
+                let b2 = b.iter().map(|e| self.expr(e, Ctx::Always).0).collect();
+                out.iter().for_each(|l| self.write(Target::Local(*l)));
+                vec![Stmt::SolveDense {
+                    n: *n,
+                    a: a2,
+                    b: b2,
+                    out: out.clone(),
+                }]
+            }
+            Stmt::Return => vec![Stmt::Return],
+        }
+    }
+
+    /// After an `if`: a place keeps its version only if neither branch changed it.
+    fn merge(
+        &mut self,
+        before: &(HashMap<PlaceKey, u64>, u64, u64),
+        then: &(HashMap<PlaceKey, u64>, u64, u64),
+    ) {
+        let mut keys: Vec<PlaceKey> = self.versions.keys().copied().collect();
+        keys.extend(then.0.keys().copied());
+        for k in keys {
+            let b = before.0.get(&k);
+            if then.0.get(&k) != b || self.versions.get(&k) != b {
+                let v = self.fresh();
+                self.versions.insert(k, v);
+            }
+        }
+        if then.1 != before.1 || self.epoch != before.1 {
+            self.epoch = self.fresh();
+        }
+        if then.2 != before.2 || self.pointers_written != before.2 {
+            self.pointers_written = self.fresh();
+        }
+    }
+
+    fn while_loop(&mut self, cond: &Expr, body: &[Stmt]) -> Vec<Stmt> {
+        // Everything the loop may write gets a new version before the condition: values from before
+        // the loop that depend on them are not reused, and values depending on them are not invariant.
+        let marker = self.next_version;
+        let mut writes = Vec::new();
+        let mut impure = self.has_impure_call(cond);
+        self.collect_writes(body, &mut writes, &mut impure);
+        if impure {
+            self.write(Target::AllNonLocal);
+        }
+        for t in writes {
+            self.write(t);
+        }
+        let cond2 = if self.has_impure_call(cond) {
+            cond.clone()
+        } else {
+            self.expr(cond, Ctx::ReuseOnly).0
+        };
+        let pre = std::mem::take(&mut self.pre);
+        let head = (self.versions.clone(), self.epoch, self.pointers_written);
+        let level = self.undo.len() - 1;
+        self.loops.push(LoopFrame {
+            marker,
+            level,
+            preheader: Vec::new(),
+        });
+        let at_top = std::mem::replace(&mut self.at_loop_top, true);
+        self.push_scope();
+        let body2 = self.block(body);
+        self.pop_scope();
+        self.at_loop_top = at_top;
+        let frame = self.loops.pop().expect("pushed above");
+        // The loop is left from its head: the versions are the head's.
+        self.versions = head.0;
+        self.epoch = head.1;
+        self.pointers_written = head.2;
+        self.pre = pre;
+        self.pre.extend(frame.preheader);
+        vec![Stmt::While {
+            cond: cond2,
+            body: body2,
+        }]
+    }
+
+    fn collect_writes(&self, body: &[Stmt], writes: &mut Vec<Target>, impure: &mut bool) {
+        for s in body {
+            match s {
+                Stmt::Assign(p, e) => {
+                    *impure |= self.has_impure_call(e) || self.place_has_impure_call(p);
+                    writes.push(Target::of(p));
+                }
+                Stmt::Eval(e) => *impure |= self.has_impure_call(e),
+                Stmt::If {
+                    cond,
+                    then,
+                    otherwise,
+                } => {
+                    *impure |= self.has_impure_call(cond);
+                    self.collect_writes(then, writes, impure);
+                    self.collect_writes(otherwise, writes, impure);
+                }
+                Stmt::While { cond, body } => {
+                    *impure |= self.has_impure_call(cond);
+                    self.collect_writes(body, writes, impure);
+                }
+                Stmt::SolveDense { a, b, out, .. } => {
+                    *impure |= a.iter().chain(b).any(|e| self.has_impure_call(e));
+                    writes.extend(out.iter().map(|l| Target::Local(*l)));
+                }
+                Stmt::Return => {}
+            }
+        }
+    }
+
+    fn is_available(&self, vn: Vn) -> bool {
+        matches!(self.available.get(&vn), Some(&h) if self.valid(h))
+    }
+
+    /// The right-hand side of `%l = e`: its parts are shared as usual, but `e` itself is not put into
+    /// a new local (`%l` becomes its holder).
+    fn top_expr(&mut self, e: &Expr) -> (Expr, Option<Vn>) {
+        self.node(e, Ctx::Always, false)
+    }
+
+    fn expr(&mut self, e: &Expr, ctx: Ctx) -> (Expr, Option<Vn>) {
+        self.node(e, ctx, true)
+    }
+
+    /// The value number `e` already has, without numbering anything new (None: not numbered yet,
+    /// so certainly not available).
+    fn peek(&self, e: &Expr) -> Option<Vn> {
+        let key = match e {
+            Expr::Const(x) => Key::Const(x.to_bits()),
+            Expr::Load(p) => {
+                let k = PlaceKey::of(p)?;
+                Key::Load(k, self.load_version(&k))
+            }
+            Expr::Unary(op, a) => Key::Unary(*op as u32, self.peek(a)?),
+            Expr::Binary(op, a, b) => Key::Binary(*op as u32, self.peek(a)?, self.peek(b)?),
+            Expr::Math(f, args) => Key::Math(
+                *f as u32,
+                args.iter().map(|a| self.peek(a)).collect::<Option<_>>()?,
+            ),
+            Expr::Call(id, args) => {
+                let reads = self.purity.reads(*id)?;
+                Key::Call(
+                    *id,
+                    args.iter().map(|a| self.peek(a)).collect::<Option<_>>()?,
+                    reads.iter().map(|k| self.load_version(k)).collect(),
+                )
+            }
+            Expr::Select(c, a, b) => Key::Select(self.peek(c)?, self.peek(a)?, self.peek(b)?),
+            Expr::Runtime(..) => return None,
+        };
+        self.interned.get(&key).copied()
+    }
+
+    /// The version a load of `k` sees now.
+    fn load_version(&self, k: &PlaceKey) -> u64 {
+        let v = self.version(k);
+        match k {
+            PlaceKey::Pointer(_) => v.max(self.pointers_written),
+            _ => v,
+        }
+    }
+
+    fn node(&mut self, e: &Expr, ctx: Ctx, may_define: bool) -> (Expr, Option<Vn>) {
+        // Already available: use it without visiting the parts (they are available too, and counting
+        // them here would give them locals of their own for nothing).
+        if !matches!(e, Expr::Const(_) | Expr::Load(_))
+            && let Some(vn) = self.peek(e)
+            && let Some(&h) = self.available.get(&vn)
+            && self.valid(h)
+        {
+            return match h {
+                Holder::Local(l, _) => (Expr::Load(Place::Local(l)), Some(vn)),
+                Holder::Pending(def) => {
+                    if let Mode::Count = self.mode {
+                        self.counts[def] += 1;
+                    }
+                    (e.clone(), Some(vn))
+                }
+            };
+        }
+        let (rebuilt, key, newest) = match e {
+            Expr::Const(x) => {
+                let vn = self.intern(Key::Const(x.to_bits()), 0);
+                return (e.clone(), Some(vn));
+            }
+            Expr::Load(p) => {
+                return match PlaceKey::of(p) {
+                    Some(k) => {
+                        let v = self.load_version(&k);
+                        (e.clone(), Some(self.intern(Key::Load(k, v), v)))
+                    }
+                    None => (e.clone(), None),
+                };
+            }
+            Expr::Unary(op, a) => {
+                let (a2, va) = self.expr(a, ctx);
+                let key = va.map(|va| Key::Unary(*op as u32, va));
+                let newest = self.newest_of(&[va]);
+                (Expr::Unary(*op, Box::new(a2)), key, newest)
+            }
+            Expr::Binary(op, a, b) => {
+                let (a2, va) = self.expr(a, ctx);
+                let (b2, vb) = self.expr(b, ctx);
+                let key = match (va, vb) {
+                    (Some(va), Some(vb)) => Some(Key::Binary(*op as u32, va, vb)),
+                    _ => None,
+                };
+                let newest = self.newest_of(&[va, vb]);
+                (Expr::Binary(*op, Box::new(a2), Box::new(b2)), key, newest)
+            }
+            Expr::Math(f, args) => {
+                let (args2, vns) = self.args(args, ctx);
+                let newest = self.newest_of(&vns);
+                let key = vns
+                    .into_iter()
+                    .collect::<Option<Vec<Vn>>>()
+                    .map(|v| Key::Math(*f as u32, v));
+                (Expr::Math(*f, args2), key, newest)
+            }
+            Expr::Call(id, args) => {
+                let (args2, vns) = self.args(args, ctx);
+                let mut newest = self.newest_of(&vns);
+                let key = match (
+                    self.purity.reads(*id),
+                    vns.into_iter().collect::<Option<Vec<Vn>>>(),
+                ) {
+                    (Some(reads), Some(v)) => {
+                        let mut read_versions = Vec::with_capacity(reads.len());
+                        for k in reads {
+                            let ver = self.load_version(k);
+                            newest = newest.max(ver);
+                            read_versions.push(ver);
+                        }
+                        Some(Key::Call(*id, v, read_versions))
+                    }
+                    _ => None,
+                };
+                (Expr::Call(*id, args2), key, newest)
+            }
+            Expr::Select(c, a, b) => {
+                let (c2, vc) = self.expr(c, ctx);
+                let (a2, va) = self.expr(a, Ctx::ReuseOnly);
+                let (b2, vb) = self.expr(b, Ctx::ReuseOnly);
+                let key = match (vc, va, vb) {
+                    (Some(vc), Some(va), Some(vb)) => Some(Key::Select(vc, va, vb)),
+                    _ => None,
+                };
+                let newest = self.newest_of(&[vc, va, vb]);
+                (
+                    Expr::Select(Box::new(c2), Box::new(a2), Box::new(b2)),
+                    key,
+                    newest,
+                )
+            }
+            Expr::Runtime(f, args) => {
+                let (args2, _) = self.args(args, ctx);
+                return (Expr::Runtime(*f, args2), None);
+            }
+        };
+        let Some(key) = key else {
+            return (rebuilt, None);
+        };
+        let vn = self.intern(key, newest);
+        if let Some(&h) = self.available.get(&vn)
+            && self.valid(h)
+        {
+            return match h {
+                Holder::Local(l, _) => (Expr::Load(Place::Local(l)), Some(vn)),
+                Holder::Pending(def) => {
+                    if let Mode::Count = self.mode {
+                        self.counts[def] += 1;
+                    }
+                    (rebuilt, Some(vn))
+                }
+            };
+        }
+        if ctx != Ctx::Always || !may_define {
+            return (rebuilt, Some(vn));
+        }
+        // Invariant in the innermost loop, met at the top level of its body: compute before the loop.
+        if self.at_loop_top
+            && let Some(frame) = self.loops.last()
+            && self.newest[vn as usize] < frame.marker
+        {
+            let level = frame.level;
+            let tmp = match self.mode {
+                Mode::Count => u32::MAX,
+                Mode::Rewrite(_) => {
+                    let tmp = self.new_local("_inv");
+                    let frame = self.loops.last_mut().expect("checked above");
+                    frame
+                        .preheader
+                        .push(Stmt::Assign(Place::Local(tmp), rebuilt));
+                    tmp
+                }
+            };
+            self.register(level, vn, Holder::Local(tmp, 0));
+            return (Expr::Load(Place::Local(tmp)), Some(vn));
+        }
+        let def = self.next_def;
+        self.next_def += 1;
+        let level = self.undo.len() - 1;
+        match &self.mode {
+            Mode::Count => {
+                self.counts.push(1);
+                self.register(level, vn, Holder::Pending(def));
+                (rebuilt, Some(vn))
+            }
+            Mode::Rewrite(counts) => {
+                if counts.get(def).copied().unwrap_or(0) >= 2 {
+                    let tmp = self.new_local("_cse");
+                    self.pre.push(Stmt::Assign(Place::Local(tmp), rebuilt));
+                    self.register(level, vn, Holder::Local(tmp, 0));
+                    (Expr::Load(Place::Local(tmp)), Some(vn))
+                } else {
+                    self.register(level, vn, Holder::Pending(def));
+                    (rebuilt, Some(vn))
+                }
+            }
+        }
+    }
+
+    fn args(&mut self, args: &[Expr], ctx: Ctx) -> (Vec<Expr>, Vec<Option<Vn>>) {
+        args.iter().map(|a| self.expr(a, ctx)).unzip()
+    }
+
+    fn newest_of(&self, vns: &[Option<Vn>]) -> u64 {
+        vns.iter()
+            .flatten()
+            .map(|&v| self.newest[v as usize])
+            .max()
+            .unwrap_or(0)
+    }
+}
