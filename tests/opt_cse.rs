@@ -446,3 +446,98 @@ fn every_shipped_mechanism_gives_the_same_bits_after_the_pass() {
     // The pass does something on the shipped set (hh's rates, the Newton solvers).
     assert!(changed >= 5, "only {changed} mechanisms changed");
 }
+
+/// Runs the State kernel with POINTER 0 of instance `i` pointing to column 0 of instance `i` itself
+/// (so the loop's column writes change what the pointer reads); returns every column value.
+fn run_self_pointing(m: &Mechanism, start: &[f64]) -> Vec<u64> {
+    use sinew::mech::KernelData;
+    use sinew::mech::runtime::RuntimeRef;
+    let count = start.len();
+    let mut columns: Vec<Vec<f64>> = (0..m.columns.len()).map(|_| start.to_vec()).collect();
+    let mut column_ptrs: Vec<*mut f64> = columns.iter_mut().map(|c| c.as_mut_ptr()).collect();
+    let targets: Vec<*mut f64> = (0..count)
+        .map(|i| unsafe { column_ptrs[0].add(i) })
+        .collect();
+    let pointers: Vec<*const *mut f64> = vec![targets.as_ptr()];
+    let node_index = vec![0u32; count];
+    let mut node = vec![0.0; 1];
+    let mut recorder = Recorder::default();
+    let mut rref = RuntimeRef {
+        runtime: &mut recorder,
+    };
+    let mut data = KernelData {
+        count: count as u64,
+        instance: 0,
+        columns: column_ptrs.as_mut_ptr() as *const *mut f64,
+        globals: std::ptr::null_mut(),
+        node_index: node_index.as_ptr(),
+        node_v: node.as_mut_ptr(),
+        node_rhs: node.as_mut_ptr(),
+        node_d: node.as_mut_ptr(),
+        node_area: node.as_ptr(),
+        node_diam: node.as_ptr(),
+        ion_index: std::ptr::null(),
+        ion_fields: std::ptr::null(),
+        pointers: pointers.as_ptr(),
+        net_args: std::ptr::null_mut(),
+        t: 0.0,
+        dt: 0.025,
+        celsius: 6.3,
+        flag: 0.0,
+        runtime: &mut rref as *mut RuntimeRef as *mut std::ffi::c_void,
+    };
+    // SAFETY: three columns of `count` values, one pointer slot with `count` valid addresses; the
+    // kernel reads no globals, ions or NetCon arguments.
+    unsafe { Interpreted::new(m.clone()).run(KernelKind::State, &mut data) };
+    columns.iter().flatten().map(|x| x.to_bits()).collect()
+}
+
+#[test]
+fn pointer_values_are_saved_before_a_loop_but_checked_inside() {
+    // l0 = 0; while l0 < 3 { l0 = l0 + 1; y = y + tanh(p * 2); x = x + 1 }, with p -> x of the same
+    // instance: the saved tanh is valid in the first iteration only.
+    let before = mechanism(
+        1,
+        vec![
+            Stmt::Assign(Place::Local(0), c(0.0)),
+            Stmt::While {
+                cond: bin(BinaryOp::Lt, local(0), c(3.0)),
+                body: vec![
+                    Stmt::Assign(Place::Local(0), bin(BinaryOp::Add, local(0), c(1.0))),
+                    Stmt::Assign(
+                        Place::Column(1),
+                        bin(
+                            BinaryOp::Add,
+                            col(1),
+                            tanh(bin(BinaryOp::Mul, Expr::Load(Place::Pointer(0)), c(2.0))),
+                        ),
+                    ),
+                    Stmt::Assign(Place::Column(0), bin(BinaryOp::Add, col(0), c(1.0))),
+                ],
+            },
+        ],
+        vec![],
+    );
+    let mut after = before.clone();
+    optimize(&mut after);
+    let printed = sinew::mech::print::print_mechanism(&after);
+    assert!(printed.contains("select(((ptr.p == %_ptr0"), "{printed}");
+    // Zero, NaN, negative zero and ordinary values: the saved value is used only when valid.
+    let start = [0.0, -0.0, f64::NAN, 0.3, -1.5];
+    let (a, b) = (
+        run_self_pointing(&before, &start),
+        run_self_pointing(&after, &start),
+    );
+    for (k, (x, y)) in a.iter().zip(&b).enumerate() {
+        assert!(
+            x == y || (f64::from_bits(*x).is_nan() && f64::from_bits(*y).is_nan()),
+            "value {k}: before {:e}, after {:e}",
+            f64::from_bits(*x),
+            f64::from_bits(*y)
+        );
+    }
+    // The loop really did change what the pointer reads (else this test would show nothing): y of
+    // instance 3 is not what a tanh saved once would give.
+    let saved_once = ((0.3 + (0.6f64).tanh()) + (0.6f64).tanh()) + (0.6f64).tanh();
+    assert_ne!(f64::from_bits(b[5 + 3]), saved_once);
+}

@@ -50,6 +50,7 @@ pub fn optimize(mech: &mut Mechanism) {
 
 /// Runs the two walks over one body; `locals` gets the names of the new locals.
 fn optimize_body(body: &[Stmt], locals: &mut Vec<String>, purity: &Purity) -> Vec<Stmt> {
+    let body = &guard_pointer_values(body, locals, purity);
     let mut counting = Walker::new(purity, Mode::Count, locals.len() as u32);
     counting.block(body);
     let counts = counting.counts;
@@ -938,5 +939,333 @@ impl<'a> Walker<'a> {
             .map(|&v| self.newest[v as usize])
             .max()
             .unwrap_or(0)
+    }
+}
+
+/// How a loop sees an expression.
+#[derive(Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+enum LoopClass {
+    /// Reads nothing the loop writes.
+    Invariant,
+    /// Also reads POINTERs, which the loop may change only through the columns/nodes/... it writes.
+    InvariantButPointers,
+    Variant,
+}
+
+/// Values that depend on a POINTER and otherwise only on what a `while` loop does not write (a
+/// synapse's `s(Vpre)` in a Newton loop) are computed once before the loop, with the pointers' values
+/// saved; inside the loop the saved value is used while every pointer still holds the same value
+/// (equal, not zero, not NaN: so the same bits), else the expression is evaluated as before:
+///
+/// ```text
+/// %_ptr0 = ptr.Vj; %_guarded0 = sinf(%_ptr0)
+/// while … { … ((ptr.Vj == %_ptr0) && (%_ptr0 != 0)) ? %_guarded0 : sinf(ptr.Vj) … }
+/// ```
+/// A POINTER may point to a variable the loop writes (its own instance's state), so it cannot simply
+/// be taken for invariant; the check costs a load and two compares instead of the libm calls.
+fn guard_pointer_values(body: &[Stmt], locals: &mut Vec<String>, purity: &Purity) -> Vec<Stmt> {
+    let mut out = Vec::with_capacity(body.len());
+    for s in body {
+        match s {
+            Stmt::If {
+                cond,
+                then,
+                otherwise,
+            } => out.push(Stmt::If {
+                cond: cond.clone(),
+                then: guard_pointer_values(then, locals, purity),
+                otherwise: guard_pointer_values(otherwise, locals, purity),
+            }),
+            Stmt::While { cond, body } => {
+                let inner = guard_pointer_values(body, locals, purity);
+                let mut loop_guard = LoopGuard {
+                    purity,
+                    writes: Vec::new(),
+                    locals,
+                    saved_pointers: Vec::new(),
+                    preheader: Vec::new(),
+                    done: Vec::new(),
+                };
+                let mut impure = has_impure(cond, purity);
+                collect_loop_writes(&inner, purity, &mut loop_guard.writes, &mut impure);
+                let inner = if impure {
+                    inner
+                } else {
+                    inner.iter().map(|s| loop_guard.stmt(s)).collect()
+                };
+                out.append(&mut loop_guard.preheader);
+                out.push(Stmt::While {
+                    cond: cond.clone(),
+                    body: inner,
+                });
+            }
+            other => out.push(other.clone()),
+        }
+    }
+    out
+}
+
+fn has_impure(e: &Expr, purity: &Purity) -> bool {
+    match e {
+        Expr::Const(_) => false,
+        Expr::Load(Place::ColumnIndexed { index, .. } | Place::GlobalIndexed { index, .. }) => {
+            has_impure(index, purity)
+        }
+        Expr::Load(_) => false,
+        Expr::Unary(_, a) => has_impure(a, purity),
+        Expr::Binary(_, a, b) => has_impure(a, purity) || has_impure(b, purity),
+        Expr::Math(_, args) | Expr::Runtime(_, args) => args.iter().any(|a| has_impure(a, purity)),
+        Expr::Call(id, args) => !purity.is_pure(*id) || args.iter().any(|a| has_impure(a, purity)),
+        Expr::Select(a, b, c) => {
+            has_impure(a, purity) || has_impure(b, purity) || has_impure(c, purity)
+        }
+    }
+}
+
+/// Everything `body` may write; `impure` when it calls an impure function or writes via a POINTER.
+fn collect_loop_writes(
+    body: &[Stmt],
+    purity: &Purity,
+    writes: &mut Vec<Target>,
+    impure: &mut bool,
+) {
+    for s in body {
+        match s {
+            Stmt::Assign(p, e) => {
+                *impure |= has_impure(e, purity) || matches!(p, Place::Pointer(_));
+                if let Place::ColumnIndexed { index, .. } | Place::GlobalIndexed { index, .. } = p {
+                    *impure |= has_impure(index, purity);
+                }
+                writes.push(Target::of(p));
+            }
+            Stmt::Eval(e) => *impure |= has_impure(e, purity),
+            Stmt::If {
+                cond,
+                then,
+                otherwise,
+            } => {
+                *impure |= has_impure(cond, purity);
+                collect_loop_writes(then, purity, writes, impure);
+                collect_loop_writes(otherwise, purity, writes, impure);
+            }
+            Stmt::While { cond, body } => {
+                *impure |= has_impure(cond, purity);
+                collect_loop_writes(body, purity, writes, impure);
+            }
+            Stmt::SolveDense { a, b, out, .. } => {
+                *impure |= a.iter().chain(b).any(|e| has_impure(e, purity));
+                writes.extend(out.iter().map(|l| Target::Local(*l)));
+            }
+            Stmt::Return => {}
+        }
+    }
+}
+
+struct LoopGuard<'a, 'b> {
+    purity: &'a Purity,
+    writes: Vec<Target>,
+    locals: &'b mut Vec<String>,
+    /// (pointer slot, local holding its value before the loop).
+    saved_pointers: Vec<(u32, LocalId)>,
+    preheader: Vec<Stmt>,
+    /// Expressions already given a saved value in this loop, with their replacement.
+    done: Vec<(Expr, Expr)>,
+}
+
+impl LoopGuard<'_, '_> {
+    fn written(&self, k: &PlaceKey) -> bool {
+        self.writes.iter().any(|w| match (w, k) {
+            (Target::Local(a), PlaceKey::Local(b)) => a == b,
+            (Target::Local(_), _) | (_, PlaceKey::Local(_)) => false,
+            _ => w.may_change(k),
+        })
+    }
+
+    fn class(&self, e: &Expr) -> LoopClass {
+        match e {
+            Expr::Const(_) => LoopClass::Invariant,
+            Expr::Load(p) => match PlaceKey::of(p) {
+                None => LoopClass::Variant,
+                Some(PlaceKey::Pointer(_)) => LoopClass::InvariantButPointers,
+                Some(k) if self.written(&k) => LoopClass::Variant,
+                Some(_) => LoopClass::Invariant,
+            },
+            Expr::Unary(_, a) => self.class(a),
+            Expr::Binary(_, a, b) => self.class(a).max(self.class(b)),
+            Expr::Math(_, args) => args
+                .iter()
+                .map(|a| self.class(a))
+                .max()
+                .unwrap_or(LoopClass::Invariant),
+            Expr::Call(id, args) => {
+                // The function's own reads must be invariant outright: the check only covers the
+                // pointers the expression reads itself.
+                let Some(reads) = self.purity.reads(*id) else {
+                    return LoopClass::Variant;
+                };
+                if reads
+                    .iter()
+                    .any(|k| matches!(k, PlaceKey::Pointer(_)) || self.written(k))
+                {
+                    return LoopClass::Variant;
+                }
+                args.iter()
+                    .map(|a| self.class(a))
+                    .max()
+                    .unwrap_or(LoopClass::Invariant)
+            }
+            Expr::Select(a, b, c) => self.class(a).max(self.class(b)).max(self.class(c)),
+            Expr::Runtime(..) => LoopClass::Variant,
+        }
+    }
+
+    fn stmt(&mut self, s: &Stmt) -> Stmt {
+        match s {
+            Stmt::Assign(p, e) => Stmt::Assign(p.clone(), self.expr(e)),
+            Stmt::Eval(e) => Stmt::Eval(self.expr(e)),
+            Stmt::SolveDense { n, a, b, out } => Stmt::SolveDense {
+                n: *n,
+                a: a.iter().map(|e| self.expr(e)).collect(),
+                b: b.iter().map(|e| self.expr(e)).collect(),
+                out: out.clone(),
+            },
+            // Nested statements may not run every iteration.
+            other => other.clone(),
+        }
+    }
+
+    /// `e` with its largest pointer-dependent, otherwise invariant parts that call libm or a FUNCTION
+    /// replaced by guarded saved values.
+    fn expr(&mut self, e: &Expr) -> Expr {
+        if self.class(e) == LoopClass::InvariantButPointers && costly(e) {
+            return self.guarded(e);
+        }
+        match e {
+            Expr::Unary(op, a) => Expr::Unary(*op, Box::new(self.expr(a))),
+            Expr::Binary(op, a, b) => {
+                Expr::Binary(*op, Box::new(self.expr(a)), Box::new(self.expr(b)))
+            }
+            Expr::Math(f, args) => Expr::Math(*f, args.iter().map(|a| self.expr(a)).collect()),
+            Expr::Call(id, args) if self.purity.is_pure(*id) => {
+                Expr::Call(*id, args.iter().map(|a| self.expr(a)).collect())
+            }
+            // Select branches may not run; runtime and impure calls are left as they are.
+            other => other.clone(),
+        }
+    }
+
+    fn new_local(&mut self, name: String) -> LocalId {
+        self.locals.push(name);
+        (self.locals.len() - 1) as LocalId
+    }
+
+    fn guarded(&mut self, e: &Expr) -> Expr {
+        if let Some((_, select)) = self.done.iter().find(|(x, _)| x == e) {
+            return select.clone();
+        }
+        let mut slots = Vec::new();
+        pointer_slots(e, &mut slots);
+        let mut guard: Option<Expr> = None;
+        let mut saved = Vec::new();
+        for slot in slots {
+            let local = match self.saved_pointers.iter().find(|(s, _)| *s == slot) {
+                Some(&(_, l)) => l,
+                None => {
+                    let l = self.new_local(format!("_ptr{slot}_{}", self.locals.len()));
+                    self.preheader.push(Stmt::Assign(
+                        Place::Local(l),
+                        Expr::Load(Place::Pointer(slot)),
+                    ));
+                    self.saved_pointers.push((slot, l));
+                    l
+                }
+            };
+            saved.push((slot, local));
+            let bin = |op, a, b| Expr::Binary(op, Box::new(a), Box::new(b));
+            let same = bin(
+                BinaryOp::And,
+                bin(
+                    BinaryOp::Eq,
+                    Expr::Load(Place::Pointer(slot)),
+                    Expr::Load(Place::Local(local)),
+                ),
+                bin(
+                    BinaryOp::Ne,
+                    Expr::Load(Place::Local(local)),
+                    Expr::Const(0.0),
+                ),
+            );
+            guard = Some(match guard {
+                None => same,
+                Some(g) => bin(BinaryOp::And, g, same),
+            });
+        }
+        let value = self.new_local(format!("_guarded{}", self.locals.len()));
+        self.preheader.push(Stmt::Assign(
+            Place::Local(value),
+            with_saved_pointers(e, &saved),
+        ));
+        let select = Expr::Select(
+            Box::new(guard.expect("a pointer-dependent expression reads a pointer")),
+            Box::new(Expr::Load(Place::Local(value))),
+            Box::new(e.clone()),
+        );
+        self.done.push((e.clone(), select.clone()));
+        select
+    }
+}
+
+/// Whether an expression is worth a saved value: it calls libm or a FUNCTION.
+fn costly(e: &Expr) -> bool {
+    match e {
+        Expr::Const(_) | Expr::Load(_) => false,
+        Expr::Math(..) | Expr::Call(..) => true,
+        Expr::Unary(_, a) => costly(a),
+        Expr::Binary(_, a, b) => costly(a) || costly(b),
+        Expr::Select(a, b, c) => costly(a) || costly(b) || costly(c),
+        Expr::Runtime(..) => false,
+    }
+}
+
+fn pointer_slots(e: &Expr, out: &mut Vec<u32>) {
+    match e {
+        Expr::Load(Place::Pointer(k)) => {
+            if !out.contains(k) {
+                out.push(*k);
+            }
+        }
+        Expr::Const(_) | Expr::Load(_) => {}
+        Expr::Unary(_, a) => pointer_slots(a, out),
+        Expr::Binary(_, a, b) => {
+            pointer_slots(a, out);
+            pointer_slots(b, out);
+        }
+        Expr::Math(_, args) | Expr::Call(_, args) | Expr::Runtime(_, args) => {
+            args.iter().for_each(|a| pointer_slots(a, out))
+        }
+        Expr::Select(a, b, c) => {
+            pointer_slots(a, out);
+            pointer_slots(b, out);
+            pointer_slots(c, out);
+        }
+    }
+}
+
+fn with_saved_pointers(e: &Expr, saved: &[(u32, LocalId)]) -> Expr {
+    let again = |a: &Expr| with_saved_pointers(a, saved);
+    match e {
+        Expr::Load(Place::Pointer(k)) => match saved.iter().find(|(s, _)| s == k) {
+            Some(&(_, l)) => Expr::Load(Place::Local(l)),
+            None => e.clone(),
+        },
+        Expr::Const(_) | Expr::Load(_) => e.clone(),
+        Expr::Unary(op, a) => Expr::Unary(*op, Box::new(again(a))),
+        Expr::Binary(op, a, b) => Expr::Binary(*op, Box::new(again(a)), Box::new(again(b))),
+        Expr::Math(f, args) => Expr::Math(*f, args.iter().map(again).collect()),
+        Expr::Call(f, args) => Expr::Call(*f, args.iter().map(again).collect()),
+        Expr::Runtime(f, args) => Expr::Runtime(*f, args.iter().map(again).collect()),
+        Expr::Select(a, b, c) => {
+            Expr::Select(Box::new(again(a)), Box::new(again(b)), Box::new(again(c)))
+        }
     }
 }
