@@ -166,3 +166,77 @@ fn state_and_current_kernels_are_vectorised() {
         assert!(scalar.vectorised.is_empty());
     }
 }
+
+/// Array reads sharing an index (a table look-up at `k` and `k + 1`) are range-checked once per
+/// pair on the f64x2 path; a pair with a lane out of range (or NaN) must still read 0.0 for that lane
+/// and report it for its instance, as the interpreter does, whichever lane and read fails.
+#[test]
+fn shared_index_table_reads_report_every_out_of_range_lane() {
+    let text = "NEURON { SUFFIX tabrun RANGE k, y, z GLOBAL tab }
+PARAMETER { k = 0 }
+ASSIGNED { tab[4] y z }
+BREAKPOINT {
+  y = tab[k] + 0.5 * (tab[k + 1] - tab[k])
+  z = 2 * tab[k + 1] - tab[k]
+}
+";
+    let loaded = sinew::mech::compile::compile_str("tabrun.mod", text)
+        .unwrap_or_else(|f| panic!("tabrun.mod does not lower: {:?}", f.diagnostics));
+    let m = &loaded.mechanism;
+    let jit = compile(m, &JitOptions::default()).unwrap();
+    assert!(jit.vectorised.contains(&KernelKind::State), "{jit:?}");
+    let interp = Interpreted::new(m.clone());
+    // Pairs (0,1) in range, (2,3) lane 1 fails at k + 1, (4,5) lane 0 fails at k, (6,7) NaN and a
+    // fraction, (8,9) both fail, 10 the scalar tail.
+    let ks = [
+        0.0,
+        2.0,
+        1.5,
+        3.0,
+        -1.0,
+        2.9,
+        f64::NAN,
+        0.25,
+        7.0,
+        -3.5,
+        3.0,
+    ];
+    let mut a = Instances::new(m, ks.len());
+    let k_col = m.columns.iter().position(|c| c.name == "k").unwrap();
+    a.columns[k_col].copy_from_slice(&ks);
+    a.globals[..4].copy_from_slice(&[1.0, 10.0, 100.0, 1000.0]);
+    let mut b = a.clone();
+    let (mut ra, mut rb) = (Recorder::default(), Recorder::default());
+    a.run(&interp, KernelKind::State, 0, &mut ra);
+    b.run(&jit, KernelKind::State, 0, &mut rb);
+    for ((name, x), (_, y)) in a.values(m).iter().zip(&b.values(m)) {
+        assert!(agree(*x, *y, 0.0), "{name}: interpreter {x:e}, JIT {y:e}");
+    }
+    // Lanes of a pair report in lane order (documented in jit::vector): compare per instance.
+    ra.calls.sort_by_key(|c| c.instance);
+    rb.calls.sort_by_key(|c| c.instance);
+    let failed: Vec<u64> = ra.calls.iter().map(|c| c.instance).collect();
+    assert!(
+        [3, 4, 6, 8, 9, 10].iter().all(|i| failed.contains(i)),
+        "interpreter reports {failed:?}"
+    );
+    assert_eq!(
+        ra.calls.len(),
+        rb.calls.len(),
+        "{:?} vs {:?}",
+        ra.calls,
+        rb.calls
+    );
+    for (ca, cb) in ra.calls.iter().zip(&rb.calls) {
+        assert!(
+            ca.what == cb.what
+                && ca.instance == cb.instance
+                && ca
+                    .args
+                    .iter()
+                    .zip(&cb.args)
+                    .all(|(x, y)| agree(*x, *y, 0.0)),
+            "{ca:?} vs {cb:?}"
+        );
+    }
+}

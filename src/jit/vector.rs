@@ -16,7 +16,10 @@
 //! inlined (non-recursive ones whose only `return` is the last statement); array reads with varying
 //! indices are gathered lane by lane with the scalar path's bounds check (a failing lane records
 //! `IndexOutOfRange` for its instance; with both lanes failing, lane 0's report comes first even if
-//! sequential code would have reported something else in between). libm calls other than `exp` run
+//! sequential code would have reported something else in between). A run of assignments whose
+//! array reads share indices that the run does not change (hh's rate tables at `i` and `i + 1`)
+//! checks every index once per pair and, when all are in range, reads each element once with plain
+//! loads; a pair with any index out of range runs the usual lane-by-lane checked code. libm calls other than `exp` run
 //! per lane and `exp` uses [`super::math::vector_exp`], so everything but `exp` is bit-identical to
 //! the scalar path.
 
@@ -458,6 +461,115 @@ fn accumulation<'e>(p: &Place, e: &'e Expr) -> Option<&'e Expr> {
     }
 }
 
+/// A table run at the start of `body`: the longest prefix of assignments (no calls, selects or
+/// runtime calls) whose non-constant array indices read only locals, globals, columns, t, dt and
+/// celsius that no assignment of the prefix writes, so each index has one value over the run.
+/// Returns the prefix length (0 when it holds fewer than two such reads: no gain) and the distinct
+/// (index expression, array length) pairs. hh's table lookup: six tables read at `i` and `i + 1`.
+fn table_run(body: &[Stmt]) -> (usize, Vec<(Expr, u32)>) {
+    let mut groups: Vec<(Expr, u32)> = Vec::new();
+    let mut deps: Vec<Place> = Vec::new();
+    let mut written: Vec<Place> = Vec::new();
+    let mut reads = 0;
+    let (mut n, mut last_read) = (0, 0);
+    for s in body {
+        let Stmt::Assign(target, e) = s else { break };
+        let mut found = Vec::new();
+        if !indexed_reads(e, &mut found) {
+            break;
+        }
+        if n == 0 && found.is_empty() {
+            // A run starts at an array read (which also keeps the scans short).
+            break;
+        }
+        let mut new_deps = Vec::new();
+        if !found
+            .iter()
+            .all(|(index, _)| index_deps(index, &mut new_deps))
+        {
+            break;
+        }
+        if new_deps.iter().any(|d| written.contains(d)) {
+            break;
+        }
+        deps.extend(new_deps);
+        // Writing an index's input (even after this statement's reads) ends the run before it.
+        let wrote = match target {
+            Place::GlobalIndexed { base, len, index }
+            | Place::ColumnIndexed { base, len, index } => match const_index(index, *len) {
+                Some(k) if matches!(target, Place::GlobalIndexed { .. }) => Place::Global(base + k),
+                Some(k) => Place::Column(base + k),
+                None => break,
+            },
+            Place::Local(_)
+            | Place::Global(_)
+            | Place::Column(_)
+            | Place::Node(_)
+            | Place::Ion { .. } => target.clone(),
+            _ => break,
+        };
+        if deps.contains(&wrote) {
+            break;
+        }
+        written.push(wrote);
+        n += 1;
+        if !found.is_empty() {
+            // Trailing statements without array reads stay outside (no code to duplicate).
+            last_read = n;
+        }
+        for (index, len) in found {
+            reads += 1;
+            if !groups.iter().any(|(e, l)| *l == len && *e == index) {
+                groups.push((index, len));
+            }
+        }
+    }
+    if reads < 2 {
+        (0, Vec::new())
+    } else {
+        (last_read, groups)
+    }
+}
+
+/// Collects the (index, length) of the non-constant array reads of `e`; false when `e` has a call,
+/// select or runtime call (statements, masks or effects a table run does not reason about).
+fn indexed_reads(e: &Expr, out: &mut Vec<(Expr, u32)>) -> bool {
+    match e {
+        Expr::Const(_) => true,
+        Expr::Load(
+            Place::ColumnIndexed { len, index, .. } | Place::GlobalIndexed { len, index, .. },
+        ) => {
+            if const_index(index, *len).is_none() {
+                out.push(((**index).clone(), *len));
+            }
+            true
+        }
+        Expr::Load(_) => true,
+        Expr::Unary(_, a) => indexed_reads(a, out),
+        Expr::Binary(_, a, b) => indexed_reads(a, out) && indexed_reads(b, out),
+        Expr::Math(_, args) => args.iter().all(|a| indexed_reads(a, out)),
+        Expr::Call(..) | Expr::Select(..) | Expr::Runtime(..) => false,
+    }
+}
+
+/// The places an array index reads; false when it reads anything but locals, globals, columns, t,
+/// dt and celsius, or has a call, select or array read of its own.
+fn index_deps(e: &Expr, out: &mut Vec<Place>) -> bool {
+    match e {
+        Expr::Const(_) => true,
+        Expr::Load(p @ (Place::Local(_) | Place::Global(_) | Place::Column(_))) => {
+            out.push(p.clone());
+            true
+        }
+        Expr::Load(Place::Time | Place::Dt | Place::Celsius) => true,
+        Expr::Load(_) => false,
+        Expr::Unary(_, a) => index_deps(a, out),
+        Expr::Binary(_, a, b) => index_deps(a, out) && index_deps(b, out),
+        Expr::Math(_, args) => args.iter().all(|a| index_deps(a, out)),
+        Expr::Call(..) | Expr::Select(..) | Expr::Runtime(..) => false,
+    }
+}
+
 fn merge_plans(into: &mut Plan, a: Plan, b: Plan) {
     // Both branch plans started from `into`; keep everything either added.
     for p in [a, b] {
@@ -493,6 +605,16 @@ struct Vector<'s, 'a, 'b> {
     private: HashMap<u32, Variable>,
     /// Loop-invariant libm calls computed once before the loop (splatted).
     hoisted: &'s [(Expr, Value)],
+    /// Inside the fast copy of a table run ([`table_run`]): the array indices (index expression,
+    /// array length) already checked in range for both lanes, with the lanes' integer indices.
+    proven: Vec<(Expr, u32, [Value; 2])>,
+    /// Global-array reads done in the fast copy of a table run (base, index expression): the
+    /// vector path keeps written globals in variables, so these memory reads cannot change.
+    table_loads: Vec<(u32, Expr, Value)>,
+    /// Emitting a table run's statements (either copy): no nested run.
+    in_run: bool,
+    /// The fast copy's element addresses `globals + 8 k` by lane index `k`.
+    proven_at: Vec<(Value, Value)>,
 }
 
 /// Emits one step of the kernel loop for instance `i`: when a pair fits and the plan's guards hold,
@@ -529,6 +651,10 @@ pub fn build_pair_step(
         plan,
         private: HashMap::new(),
         hoisted,
+        proven: Vec::new(),
+        table_loads: Vec::new(),
+        in_run: false,
+        proven_at: Vec::new(),
     };
     for (cond, want) in &plan.guards {
         let c = v.expr(cond, None)?;
@@ -600,7 +726,18 @@ impl Vector<'_, '_, '_> {
     }
 
     fn stmts(&mut self, body: &[Stmt], mask: Option<Value>) -> Result<(), JitError> {
-        for s in body {
+        let mut at = 0;
+        while at < body.len() {
+            if mask.is_none() && !self.in_run {
+                let (n, groups) = table_run(&body[at..]);
+                if n > 0 {
+                    self.emit_table_run(&body[at..at + n], &groups)?;
+                    at += n;
+                    continue;
+                }
+            }
+            let s = &body[at];
+            at += 1;
             match s {
                 Stmt::Assign(p, e) => {
                     if let (Some(added), Expr::Binary(op, _, _)) = (accumulation(p, e), e) {
@@ -831,6 +968,104 @@ impl Vector<'_, '_, '_> {
         }
     }
 
+    /// A run of assignments whose array reads all have indices fixed over the run ([`table_run`]):
+    /// one branch on every index being in range for both lanes (the usual case) to a copy with
+    /// plain loads, each global element read once; otherwise (cold) the statements as usual, with
+    /// their lane-by-lane checks and reports in order.
+    fn emit_table_run(&mut self, run: &[Stmt], groups: &[(Expr, u32)]) -> Result<(), JitError> {
+        let mut ok = None;
+        let mut proven = Vec::with_capacity(groups.len());
+        for (index, len) in groups {
+            let x = self.expr(index, None)?;
+            let x = self.val(x);
+            let mut ks = [x; 2];
+            for (lane, k_out) in ks.iter_mut().enumerate() {
+                let xl = self.b.ins().extractlane(x, lane as u8);
+                let k = self.b.ins().fcvt_to_sint_sat(types::I64, xl);
+                let in_len = self
+                    .b
+                    .ins()
+                    .icmp_imm_u(IntCC::UnsignedLessThan, k, *len as i64);
+                let not_nan = self.b.ins().fcmp(FloatCC::Ordered, xl, xl);
+                let lane_ok = self.b.ins().band(in_len, not_nan);
+                ok = Some(match ok {
+                    Some(o) => self.b.ins().band(o, lane_ok),
+                    None => lane_ok,
+                });
+                *k_out = k;
+            }
+            proven.push((index.clone(), *len, ks));
+        }
+        let (fast, slow, merge) = (
+            self.b.create_block(),
+            self.b.create_block(),
+            self.b.create_block(),
+        );
+        self.b.ins().brif(ok.unwrap(), fast, &[], slow, &[]);
+        self.in_run = true;
+        self.b.switch_to_block(fast);
+        self.proven = proven;
+        let r = self.stmts(run, None);
+        self.proven.clear();
+        self.table_loads.clear();
+        self.proven_at.clear();
+        r?;
+        self.b.ins().jump(merge, &[]);
+        self.b.switch_to_block(slow);
+        self.b.set_cold_block(slow);
+        self.stmts(run, None)?;
+        self.b.ins().jump(merge, &[]);
+        self.in_run = false;
+        self.b.switch_to_block(merge);
+        Ok(())
+    }
+
+    /// An array read whose index the enclosing table run proved in range: plain loads.
+    fn proven_gather(&mut self, base: u32, len: u32, index: &Expr, column: bool) -> Option<Value> {
+        let ks = self
+            .proven
+            .iter()
+            .find(|(e, l, _)| *l == len && e == index)?
+            .2;
+        if !column
+            && let Some((_, _, v)) = self
+                .table_loads
+                .iter()
+                .find(|(b, e, _)| *b == base && e == index)
+        {
+            return Some(*v);
+        }
+        let mut vs = [ks[0]; 2];
+        for (lane, v) in vs.iter_mut().enumerate() {
+            *v = if column {
+                let at = self.element_address(base, column, ks[lane], lane as u8);
+                self.b.ins().load(types::F64, mem(), at, 0)
+            } else {
+                // `at` is the lane's element `k` of the globals; the array's base is the offset.
+                let at = self.proven_global_at(ks[lane]);
+                self.b.ins().load(types::F64, mem(), at, base as i32 * 8)
+            };
+        }
+        let v = self.b.ins().splat(types::F64X2, vs[0]);
+        let v = self.b.ins().insertlane(v, vs[1], 1);
+        if !column {
+            self.table_loads.push((base, index.clone(), v));
+        }
+        Some(v)
+    }
+
+    /// `globals + 8 k` for a proven lane index `k`, computed once per table run and shared by
+    /// every array read at that index (each adds its base as a constant offset).
+    fn proven_global_at(&mut self, k: Value) -> Value {
+        if let Some((_, at)) = self.proven_at.iter().find(|(kk, _)| *kk == k) {
+            return *at;
+        }
+        let k8 = self.b.ins().ishl_imm_u(k, 3);
+        let at = self.b.ins().iadd(self.bases.globals.unwrap(), k8);
+        self.proven_at.push((k, at));
+        at
+    }
+
     /// [`Self::checked_gather`] for both lanes active: one branch on both indices being in range
     /// (the usual case) to two plain loads; otherwise the lane-by-lane checks and reports.
     fn checked_gather_both(&mut self, x: Value, base: u32, len: u32, column: bool) -> Value {
@@ -982,6 +1217,12 @@ impl Vector<'_, '_, '_> {
             }
             Place::ColumnIndexed { base, len, index }
             | Place::GlobalIndexed { base, len, index } => {
+                let column = matches!(p, Place::ColumnIndexed { .. });
+                if mask.is_none()
+                    && let Some(v) = self.proven_gather(*base, *len, index, column)
+                {
+                    return Ok(v);
+                }
                 let x = self.expr(index, mask)?;
                 let x = self.val(x);
                 let column = matches!(p, Place::ColumnIndexed { .. });
