@@ -541,3 +541,85 @@ fn pointer_values_are_saved_before_a_loop_but_checked_inside() {
     let saved_once = ((0.3 + (0.6f64).tanh()) + (0.6f64).tanh()) + (0.6f64).tanh();
     assert_ne!(f64::from_bits(b[5 + 3]), saved_once);
 }
+
+/// Runs the State kernel through the interpreter; returns every value and the failures recorded.
+fn run_state_with_calls(m: &Mechanism) -> (Vec<u64>, Vec<(String, Vec<u64>)>) {
+    let mut rng = Rng::new(9);
+    let mut data = Instances::random(m, 1, &mut rng);
+    let mut calls = Recorder::default();
+    data.run(
+        &Interpreted::new(m.clone()),
+        KernelKind::State,
+        0,
+        &mut calls,
+    );
+    (
+        data.values(m).iter().map(|(_, x)| x.to_bits()).collect(),
+        calls
+            .calls
+            .iter()
+            .map(|c| {
+                (
+                    c.what.to_string(),
+                    c.args.iter().map(|a| a.to_bits()).collect(),
+                )
+            })
+            .collect(),
+    )
+}
+
+#[test]
+fn small_solves_written_out_give_the_bits_of_solve_dense() {
+    // Ties, zeros of both signs, NaN, infinities, tiny and huge entries: every pivot path and every
+    // singular case of solve_dense for n = 1 and 2.
+    let special = [
+        0.0,
+        -0.0,
+        1.0,
+        -1.0,
+        2.0,
+        -2.0,
+        0.5,
+        3.0,
+        1e-300,
+        1e300,
+        f64::NAN,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    ];
+    let mut rng = Rng::new(11);
+    let pick = |rng: &mut Rng| {
+        if rng.uniform() < 0.5 {
+            special[(rng.uniform() * special.len() as f64) as usize % special.len()]
+        } else {
+            rng.range(-3.0, 3.0)
+        }
+    };
+    let mut inlined = 0;
+    for case in 0..3000 {
+        let n: u32 = if case % 4 == 0 { 1 } else { 2 };
+        let a: Vec<Expr> = (0..n * n).map(|_| c(pick(&mut rng))).collect();
+        let b: Vec<Expr> = (0..n).map(|_| c(pick(&mut rng))).collect();
+        let mut body = vec![Stmt::SolveDense {
+            n,
+            a,
+            b,
+            out: (0..n).collect(),
+        }];
+        for k in 0..n {
+            body.push(Stmt::Assign(Place::Column(k), local(k)));
+        }
+        let before = mechanism(2, body, vec![]);
+        let mut after = before.clone();
+        optimize(&mut after);
+        if !state_body(&after)
+            .iter()
+            .any(|s| matches!(s, Stmt::SolveDense { .. }))
+        {
+            inlined += 1;
+        }
+        let (x, y) = (run_state_with_calls(&before), run_state_with_calls(&after));
+        assert_eq!(x, y, "case {case}: {:?}", state_body(&before));
+    }
+    assert_eq!(inlined, 3000, "every 1x1 and 2x2 solve is written out");
+}

@@ -57,12 +57,179 @@ fn optimize_body(body: &[Stmt], locals: &mut Vec<String>, purity: &Purity) -> Ve
     let mut rewriting = Walker::new(purity, Mode::Rewrite(counts), locals.len() as u32);
     let out = rewriting.block(body);
     locals.extend(rewriting.new_locals);
+    inline_small_solves(&out, locals)
+}
+
+/// `SolveDense` of size 1 and 2 written out as statements, with exactly the arithmetic of
+/// [`crate::mech::solve_dense`] (same pivot, same operations in the same order, the same failure and
+/// NaN outputs for a singular matrix), so no call, no matrix in memory and no pivot loop remain.
+///
+/// The pivot of a column is the last row of largest magnitude in `f64::total_cmp` order, in which a
+/// NaN is above everything: so a NaN in the column makes the chosen pivot NaN (singular), and without
+/// NaNs the order is `>` on magnitudes.
+fn inline_small_solves(body: &[Stmt], locals: &mut Vec<String>) -> Vec<Stmt> {
+    let mut out = Vec::with_capacity(body.len());
+    for s in body {
+        match s {
+            Stmt::SolveDense { n, a, b, out: x }
+                if (*n == 1 || *n == 2)
+                    && a.len() == (*n * *n) as usize
+                    && b.len() == *n as usize
+                    && x.len() == *n as usize =>
+            {
+                out.extend(small_solve(*n, a, b, x, locals));
+            }
+            Stmt::If {
+                cond,
+                then,
+                otherwise,
+            } => out.push(Stmt::If {
+                cond: cond.clone(),
+                then: inline_small_solves(then, locals),
+                otherwise: inline_small_solves(otherwise, locals),
+            }),
+            Stmt::While { cond, body } => out.push(Stmt::While {
+                cond: cond.clone(),
+                body: inline_small_solves(body, locals),
+            }),
+            other => out.push(other.clone()),
+        }
+    }
     out
+}
+
+fn small_solve(
+    n: u32,
+    a: &[Expr],
+    b: &[Expr],
+    x: &[LocalId],
+    locals: &mut Vec<String>,
+) -> Vec<Stmt> {
+    let mut new = |name: &str| {
+        locals.push(format!("_sd_{name}"));
+        (locals.len() - 1) as LocalId
+    };
+    let ld = |l: LocalId| Expr::Load(Place::Local(l));
+    let bin = |op, p: Expr, q: Expr| Expr::Binary(op, Box::new(p), Box::new(q));
+    let abs = |e: Expr| Expr::Math(MathFn::Fabs, vec![e]);
+    // Zero or not finite (NaN fails `|p| < inf` too).
+    let bad = |p: LocalId| {
+        bin(
+            BinaryOp::Or,
+            bin(BinaryOp::Eq, ld(p), Expr::Const(0.0)),
+            Expr::Unary(
+                UnaryOp::Not,
+                Box::new(bin(BinaryOp::Lt, abs(ld(p)), Expr::Const(f64::INFINITY))),
+            ),
+        )
+    };
+    let singular = || {
+        let mut s = vec![Stmt::Eval(Expr::Runtime(
+            RuntimeFn::Fail,
+            vec![
+                Expr::Const(FailCode::SingularMatrix as u32 as f64),
+                Expr::Const(0.0),
+            ],
+        ))];
+        s.extend(
+            x.iter()
+                .map(|l| Stmt::Assign(Place::Local(*l), Expr::Const(f64::NAN))),
+        );
+        s
+    };
+    let set = |l: LocalId, e: Expr| Stmt::Assign(Place::Local(l), e);
+    // The entries are evaluated in the order SolveDense evaluates them: the matrix, then b.
+    let mut stmts = Vec::new();
+    let names: &[&str] = if n == 1 {
+        &["a00", "b0"]
+    } else {
+        &["a00", "a01", "a10", "a11", "b0", "b1"]
+    };
+    let vals: Vec<LocalId> = names.iter().map(|nm| new(nm)).collect();
+    for (l, e) in vals.iter().zip(a.iter().chain(b)) {
+        stmts.push(set(*l, e.clone()));
+    }
+    if n == 1 {
+        let (a00, b0) = (vals[0], vals[1]);
+        stmts.push(Stmt::If {
+            cond: bad(a00),
+            then: singular(),
+            otherwise: vec![set(x[0], bin(BinaryOp::Div, ld(b0), ld(a00)))],
+        });
+        return stmts;
+    }
+    let [a00, a01, a10, a11, b0, b1] = [vals[0], vals[1], vals[2], vals[3], vals[4], vals[5]];
+    let (m0, m1, keep) = (new("m0"), new("m1"), new("keep"));
+    let (r00, r01, r10, r11, c0, c1, f) = (
+        new("r00"),
+        new("r01"),
+        new("r10"),
+        new("r11"),
+        new("c0"),
+        new("c1"),
+        new("f"),
+    );
+    stmts.push(set(m0, abs(ld(a00))));
+    stmts.push(set(m1, abs(ld(a10))));
+    // Row 0 stays the pivot only when strictly larger (max_by keeps the last of equals).
+    stmts.push(set(keep, bin(BinaryOp::Gt, ld(m0), ld(m1))));
+    let pick = |k: LocalId, p: LocalId, q: LocalId| {
+        Expr::Select(Box::new(ld(k)), Box::new(ld(p)), Box::new(ld(q)))
+    };
+    stmts.push(set(r00, pick(keep, a00, a10)));
+    stmts.push(set(r01, pick(keep, a01, a11)));
+    stmts.push(set(r10, pick(keep, a10, a00)));
+    stmts.push(set(r11, pick(keep, a11, a01)));
+    stmts.push(set(c0, pick(keep, b0, b1)));
+    stmts.push(set(c1, pick(keep, b1, b0)));
+    let nan = |m: LocalId| bin(BinaryOp::Ne, ld(m), ld(m));
+    let column0_singular = bin(BinaryOp::Or, bin(BinaryOp::Or, nan(m0), nan(m1)), bad(r00));
+    let eliminate = vec![
+        set(f, bin(BinaryOp::Div, ld(r10), ld(r00))),
+        Stmt::If {
+            cond: bin(BinaryOp::Ne, ld(f), Expr::Const(0.0)),
+            then: vec![
+                set(
+                    r11,
+                    bin(BinaryOp::Sub, ld(r11), bin(BinaryOp::Mul, ld(f), ld(r01))),
+                ),
+                set(
+                    c1,
+                    bin(BinaryOp::Sub, ld(c1), bin(BinaryOp::Mul, ld(f), ld(c0))),
+                ),
+            ],
+            otherwise: vec![],
+        },
+        Stmt::If {
+            cond: bad(r11),
+            then: singular(),
+            otherwise: vec![
+                set(x[1], bin(BinaryOp::Div, ld(c1), ld(r11))),
+                set(
+                    x[0],
+                    bin(
+                        BinaryOp::Div,
+                        bin(BinaryOp::Sub, ld(c0), bin(BinaryOp::Mul, ld(r01), ld(x[1]))),
+                        ld(r00),
+                    ),
+                ),
+            ],
+        },
+    ];
+    stmts.push(Stmt::If {
+        cond: column0_singular,
+        then: singular(),
+        otherwise: eliminate,
+    });
+    stmts
 }
 
 /// Which FUNCTIONs are pure, and the non-local places each one reads (including through callees).
 pub struct Purity {
     reads: Vec<Option<Vec<PlaceKey>>>,
+    /// Whether a function calls libm (not `fabs`/`floor`/`ceil`) every time it runs: in its own
+    /// top-level statements, outside `Select` branches.
+    always_calls_libm: Vec<bool>,
 }
 
 impl Purity {
@@ -117,7 +284,20 @@ impl Purity {
                 break;
             }
         }
-        Purity { reads }
+        let always_calls_libm = mech
+            .functions
+            .iter()
+            .map(|f| {
+                f.body.iter().any(|s| match s {
+                    Stmt::Assign(_, e) | Stmt::Eval(e) => calls_libm(e, &[]),
+                    _ => false,
+                })
+            })
+            .collect();
+        Purity {
+            reads,
+            always_calls_libm,
+        }
     }
 
     pub fn is_pure(&self, id: FunctionId) -> bool {
@@ -1137,7 +1317,9 @@ impl LoopGuard<'_, '_> {
     /// `e` with its largest pointer-dependent, otherwise invariant parts that call libm or a FUNCTION
     /// replaced by guarded saved values.
     fn expr(&mut self, e: &Expr) -> Expr {
-        if self.class(e) == LoopClass::InvariantButPointers && costly(e) {
+        if self.class(e) == LoopClass::InvariantButPointers
+            && calls_libm(e, &self.purity.always_calls_libm)
+        {
             return self.guarded(e);
         }
         match e {
@@ -1215,15 +1397,23 @@ impl LoopGuard<'_, '_> {
     }
 }
 
-/// Whether an expression is worth a saved value: it calls libm or a FUNCTION.
-fn costly(e: &Expr) -> bool {
+/// Whether evaluating `e` always calls libm (not the cheap `fabs`/`floor`/`ceil`), directly or in a
+/// FUNCTION marked in `functions` (so a saved value is worth its check).
+fn calls_libm(e: &Expr, functions: &[bool]) -> bool {
     match e {
         Expr::Const(_) | Expr::Load(_) => false,
-        Expr::Math(..) | Expr::Call(..) => true,
-        Expr::Unary(_, a) => costly(a),
-        Expr::Binary(_, a, b) => costly(a) || costly(b),
-        Expr::Select(a, b, c) => costly(a) || costly(b) || costly(c),
-        Expr::Runtime(..) => false,
+        Expr::Math(MathFn::Fabs | MathFn::Floor | MathFn::Ceil, args) => {
+            args.iter().any(|a| calls_libm(a, functions))
+        }
+        Expr::Math(..) => true,
+        Expr::Call(id, args) => {
+            functions.get(*id as usize).copied().unwrap_or(false)
+                || args.iter().any(|a| calls_libm(a, functions))
+        }
+        Expr::Unary(_, a) => calls_libm(a, functions),
+        Expr::Binary(_, a, b) => calls_libm(a, functions) || calls_libm(b, functions),
+        Expr::Select(a, ..) => calls_libm(a, functions),
+        Expr::Runtime(_, args) => args.iter().any(|a| calls_libm(a, functions)),
     }
 }
 
