@@ -1206,15 +1206,33 @@ impl<'m> Lowerer<'m> {
         out: &mut Vec<ir::Stmt>,
     ) {
         if !ctx.in_net_receive {
-            self.error(span, "misplaced", "FOR_NETCONS outside NET_RECEIVE", "FOR_NETCONS belongs in NET_RECEIVE");
+            self.error(
+                span,
+                "misplaced",
+                "FOR_NETCONS outside NET_RECEIVE",
+                "FOR_NETCONS belongs in NET_RECEIVE",
+            );
             return;
         }
         if self.mech.kernel(KernelKind::ForNetcons).is_some() {
-            self.refuse(span, "a second FOR_NETCONS in one NET_RECEIVE", "one FOR_NETCONS loop per mechanism is implemented");
+            self.refuse(
+                span,
+                "a second FOR_NETCONS in one NET_RECEIVE",
+                "one FOR_NETCONS loop per mechanism is implemented",
+            );
             return;
         }
         if params.len() > self.mech.net_receive_args as usize {
-            self.error(span, "arity", format!("FOR_NETCONS names {} arguments, NET_RECEIVE has {}", params.len(), self.mech.net_receive_args), "too many");
+            self.error(
+                span,
+                "arity",
+                format!(
+                    "FOR_NETCONS names {} arguments, NET_RECEIVE has {}",
+                    params.len(),
+                    self.mech.net_receive_args
+                ),
+                "too many",
+            );
             return;
         }
         let names: Vec<String> = params.iter().map(|p| p.name.name.clone()).collect();
@@ -1225,7 +1243,9 @@ impl<'m> Lowerer<'m> {
         let mut inside = vec![];
         collect_assigns(body, &mut inside);
         let mut body_locals = vec![];
-        visit_derivatives(body, &mut |_, _| {}, &mut |d| body_locals.push(d.to_string()));
+        visit_derivatives(body, &mut |_, _| {}, &mut |d| {
+            body_locals.push(d.to_string())
+        });
         for (_, name) in later.iter().filter(|(at, _)| *at > span.end) {
             if !names.contains(name) && block_mentions(body, name) {
                 self.refuse(span, "FOR_NETCONS whose body reads a variable assigned after the loop", &format!("`{name}` is assigned later in NET_RECEIVE; sinew runs the loop after NET_RECEIVE"));
@@ -1233,9 +1253,17 @@ impl<'m> Lowerer<'m> {
             }
         }
         let rest_mentions = |name: &str| -> bool {
-            let Some(nr) = self.net_receive_body else { return false };
-            nr.stmts.iter().any(|st| st.span.start > span.end && stmt_mentions(st, name))
-                || nr.stmts.iter().any(|st| st.span.start <= span.start && st.span.end >= span.end && stmt_mentions_after(st, name, span.end))
+            let Some(nr) = self.net_receive_body else {
+                return false;
+            };
+            nr.stmts
+                .iter()
+                .any(|st| st.span.start > span.end && stmt_mentions(st, name))
+                || nr.stmts.iter().any(|st| {
+                    st.span.start <= span.start
+                        && st.span.end >= span.end
+                        && stmt_mentions_after(st, name, span.end)
+                })
         };
         for (_, name) in &inside {
             if !names.contains(name) && !body_locals.contains(name) && rest_mentions(name) {
@@ -1243,7 +1271,14 @@ impl<'m> Lowerer<'m> {
                 return;
             }
         }
-        let pending = self.add_column("_fornetcons_pending", VarClass::Internal, false, 0.0, None, 0);
+        let pending = self.add_column(
+            "_fornetcons_pending",
+            VarClass::Internal,
+            false,
+            0.0,
+            None,
+            0,
+        );
         out.push(ir::Stmt::Assign(Place::Column(pending), c(1.0)));
         let mut kctx = self.kernel_ctx();
         kctx.net_args = names;
@@ -1251,7 +1286,11 @@ impl<'m> Lowerer<'m> {
         let mut kout = self.kernel_prologue(&mut kctx, 0.0);
         let mut then = vec![];
         self.block(&mut kctx, body, &mut then);
-        kout.push(ir::Stmt::If { cond: load(&Place::Column(pending)), then, otherwise: vec![] });
+        kout.push(ir::Stmt::If {
+            cond: load(&Place::Column(pending)),
+            then,
+            otherwise: vec![],
+        });
         self.push_kernel(KernelKind::ForNetcons, kctx, kout);
     }
 
@@ -1556,11 +1595,22 @@ impl<'m> Lowerer<'m> {
                     if let Some(n) = &d.array {
                         let len = n.value as u32;
                         if len == 0 {
-                            self.error(d.name.span, "array", format!("LOCAL array `{}` has size 0", d.name.name), "needs a positive size");
+                            self.error(
+                                d.name.span,
+                                "array",
+                                format!("LOCAL array `{}` has size 0", d.name.name),
+                                "needs a positive size",
+                            );
                             continue;
                         }
                         let k = self.mech.globals.len();
-                        let g = self.add_global(&format!("_local{k}_{}", d.name.name), VarClass::Internal, 0.0, None, len);
+                        let g = self.add_global(
+                            &format!("_local{k}_{}", d.name.name),
+                            VarClass::Internal,
+                            0.0,
+                            None,
+                            len,
+                        );
                         ctx.local_arrays.push((d.name.name.clone(), g, len));
                         continue;
                     }
@@ -1573,7 +1623,11 @@ impl<'m> Lowerer<'m> {
                     out.push(ir::Stmt::Assign(place, value));
                 }
             }
-            StmtKind::Derivative { state, order, value } => self.derivative(ctx, s.span, state, *order, value, out),
+            StmtKind::Derivative {
+                state,
+                order,
+                value,
+            } => self.derivative(ctx, s.span, state, *order, value, out),
             StmtKind::Expr(e) => {
                 if let ExprKind::Call { name, .. } = &e.kind
                     && name.name == "printf"
@@ -1586,12 +1640,23 @@ impl<'m> Lowerer<'m> {
                     && args.len() == 2
                 {
                     let target = match &args[0].kind {
-                        ExprKind::Name(id) => Some(ast::Target { name: id.clone(), index: None }),
-                        ExprKind::Index { name, index } => Some(ast::Target { name: name.clone(), index: Some((**index).clone()) }),
+                        ExprKind::Name(id) => Some(ast::Target {
+                            name: id.clone(),
+                            index: None,
+                        }),
+                        ExprKind::Index { name, index } => Some(ast::Target {
+                            name: name.clone(),
+                            index: Some((**index).clone()),
+                        }),
                         _ => None,
                     };
                     let Some(target) = target else {
-                        self.error(args[0].span, "state-discontinuity", "the first argument of state_discontinuity must be a variable", "expected a STATE or variable");
+                        self.error(
+                            args[0].span,
+                            "state-discontinuity",
+                            "the first argument of state_discontinuity must be a variable",
+                            "expected a STATE or variable",
+                        );
                         return;
                     };
                     let value = self.expr(ctx, &args[1]);
@@ -1603,7 +1668,11 @@ impl<'m> Lowerer<'m> {
                 let e = self.expr(ctx, e);
                 out.push(ir::Stmt::Eval(e));
             }
-            StmtKind::Solve { block, kind, if_error } => {
+            StmtKind::Solve {
+                block,
+                kind,
+                if_error,
+            } => {
                 let Some(handler) = if_error else {
                     self.solve(ctx, block, kind.as_ref(), s.span, out);
                     return;
@@ -1620,9 +1689,17 @@ impl<'m> Lowerer<'m> {
                 out.extend(solved);
                 let mut then = vec![];
                 self.block(ctx, handler, &mut then);
-                out.push(ir::Stmt::If { cond: load(&Place::Local(flag)), then, otherwise: vec![] });
+                out.push(ir::Stmt::If {
+                    cond: load(&Place::Local(flag)),
+                    then,
+                    otherwise: vec![],
+                });
             }
-            StmtKind::If { cond, then, otherwise } => {
+            StmtKind::If {
+                cond,
+                then,
+                otherwise,
+            } => {
                 let cond = self.expr(ctx, cond);
                 let mut t = vec![];
                 self.block(ctx, then, &mut t);
@@ -1630,28 +1707,47 @@ impl<'m> Lowerer<'m> {
                 if let Some(b) = otherwise {
                     self.block(ctx, b, &mut o);
                 }
-                out.push(ir::Stmt::If { cond, then: t, otherwise: o });
+                out.push(ir::Stmt::If {
+                    cond,
+                    then: t,
+                    otherwise: o,
+                });
             }
             StmtKind::While { cond, body } => {
                 let counter = ctx.local("_loop");
                 let cond = self.expr(ctx, cond);
                 let mut b = vec![];
                 self.block(ctx, body, &mut b);
-                b.push(ir::Stmt::Assign(Place::Local(counter), bin(BinaryOp::Add, load(&Place::Local(counter)), c(1.0))));
+                b.push(ir::Stmt::Assign(
+                    Place::Local(counter),
+                    bin(BinaryOp::Add, load(&Place::Local(counter)), c(1.0)),
+                ));
                 out.push(ir::Stmt::Assign(Place::Local(counter), c(0.0)));
                 out.push(ir::Stmt::While {
-                    cond: bin(BinaryOp::And, bin(BinaryOp::Lt, load(&Place::Local(counter)), c(LOOP_LIMIT)), cond),
+                    cond: bin(
+                        BinaryOp::And,
+                        bin(BinaryOp::Lt, load(&Place::Local(counter)), c(LOOP_LIMIT)),
+                        cond,
+                    ),
                     body: b,
                 });
                 out.push(loop_limit_check(counter));
             }
-            StmtKind::From { var, lo, hi, by, body } => {
+            StmtKind::From {
+                var,
+                lo,
+                hi,
+                by,
+                body,
+            } => {
                 // nocmodl declares an undeclared loop variable itself (an integer local).
                 let i = match ctx.lookup(&var.name) {
                     Some(i) => i,
                     None => ctx.declare(&var.name),
                 };
-                if !matches!(ctx.deriv, DerivSink::None) && self.unroll(ctx, var, i, lo, hi, by.as_ref(), body, out) {
+                if !matches!(ctx.deriv, DerivSink::None)
+                    && self.unroll(ctx, var, i, lo, hi, by.as_ref(), body, out)
+                {
                     return;
                 }
                 let lo = self.expr(ctx, lo);
@@ -1667,20 +1763,60 @@ impl<'m> Lowerer<'m> {
                 out.push(ir::Stmt::Assign(Place::Local(stepl), step));
                 let mut b = vec![];
                 self.block(ctx, body, &mut b);
-                b.push(ir::Stmt::Assign(Place::Local(i), bin(BinaryOp::Add, load(&Place::Local(i)), load(&Place::Local(stepl)))));
+                b.push(ir::Stmt::Assign(
+                    Place::Local(i),
+                    bin(
+                        BinaryOp::Add,
+                        load(&Place::Local(i)),
+                        load(&Place::Local(stepl)),
+                    ),
+                ));
                 // FROM i = a TO b BY s runs while i <= b (s > 0) or i >= b (s < 0).
-                let up = bin(BinaryOp::And, bin(BinaryOp::Gt, load(&Place::Local(stepl)), c(0.0)), bin(BinaryOp::Le, load(&Place::Local(i)), load(&Place::Local(hi))));
-                let down = bin(BinaryOp::And, bin(BinaryOp::Lt, load(&Place::Local(stepl)), c(0.0)), bin(BinaryOp::Ge, load(&Place::Local(i)), load(&Place::Local(hi))));
-                out.push(ir::Stmt::While { cond: bin(BinaryOp::Or, up, down), body: b });
+                let up = bin(
+                    BinaryOp::And,
+                    bin(BinaryOp::Gt, load(&Place::Local(stepl)), c(0.0)),
+                    bin(
+                        BinaryOp::Le,
+                        load(&Place::Local(i)),
+                        load(&Place::Local(hi)),
+                    ),
+                );
+                let down = bin(
+                    BinaryOp::And,
+                    bin(BinaryOp::Lt, load(&Place::Local(stepl)), c(0.0)),
+                    bin(
+                        BinaryOp::Ge,
+                        load(&Place::Local(i)),
+                        load(&Place::Local(hi)),
+                    ),
+                );
+                out.push(ir::Stmt::While {
+                    cond: bin(BinaryOp::Or, up, down),
+                    body: b,
+                });
             }
             StmtKind::Block(b) => self.block(ctx, b, out),
-            StmtKind::Reaction { lhs, op, rhs, rates } => self.reaction(ctx, s.span, lhs, op, rhs, rates, out),
+            StmtKind::Reaction {
+                lhs,
+                op,
+                rhs,
+                rates,
+            } => self.reaction(ctx, s.span, lhs, op, rhs, rates, out),
             StmtKind::Conserve { lhs, rhs } => self.conserve(ctx, s.span, lhs, rhs, out),
-            StmtKind::Compartment { index, volume, states } => self.compartment(ctx, s.span, index.as_ref(), volume, states, out),
+            StmtKind::Compartment {
+                index,
+                volume,
+                states,
+            } => self.compartment(ctx, s.span, index.as_ref(), volume, states, out),
             StmtKind::Equation { lhs, rhs } => {
                 let g = sub(self.expr(ctx, lhs), self.expr(ctx, rhs));
                 let DerivSink::Equations { unknowns, .. } = &ctx.deriv else {
-                    self.error(s.span, "misplaced", "`~ lhs = rhs` outside a LINEAR or NONLINEAR block", "algebraic equations belong in LINEAR/NONLINEAR blocks");
+                    self.error(
+                        s.span,
+                        "misplaced",
+                        "`~ lhs = rhs` outside a LINEAR or NONLINEAR block",
+                        "algebraic equations belong in LINEAR/NONLINEAR blocks",
+                    );
                     return;
                 };
                 let unknowns = unknowns.clone();
@@ -1696,7 +1832,12 @@ impl<'m> Lowerer<'m> {
                             row.push(Some(jl));
                         }
                         Err(why) => {
-                            self.error(s.span, "jacobian", format!("cannot differentiate this equation: {why}"), "here");
+                            self.error(
+                                s.span,
+                                "jacobian",
+                                format!("cannot differentiate this equation: {why}"),
+                                "here",
+                            );
                             row.push(None);
                         }
                     }
@@ -1705,22 +1846,45 @@ impl<'m> Lowerer<'m> {
                     rows.push((gl, row));
                 }
             }
-            StmtKind::Table { .. } => self.error(s.span, "table", "TABLE outside a FUNCTION or PROCEDURE", "move it into the FUNCTION/PROCEDURE it tabulates"),
+            StmtKind::Table { .. } => self.error(
+                s.span,
+                "table",
+                "TABLE outside a FUNCTION or PROCEDURE",
+                "move it into the FUNCTION/PROCEDURE it tabulates",
+            ),
             StmtKind::Watch(watches) => self.watch(ctx, s.span, watches, out),
-            StmtKind::ForNetcons { params, body } => self.for_netcons(ctx, s.span, params, body, out),
-            StmtKind::Initial(_) => self.error(s.span, "misplaced", "INITIAL inside a block other than NET_RECEIVE", "only NET_RECEIVE may contain INITIAL"),
+            StmtKind::ForNetcons { params, body } => {
+                self.for_netcons(ctx, s.span, params, body, out)
+            }
+            StmtKind::Initial(_) => self.error(
+                s.span,
+                "misplaced",
+                "INITIAL inside a block other than NET_RECEIVE",
+                "only NET_RECEIVE may contain INITIAL",
+            ),
             StmtKind::Protect(inner) => self.stmt(ctx, inner, out),
             StmtKind::MutexLock | StmtKind::MutexUnlock | StmtKind::Comment(_) => {}
             StmtKind::Conductance { .. } => {}
-            StmtKind::Lag { .. } => self.refuse(s.span, "LAG", "LAG needs a history buffer that is not implemented"),
+            StmtKind::Lag { .. } => self.refuse(
+                s.span,
+                "LAG",
+                "LAG needs a history buffer that is not implemented",
+            ),
             // The coefficients go to the LongitudinalDiffusion kernel (`lower_diffusion`); the
             // within-segment solve does not see them.
             StmtKind::LongitudinalDiffusion { .. } => {
                 if !matches!(ctx.deriv, DerivSink::Kinetic(_)) {
-                    self.error(s.span, "misplaced", "LONGITUDINAL_DIFFUSION outside a KINETIC block", "it belongs in the KINETIC block of the diffusing STATEs");
+                    self.error(
+                        s.span,
+                        "misplaced",
+                        "LONGITUDINAL_DIFFUSION outside a KINETIC block",
+                        "it belongs in the KINETIC block of the diffusing STATEs",
+                    );
                 }
             }
-            StmtKind::Verbatim(_) => self.refuse(s.span, "VERBATIM", "raw C code cannot be compiled by sinew"),
+            StmtKind::Verbatim(_) => {
+                self.refuse(s.span, "VERBATIM", "raw C code cannot be compiled by sinew")
+            }
         }
     }
 
