@@ -458,13 +458,13 @@ fn nocmodl() -> Option<(PathBuf, PathBuf)> {
     bin.is_file().then_some((bin, home))
 }
 
-/// The printer writes NMODL that NEURON's own translator accepts (skipped when nocmodl is absent).
+/// The printer writes NMODL that NEURON's own translator accepts. NEURON comes from the venv of
+/// scripts/setup-python.sh; without it the test fails rather than proving nothing.
 #[test]
 fn printed_files_are_accepted_by_nocmodl() {
-    let Some((bin, home)) = nocmodl() else {
-        eprintln!("nocmodl not found; skipping");
-        return;
-    };
+    let (bin, home) = nocmodl().expect(
+        "nocmodl not found in .venv: run scripts/setup-python.sh (the README's test command does)",
+    );
     let dir = tempfile::tempdir().expect("temp dir");
     let inc = root().join("tests/data/mod/inc");
     std::fs::create_dir(dir.path().join("inc")).expect("inc dir");
