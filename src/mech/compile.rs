@@ -1,8 +1,13 @@
 //! One call from a .mod path to a lowered [`Mechanism`]: load → parse (INCLUDE, DEFINE) → check →
 //! lower. Used by `sinew compile` and by the simulator.
 //!
-//! ```ignore
-//! let (mech, warnings, sources) = sinew::mech::compile::load_mechanism(path, &include_paths)?;
+//! ```no_run
+//! use sinew::mech::compile::load_mechanism;
+//! use sinew::nmodl::diag::render;
+//! match load_mechanism(std::path::Path::new("mechanisms/hh.mod"), &[]) {
+//!     Ok(loaded) => println!("{} kernels", loaded.mechanism.kernels.len()),
+//!     Err(failed) => eprint!("{}", render(&failed.sources, &failed.diagnostics, false)),
+//! }
 //! ```
 //! On success the diagnostics are warnings/notes only; on failure they include at least one error.
 //! Either way the [`SourceMap`] comes back so they can be rendered with
