@@ -217,10 +217,6 @@ struct Lowerer<'m> {
     net_receive_body: Option<&'m ast::Block>,
 }
 
-fn span_line_msg(what: &str) -> String {
-    what.to_string()
-}
-
 impl<'m> Lowerer<'m> {
     fn new(default_name: &str) -> Lowerer<'m> {
         Lowerer {
@@ -267,7 +263,7 @@ impl<'m> Lowerer<'m> {
     fn refuse(&mut self, span: Span, construct: &str, why: &str) {
         self.diags.push(
             Diagnostic::error("unsupported", format!("{construct} is not supported"))
-                .with_label(span, span_line_msg(why)),
+                .with_label(span, why),
         );
     }
 
@@ -283,11 +279,7 @@ impl<'m> Lowerer<'m> {
         let id = self.mech.columns.len() as ColumnId;
         for k in 0..len.max(1) {
             self.mech.columns.push(Column {
-                name: if k == 0 {
-                    name.to_string()
-                } else {
-                    format!("{name}[{k}]")
-                },
+                name: element_name(name, k),
                 class,
                 range,
                 default,
@@ -309,11 +301,7 @@ impl<'m> Lowerer<'m> {
         let id = self.mech.globals.len() as GlobalId;
         for k in 0..len.max(1) {
             self.mech.globals.push(Global {
-                name: if k == 0 {
-                    name.to_string()
-                } else {
-                    format!("{name}[{k}]")
-                },
+                name: element_name(name, k),
                 class,
                 value,
                 unit: unit.clone(),
@@ -3479,7 +3467,7 @@ fn stmt_mentions_after(s: &ast::Stmt, name: &str, pos: u32) -> bool {
     match &s.kind {
         StmtKind::If {
             then, otherwise, ..
-        } => block_after(then) || otherwise.as_ref().is_some_and(|o| block_after(o)),
+        } => block_after(then) || otherwise.as_ref().is_some_and(block_after),
         StmtKind::Block(b) | StmtKind::While { body: b, .. } | StmtKind::From { body: b, .. } => {
             block_after(b)
         }
@@ -3684,5 +3672,15 @@ fn shift_locals(s: &mut ir::Stmt, offset: LocalId) {
             out.iter_mut().for_each(|l| *l += offset);
         }
         ir::Stmt::Return => {}
+    }
+}
+
+/// Name of element `k` of an array variable laid out over consecutive columns or globals: the first
+/// keeps the variable's name (it carries `array_len`), the others are `name[k]`.
+fn element_name(name: &str, k: u32) -> String {
+    if k == 0 {
+        name.to_string()
+    } else {
+        format!("{name}[{k}]")
     }
 }
