@@ -1378,6 +1378,18 @@ pub fn build_kernel(
             hoisted.push((e, v));
         }
     }
+    // The plan's guards read only what the f64x2 code never writes (lane-uniform globals, t, dt,
+    // celsius), so they are evaluated before the loop and again after each instance the scalar
+    // code runs (which may write them: hh's table refresh), not before every pair.
+    let guards = match &plan {
+        Some(plan) if !plan.guards.is_empty() => {
+            let var = b.declare_var(types::I8);
+            let ok = guards_hold(sh, b, data, &bases, &plan.guards)?;
+            b.def_var(var, ok);
+            Some(var)
+        }
+        _ => None,
+    };
     let locals = zeroed_locals(b, n, types::F64);
     let (header, body, next, exit) = (
         b.create_block(),
@@ -1399,21 +1411,53 @@ pub fn build_kernel(
     if let Some(plan) = &plan {
         b.switch_to_block(pick);
         super::vector::build_pair_step(
-            sh, b, k, plan, n, data, count, i, &bases, has_fma, body, header, &hoisted,
+            sh, b, k, plan, n, data, count, i, &bases, has_fma, body, header, &hoisted, guards,
         )?;
     }
     b.switch_to_block(body);
     rezero_locals(b, &locals, types::F64);
-    let mut s = Scalar::new(sh, b, data, i, locals, bases, next);
+    let mut s = Scalar::new(sh, b, data, i, locals, bases.clone(), next);
     s.stmts(&k.body)?;
     s.b.ins().jump(next, &[]);
     b.switch_to_block(next);
+    if let (Some(var), Some(plan)) = (guards, &plan) {
+        let ok = guards_hold(sh, b, data, &bases, &plan.guards)?;
+        b.def_var(var, ok);
+    }
     let i1 = b.ins().iadd_imm_s(i, 1);
     b.ins().jump(header, &[BlockArg::Value(i1)]);
     b.switch_to_block(exit);
     b.ins().return_(&[]);
     b.seal_all_blocks();
     Ok(())
+}
+
+/// Whether every guard of an f64x2 plan has its wanted value (an i8), evaluated by the scalar code.
+fn guards_hold(
+    sh: &mut Shared,
+    b: &mut FunctionBuilder,
+    data: Value,
+    bases: &Bases,
+    guards: &[(Expr, bool)],
+) -> Result<Value, JitError> {
+    let zero = b.ins().iconst(types::I64, 0);
+    // Guards read no locals and never return; this block is never filled or reached.
+    let unused = b.create_block();
+    let mut s = Scalar::new(sh, b, data, zero, Vec::new(), bases.clone(), unused);
+    let mut ok = s.b.ins().iconst(types::I8, 1);
+    for (cond, want) in guards {
+        let c = s.expr(cond)?;
+        let c = s.val(c);
+        let zero = s.b.ins().f64const(0.0);
+        let cc = if *want {
+            FloatCC::NotEqual
+        } else {
+            FloatCC::Equal
+        };
+        let holds = s.b.ins().fcmp(cc, c, zero);
+        ok = s.b.ins().band(ok, holds);
+    }
+    Ok(ok)
 }
 
 /// The failure codes as the IR numbers them (kept here so tests can name them).

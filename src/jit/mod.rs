@@ -13,7 +13,7 @@ pub mod math;
 pub mod module;
 pub mod vector;
 
-use crate::mech::ir::{KernelKind, Mechanism};
+use crate::mech::ir::{BinaryOp, Expr, KernelKind, Mechanism, Place, RuntimeFn, Stmt};
 use crate::mech::runtime::{Executable, KernelData};
 use codegen::{Shared, build_function, build_kernel, function_signature};
 use cranelift_codegen::Context;
@@ -137,9 +137,106 @@ fn kernel_symbol(kind: KernelKind) -> String {
     format!("kernel_{kind:?}").to_lowercase()
 }
 
+/// `ir` with every `at_time(te)` computed in place: under the fixed step it is the pure expression
+/// `te − 1e-11 ≤ t && te − 1e-11 > t − dt` (NEURON's rule; `runtime::at_time_fixed_step`, which the
+/// interpreter uses), so it needs no call into the simulator, and a kernel that uses it can take the
+/// f64x2 path. A statement that only evaluates it (IClamp's `at_time(del)`, which tells a variable-step
+/// integrator about a discontinuity) has no effect at all and is dropped.
+fn at_time_in_place(ir: &Mechanism) -> Mechanism {
+    fn pure(e: &Expr) -> bool {
+        match e {
+            Expr::Const(_) => true,
+            Expr::Load(p) => {
+                !matches!(p, Place::ColumnIndexed { .. } | Place::GlobalIndexed { .. })
+            }
+            Expr::Unary(_, a) => pure(a),
+            Expr::Binary(_, a, b) => pure(a) && pure(b),
+            Expr::Math(_, args) => args.iter().all(pure),
+            Expr::Select(c, a, b) => pure(c) && pure(a) && pure(b),
+            Expr::Call(..) | Expr::Runtime(..) => false,
+        }
+    }
+    fn expr(e: &mut Expr) {
+        match e {
+            Expr::Const(_) => {}
+            Expr::Load(p) => place(p),
+            Expr::Unary(_, a) => expr(a),
+            Expr::Binary(_, a, b) => {
+                expr(a);
+                expr(b);
+            }
+            Expr::Math(_, args) | Expr::Call(_, args) => args.iter_mut().for_each(expr),
+            Expr::Select(c, a, b) => {
+                expr(c);
+                expr(a);
+                expr(b);
+            }
+            Expr::Runtime(f, args) => {
+                args.iter_mut().for_each(expr);
+                if *f == RuntimeFn::AtTime && args.len() == 1 {
+                    let bin = |op, a: Expr, b: Expr| Expr::Binary(op, Box::new(a), Box::new(b));
+                    let x = bin(BinaryOp::Sub, args[0].clone(), Expr::Const(1e-11));
+                    let t = Expr::Load(Place::Time);
+                    let t_minus_dt = bin(BinaryOp::Sub, t.clone(), Expr::Load(Place::Dt));
+                    *e = bin(
+                        BinaryOp::And,
+                        bin(BinaryOp::Le, x.clone(), t),
+                        bin(BinaryOp::Gt, x, t_minus_dt),
+                    );
+                }
+            }
+        }
+    }
+    fn place(p: &mut Place) {
+        if let Place::ColumnIndexed { index, .. } | Place::GlobalIndexed { index, .. } = p {
+            expr(index);
+        }
+    }
+    fn stmts(body: &mut Vec<Stmt>) {
+        body.retain(|s| {
+            !matches!(s, Stmt::Eval(Expr::Runtime(RuntimeFn::AtTime, args)) if args.iter().all(pure))
+        });
+        for s in body {
+            match s {
+                Stmt::Assign(p, e) => {
+                    place(p);
+                    expr(e);
+                }
+                Stmt::If {
+                    cond,
+                    then,
+                    otherwise,
+                } => {
+                    expr(cond);
+                    stmts(then);
+                    stmts(otherwise);
+                }
+                Stmt::While { cond, body } => {
+                    expr(cond);
+                    stmts(body);
+                }
+                Stmt::Eval(e) => expr(e),
+                Stmt::SolveDense { a, b, .. } => a.iter_mut().chain(b).for_each(expr),
+                Stmt::Return => {}
+            }
+        }
+    }
+    let mut out = ir.clone();
+    for f in &mut out.functions {
+        stmts(&mut f.body);
+    }
+    for (_, k) in &mut out.kernels {
+        stmts(&mut k.body);
+    }
+    out
+}
+
 /// Compiles every function and kernel of `ir` to machine code.
 pub fn compile(ir: &Mechanism, options: &JitOptions) -> Result<JitMechanism, JitError> {
     let started = Instant::now();
+    let original = ir;
+    let lowered = at_time_in_place(ir);
+    let ir = &lowered;
     let mut env = module::new_env()?;
     let ptr = env.module.target_config().pointer_type();
     let mut function_ids = Vec::with_capacity(ir.functions.len());
@@ -265,7 +362,7 @@ pub fn compile(ir: &Mechanism, options: &JitOptions) -> Result<JitMechanism, Jit
         })
         .collect();
     Ok(JitMechanism {
-        ir: ir.clone(),
+        ir: original.clone(),
         module: Some(env.module),
         kernels,
         vectorised,

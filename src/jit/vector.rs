@@ -635,6 +635,7 @@ pub fn build_pair_step(
     scalar_body: cranelift_codegen::ir::Block,
     header: cranelift_codegen::ir::Block,
     hoisted: &[(Expr, Value)],
+    guards_hold: Option<Variable>,
 ) -> Result<(), JitError> {
     let locals = zeroed_locals(b, n_locals, types::F64X2);
     let i2 = b.ins().iadd_imm_s(i, 2);
@@ -656,7 +657,12 @@ pub fn build_pair_step(
         in_run: false,
         proven_at: Vec::new(),
     };
-    for (cond, want) in &plan.guards {
+    if let Some(var) = guards_hold {
+        // The plan's guards, evaluated by the caller where their inputs may have changed.
+        let holds = v.b.use_var(var);
+        ok = v.b.ins().band(ok, holds);
+    }
+    for (cond, want) in plan.guards.iter().filter(|_| guards_hold.is_none()) {
         let c = v.expr(cond, None)?;
         let c = v.val(c);
         let c0 = v.b.ins().extractlane(c, 0);
@@ -706,6 +712,49 @@ impl Vector<'_, '_, '_> {
     fn truth(&mut self, v: Value) -> Value {
         let zero = self.splat(0.0);
         self.b.ins().fcmp(FloatCC::NotEqual, v, zero)
+    }
+
+    /// The lane mask of a condition. Comparisons, and `&&`, `||`, `!` of conditions, give their
+    /// masks directly; the general route, the value (1.0 or 0.0 for a comparison) compared with 0,
+    /// gives the same lanes at several times the instructions. Operands are evaluated in the same
+    /// order as by [`Vector::expr`].
+    fn condition(&mut self, e: &Expr, mask: Option<Value>) -> Result<Value, JitError> {
+        let compare = |op| match op {
+            BinaryOp::Lt => Some(FloatCC::LessThan),
+            BinaryOp::Le => Some(FloatCC::LessThanOrEqual),
+            BinaryOp::Gt => Some(FloatCC::GreaterThan),
+            BinaryOp::Ge => Some(FloatCC::GreaterThanOrEqual),
+            BinaryOp::Eq => Some(FloatCC::Equal),
+            BinaryOp::Ne => Some(FloatCC::NotEqual),
+            _ => None,
+        };
+        let general = const_eval(e).is_some() || self.hoisted.iter().any(|(h, _)| h == e);
+        match e {
+            Expr::Binary(op, a, b) if !general && compare(*op).is_some() => {
+                let a = self.expr(a, mask)?;
+                let b = self.expr(b, mask)?;
+                let (a, b) = (self.val(a), self.val(b));
+                Ok(self.b.ins().fcmp(compare(*op).unwrap(), a, b))
+            }
+            Expr::Binary(op @ (BinaryOp::And | BinaryOp::Or), a, b) if !general => {
+                let ma = self.condition(a, mask)?;
+                let mb = self.condition(b, mask)?;
+                Ok(if *op == BinaryOp::And {
+                    self.b.ins().band(ma, mb)
+                } else {
+                    self.b.ins().bor(ma, mb)
+                })
+            }
+            Expr::Unary(UnaryOp::Not, a) if !general => {
+                let m = self.condition(a, mask)?;
+                Ok(self.b.ins().bnot(m))
+            }
+            _ => {
+                let v = self.expr(e, mask)?;
+                let v = self.val(v);
+                Ok(self.truth(v))
+            }
+        }
     }
 
     fn blend(&mut self, mask: Value, a: Value, b: Value) -> Value {
@@ -765,11 +814,10 @@ impl Vector<'_, '_, '_> {
                             continue;
                         }
                         Some(Decision::Branch) => {
-                            let c = self.expr(cond, mask)?;
-                            let c = self.val(c);
-                            let c0 = self.b.ins().extractlane(c, 0);
-                            let zero = self.b.ins().f64const(0.0);
-                            let t = self.b.ins().fcmp(FloatCC::NotEqual, c0, zero);
+                            // Both lanes have the same condition: lane 0 decides.
+                            let m = self.condition(cond, mask)?;
+                            let m0 = self.b.ins().extractlane(m, 0);
+                            let t = self.b.ins().icmp_imm_s(IntCC::NotEqual, m0, 0);
                             let (tb, eb, merge) = (
                                 self.b.create_block(),
                                 self.b.create_block(),
@@ -787,13 +835,11 @@ impl Vector<'_, '_, '_> {
                         }
                         None => {}
                     }
-                    let c = self.expr(cond, mask)?;
-                    if let Op::K(k) = c {
+                    if let Some(k) = const_eval(cond) {
                         self.stmts(if k != 0.0 { then } else { otherwise }, mask)?;
                         continue;
                     }
-                    let c = self.val(c);
-                    let t = self.truth(c);
+                    let t = self.condition(cond, mask)?;
                     let merge = match mask {
                         Some(_) => None,
                         None => {
@@ -1310,9 +1356,7 @@ impl Vector<'_, '_, '_> {
                 self.math(*f, &vs)
             }
             Expr::Select(c, a, b) => {
-                let c = self.expr(c, mask)?;
-                let c = self.val(c);
-                let t = self.truth(c);
+                let t = self.condition(c, mask)?;
                 let m_a = self.and_mask(mask, t);
                 let not_t = self.b.ins().bnot(t);
                 let m_b = self.and_mask(mask, not_t);

@@ -258,7 +258,9 @@ impl Machine<'_> {
                     RuntimeFn::Exponential => runtime::sinew_exponential(rt, i, arg(0)),
                     RuntimeFn::Poisson => runtime::sinew_poisson(rt, i, arg(0)),
                     RuntimeFn::SetSeed => runtime::sinew_set_seed(rt, i, arg(0)),
-                    RuntimeFn::AtTime => runtime::sinew_at_time(rt, i, arg(0)),
+                    RuntimeFn::AtTime => {
+                        runtime::at_time_fixed_step(self.data.t, self.data.dt, arg(0))
+                    }
                     RuntimeFn::Fail => runtime::sinew_fail(rt, i, arg(0), arg(1)),
                 }
             }

@@ -126,6 +126,13 @@ pub extern "C" fn sinew_set_seed(rt: *mut c_void, instance: u64, seed: f64) -> f
     0.0
 }
 
+/// `at_time(te)` under NEURON's fixed step: 1 when te (less 1e-11) lies in (t − dt, t], else 0. It
+/// depends on nothing else, so both back ends compute it in place instead of calling the runtime.
+pub fn at_time_fixed_step(t: f64, dt: f64, te: f64) -> f64 {
+    let x = te - 1e-11;
+    if x <= t && x > t - dt { 1.0 } else { 0.0 }
+}
+
 pub extern "C" fn sinew_at_time(rt: *mut c_void, instance: u64, t: f64) -> f64 {
     with_runtime!(rt, |r| r.at_time(instance, t))
 }

@@ -71,6 +71,126 @@ pub struct Cable {
     /// Section index of each node (the ends of a section belong to it; a child's start node is its
     /// parent's).
     pub section_of: Vec<u32>,
+    /// The elimination order of the Hines solve when some tree is deep enough to gain from being
+    /// eliminated towards its centre (`None`: NEURON's order, leaves to the section-tree root).
+    pub elimination: Option<Elimination>,
+}
+
+/// Trees at least this many nodes deep are eliminated towards their centre by [`Cable::solve`].
+pub const REROOT_DEPTH: usize = 64;
+
+/// A Hines elimination over re-rooted trees. The solve's speed on a long unbranched cable is set by
+/// the latency of its chain of divisions (forward and back, one node after the other). Eliminating
+/// a tree towards its centre instead of its root (for a single cable: from both ends towards the
+/// middle) gives two or more independent chains of half the length, which the processor runs side
+/// by side. Nodes are listed deepest first (so the chains interleave), siblings in descending index
+/// order as in NEURON's loop; a tree that is not re-rooted is therefore eliminated with exactly
+/// NEURON's operations, and a re-rooted one differs from NEURON's order only by round-off.
+#[derive(Debug, Clone, Default)]
+pub struct Elimination {
+    /// Node eliminated at position j, and the node it is eliminated into (its parent in the
+    /// elimination tree).
+    pub node: Vec<u32>,
+    pub into: Vec<u32>,
+    /// Coefficient of `node[j]` in the row of `into[j]` (NEURON's `a` for an edge kept as it was,
+    /// its `b` for a reversed one), and of `into[j]` in the row of `node[j]`.
+    pub lower: Vec<f64>,
+    pub upper: Vec<f64>,
+    /// The elimination roots, solved last in the forward pass and first in the back pass.
+    pub roots: Vec<u32>,
+}
+
+impl Elimination {
+    /// The order for `cable`, or `None` when no tree is at least `min_depth` deep (then NEURON's
+    /// own order is used).
+    pub fn plan(cable: &Cable, min_depth: usize) -> Option<Elimination> {
+        let n = cable.len();
+        // Undirected neighbours of every node.
+        let mut neighbours: Vec<Vec<u32>> = vec![Vec::new(); n];
+        for i in cable.roots..n {
+            let p = cable.parent[i] as usize;
+            neighbours[i].push(p as u32);
+            neighbours[p].push(i as u32);
+        }
+        // Breadth-first distances from `start` over its tree; returns the visit order.
+        let bfs = |start: usize, dist: &mut [u32], from: &mut [u32]| -> Vec<u32> {
+            let mut order = vec![start as u32];
+            dist[start] = 0;
+            from[start] = u32::MAX;
+            let mut k = 0;
+            while k < order.len() {
+                let u = order[k] as usize;
+                for &w in &neighbours[u] {
+                    if w != from[u] {
+                        dist[w as usize] = dist[u] + 1;
+                        from[w as usize] = u as u32;
+                        order.push(w);
+                    }
+                }
+                k += 1;
+            }
+            order
+        };
+        let mut dist = vec![0u32; n];
+        let mut from = vec![u32::MAX; n];
+        let mut new_roots = Vec::new();
+        let mut rerooted = false;
+        for r in 0..cable.roots {
+            let order = bfs(r, &mut dist, &mut from);
+            let deepest = *order
+                .iter()
+                .max_by_key(|&&u| dist[u as usize])
+                .unwrap_or(&(r as u32));
+            if (dist[deepest as usize] as usize) < min_depth {
+                new_roots.push(r as u32);
+                continue;
+            }
+            // The middle of the tree's longest path (from the node farthest from the root to the
+            // node farthest from that one) is the root that makes the tree shallowest.
+            let order = bfs(deepest as usize, &mut dist, &mut from);
+            let far = *order
+                .iter()
+                .max_by_key(|&&u| dist[u as usize])
+                .unwrap_or(&deepest);
+            let mut centre = far;
+            for _ in 0..dist[far as usize] / 2 {
+                centre = from[centre as usize];
+            }
+            rerooted |= centre as usize != r;
+            new_roots.push(centre);
+        }
+        if !rerooted {
+            return None;
+        }
+        // Depth and elimination parent of every node in the re-rooted forest.
+        let mut depth = vec![0u32; n];
+        let mut into = vec![u32::MAX; n];
+        for &r in &new_roots {
+            bfs(r as usize, &mut depth, &mut into);
+        }
+        let mut order: Vec<u32> = (0..n as u32)
+            .filter(|&i| into[i as usize] != u32::MAX)
+            .collect();
+        order.sort_by(|&x, &y| depth[y as usize].cmp(&depth[x as usize]).then(y.cmp(&x)));
+        let mut e = Elimination {
+            roots: new_roots,
+            ..Elimination::default()
+        };
+        for &c in &order {
+            let q = into[c as usize];
+            let (lower, upper) = if cable.parent[c as usize] == q {
+                (cable.a[c as usize], cable.b[c as usize])
+            } else {
+                // The edge q → c of the section tree, eliminated from c into q.
+                (cable.b[q as usize], cable.a[q as usize])
+            };
+            e.node.push(c);
+            e.into.push(q);
+            e.lower.push(lower);
+            e.upper.push(upper);
+        }
+        Some(e)
+    }
 }
 
 /// What `Cable::build` needs of a section.
@@ -195,6 +315,7 @@ impl Cable {
             .into_iter()
             .map(|s| s.expect("every section was placed"))
             .collect();
+        cable.elimination = Elimination::plan(&cable, REROOT_DEPTH);
         Ok(cable)
     }
 
@@ -210,17 +331,20 @@ impl Cable {
     /// mechanisms' currents were accumulated into rhs and d.
     pub fn add_capacitance_and_axial(&mut self, cj: f64) {
         let n = self.len();
-        let (d, cm) = (&mut self.d[..n], &self.cm[..n]);
-        // cm is 0 on the nodes without membrane, where this adds +0.0: d there is a sum that started
-        // at +0.0, so it is never -0.0 and adding +0.0 leaves it bit for bit unchanged. Without the
-        // membrane test the loop vectorises.
-        for (d, &cm) in d.iter_mut().zip(cm) {
-            *d += cm * 0.001 * cj;
-        }
         let (v, rhs, d) = (&self.v[..n], &mut self.rhs[..n], &mut self.d[..n]);
-        let (a, b) = (&self.a[..n], &self.b[..n]);
+        let (a, b, cm, parent) = (&self.a[..n], &self.b[..n], &self.cm[..n], &self.parent[..n]);
+        // One pass in node order, as NEURON's two (capacitance on every node, then the axial terms):
+        // a node's capacitance is added at its own turn, before any axial term reaches its d (its own
+        // comes right after, its children's later, as children follow parents), so every sum is
+        // formed in NEURON's order. cm is 0 on the nodes without membrane, where this adds +0.0: d
+        // there is a sum that started at +0.0, so it is never -0.0 and adding +0.0 leaves it bit
+        // for bit unchanged.
+        for i in 0..self.roots {
+            d[i] += cm[i] * 0.001 * cj;
+        }
         for i in self.roots..n {
-            let p = self.parent[i] as usize;
+            d[i] += cm[i] * 0.001 * cj;
+            let p = parent[i] as usize;
             let dv = v[p] - v[i];
             rhs[i] -= b[i] * dv;
             rhs[p] += a[i] * dv;
@@ -231,6 +355,10 @@ impl Cable {
 
     /// Hines elimination; rhs becomes Δv.
     pub fn solve(&mut self) {
+        if let Some(e) = &self.elimination {
+            Self::solve_in_order(e, &mut self.rhs, &mut self.d);
+            return;
+        }
         let n = self.len();
         let (rhs, d) = (&mut self.rhs[..n], &mut self.d[..n]);
         let (a, b, parent) = (&self.a[..n], &self.b[..n], &self.parent[..n]);
@@ -247,6 +375,27 @@ impl Cable {
             let p = parent[i] as usize;
             rhs[i] -= b[i] * rhs[p];
             rhs[i] /= d[i];
+        }
+    }
+
+    /// The Hines elimination in the order of `e` (the same operations per node as [`Cable::solve`]'s
+    /// own loop, with the re-rooted coefficients).
+    fn solve_in_order(e: &Elimination, rhs: &mut [f64], d: &mut [f64]) {
+        let m = e.node.len();
+        let (node, into, lower, upper) = (&e.node[..m], &e.into[..m], &e.lower[..m], &e.upper[..m]);
+        for j in 0..m {
+            let (c, q) = (node[j] as usize, into[j] as usize);
+            let f = lower[j] / d[c];
+            d[q] -= f * upper[j];
+            rhs[q] -= f * rhs[c];
+        }
+        for &r in &e.roots {
+            rhs[r as usize] /= d[r as usize];
+        }
+        for j in (0..m).rev() {
+            let (c, q) = (node[j] as usize, into[j] as usize);
+            rhs[c] -= upper[j] * rhs[q];
+            rhs[c] /= d[c];
         }
     }
 }
@@ -282,18 +431,12 @@ mod tests {
         );
     }
 
-    #[test]
-    fn hines_solve_matches_dense_solve() {
-        let mut c = Cable::build(&[
-            geom("soma", 3, None),
-            geom("d1", 2, Some((0, 0.5))),
-            geom("d2", 1, Some((0, 1.0))),
-        ])
-        .unwrap();
+    /// Fills the matrix of `c` and checks `solve` against a dense solve of the same system.
+    fn check_against_dense(c: &mut Cable) {
         let n = c.len();
         for i in 0..n {
-            c.v[i] = -65.0 + i as f64;
-            c.d[i] = 0.1 + 0.01 * i as f64;
+            c.v[i] = -65.0 + (i % 7) as f64;
+            c.d[i] = 0.1 + 0.01 * (i % 5) as f64;
             c.rhs[i] = (i as f64).sin();
         }
         c.add_capacitance_and_axial(40.0);
@@ -311,11 +454,67 @@ mod tests {
         c.solve();
         for (i, &xi) in x.iter().enumerate() {
             assert!(
-                (c.rhs[i] - xi).abs() <= 1e-12 * xi.abs().max(1.0),
+                (c.rhs[i] - xi).abs() <= 1e-11 * xi.abs().max(1.0),
                 "node {i}: {} vs {}",
                 c.rhs[i],
                 xi
             );
+        }
+    }
+
+    #[test]
+    fn hines_solve_matches_dense_solve() {
+        let mut c = Cable::build(&[
+            geom("soma", 3, None),
+            geom("d1", 2, Some((0, 0.5))),
+            geom("d2", 1, Some((0, 1.0))),
+        ])
+        .unwrap();
+        assert!(
+            c.elimination.is_none(),
+            "a shallow tree keeps NEURON's order"
+        );
+        check_against_dense(&mut c);
+    }
+
+    #[test]
+    fn deep_trees_are_eliminated_towards_their_centre() {
+        // One long cable: eliminated from both ends towards the middle.
+        let mut c = Cable::build(&[geom("axon", 301, None)]).unwrap();
+        let e = c
+            .elimination
+            .as_ref()
+            .expect("a 303-node chain is re-rooted");
+        assert_eq!(e.roots, vec![151]);
+        // The two ends come first, side by side.
+        assert_eq!(&e.node[..2], &[302, 0]);
+        check_against_dense(&mut c);
+
+        // A branched tree with a long branch off the middle, next to a shallow tree that keeps its
+        // root (and with it NEURON's operations).
+        let mut c = Cable::build(&[
+            geom("soma", 5, None),
+            geom("long", 120, Some((0, 0.5))),
+            geom("short", 3, Some((0, 0.0))),
+            geom("twig", 4, Some((1, 0.3))),
+            geom("other", 2, None),
+        ])
+        .unwrap();
+        let e = c.elimination.clone().expect("re-rooted");
+        assert_eq!(e.roots.len(), 2);
+        assert_eq!(e.roots[1], c.sections[4].start_node);
+        assert_eq!(e.node.len() + e.roots.len(), c.len());
+        check_against_dense(&mut c);
+
+        // The shallow tree's nodes get bit for bit the values of NEURON's order.
+        let mut plain = c.clone();
+        plain.elimination = None;
+        check_against_dense(&mut plain);
+        let other = c.sections[4].start_node as usize..c.len();
+        let other_nodes: Vec<usize> = other.filter(|&i| c.section_of[i] == 4).collect();
+        assert!(!other_nodes.is_empty());
+        for i in other_nodes {
+            assert_eq!(c.rhs[i].to_bits(), plain.rhs[i].to_bits(), "node {i}");
         }
     }
 }

@@ -125,13 +125,8 @@ impl Runtime for Calls<'_> {
     }
 
     fn at_time(&mut self, _instance: u64, te: f64) -> f64 {
-        // NEURON's fixed-step rule: true when te (less 1e-11) lies in (t − dt, t].
-        let x = te - 1e-11;
-        if x <= self.t && x > self.t - self.dt {
-            1.0
-        } else {
-            0.0
-        }
+        // The back ends compute at_time in place; this answers any caller of the trampoline alike.
+        crate::mech::runtime::at_time_fixed_step(self.t, self.dt, te)
     }
 
     fn fail(&mut self, instance: u64, code: u32, value: f64) {
@@ -500,6 +495,10 @@ impl Simulation {
             self.finitialize()?;
         }
         let dt = self.dt;
+        // NEURON checks thresholds and WATCH conditions at the start of a step, on the voltages
+        // and states the previous one left (deliver_net_events), so a crossing in the last step of
+        // a run is not seen, as with NEURON's psolve and continuerun.
+        self.detect(self.t)?;
         self.deliver(self.t + 0.5 * dt)?;
         self.t += 0.5 * dt;
         let t_mid = self.t;
@@ -530,12 +529,11 @@ impl Simulation {
         if self.recorder.due(self.counters.steps) {
             self.sample();
         }
-        self.detect(t)?;
         self.deliver(t + 0.5 * dt)?;
         Ok(())
     }
 
-    /// Threshold detection and armed WATCH conditions at the end of a step.
+    /// Threshold detection and armed WATCH conditions, at the start of a step.
     fn detect(&mut self, t: f64) -> Result<(), SimError> {
         for k in 0..self.events.detectors.len() {
             let v = self.cable.v[self.events.detectors[k].node as usize];
