@@ -215,6 +215,7 @@ BREAKPOINT { i = g * (v - e) CONDUCTANCE g }
         src,
         &LowerOptions {
             conductance_hints: true,
+            ..Default::default()
         },
     )
     .unwrap_or_else(|_| panic!("compiles"))

@@ -1,4 +1,5 @@
-//! `sinew compile FILE... [--emit ir|clif]`: parse, check, lower and JIT-compile each .mod file.
+//! `sinew compile FILE... [--emit ir|clif] [--conductance difference|symbolic]`: parse, check, lower
+//! and JIT-compile each .mod file.
 //!
 //! Diagnostics go to stderr, then one summary line per file ("hh.mod: 6 kernels, 3 functions,
 //! 1.2 ms (f64x2: State)"). `--emit ir` prints the kernel IR, `--emit clif` the Cranelift IR, on
@@ -6,7 +7,8 @@
 //! or I/O error (a file that cannot be read).
 
 use crate::jit::{JitOptions, VectorMode, compile as jit_compile};
-use crate::mech::compile::load_mechanism;
+use crate::mech::compile::{CompileOptions, load_mechanism_with};
+use crate::mech::lower::{Conductance, LowerOptions};
 use crate::nmodl::diag;
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -32,6 +34,19 @@ pub struct CompileArgs {
     /// Generate scalar code only (no f64x2 loops).
     #[arg(long)]
     pub scalar: bool,
+    /// How the Current kernel computes the conductance di/dv: `difference` (NEURON's finite
+    /// difference, BREAKPOINT evaluated at v + 0.001 and at v) or `symbolic` (one evaluation and
+    /// the derivative of the current expressions; falls back to the difference, with a warning,
+    /// where a current depends on v through a FUNCTION call).
+    #[arg(long, value_enum, default_value_t = ConductanceArg::Difference)]
+    pub conductance: ConductanceArg,
+}
+
+/// `--conductance`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ConductanceArg {
+    Difference,
+    Symbolic,
 }
 
 pub fn compile(args: CompileArgs) -> ExitCode {
@@ -39,6 +54,16 @@ pub fn compile(args: CompileArgs) -> ExitCode {
     let color = std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none();
     let mut failed = false;
     let mut io_error = false;
+    let compile_options = CompileOptions {
+        lower: LowerOptions {
+            conductance: match args.conductance {
+                ConductanceArg::Difference => Conductance::Difference,
+                ConductanceArg::Symbolic => Conductance::Symbolic,
+            },
+            ..Default::default()
+        },
+        ..Default::default()
+    };
     for path in &args.files {
         let name = path
             .file_name()
@@ -49,7 +74,7 @@ pub fn compile(args: CompileArgs) -> ExitCode {
             io_error = true;
             continue;
         }
-        let loaded = match load_mechanism(path, &includes) {
+        let loaded = match load_mechanism_with(path, &includes, &compile_options) {
             Ok(l) => l,
             Err(f) => {
                 eprint!("{}", diag::render(&f.sources, &f.diagnostics, color));

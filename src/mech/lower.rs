@@ -37,6 +37,43 @@ pub struct LowerOptions {
     /// finite difference (one evaluation at v). Only when every written current has a hint (same
     /// ion, or no ion for NONSPECIFIC/ELECTRODE currents); otherwise a warning and the default.
     pub conductance_hints: bool,
+    /// How di/dv is computed when there are no (usable) CONDUCTANCE hints.
+    pub conductance: Conductance,
+}
+
+/// How the Current kernel gets the conductance di/dv of the currents.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Conductance {
+    /// NEURON's: BREAKPOINT evaluated at v + 0.001 and at v, g = Δi / 0.001.
+    #[default]
+    Difference,
+    /// One evaluation at v and the exact derivative of the current expressions with respect to v.
+    /// Where a current depends on v in a way that cannot be differentiated (through a FUNCTION or
+    /// PROCEDURE call, an array element, a linear solve), a warning naming the mechanism and the
+    /// finite difference.
+    Symbolic,
+}
+
+/// Points one LAG history of an instance holds (enough for tau up to about this many steps).
+pub const LAG_CAPACITY: u32 = 4096;
+
+/// Where one `LAG x BY tau` keeps its result and its per-instance history: a ring of (t, x) points
+/// from the oldest still needed (`oldest`, an index into the ring) to the newest (`count` points; 0
+/// = not started), the last interpolated value, and the tau the history was recorded for.
+#[derive(Clone, Debug)]
+struct LagHistory {
+    result: Place,
+    times: ColumnId,
+    values: ColumnId,
+    oldest: ColumnId,
+    count: ColumnId,
+    interpolated: ColumnId,
+    lag: ColumnId,
+}
+
+/// NEURON's name for the result of `LAG x BY tau`.
+fn lag_name(var: &str, by: &str) -> String {
+    format!("lag_{var}_{by}")
 }
 
 /// Iterations after which a `while` loop fails with `FailCode::LoopLimit`.
@@ -55,6 +92,7 @@ pub fn lower(
 ) -> Result<(Mechanism, Vec<Diagnostic>), Vec<Diagnostic>> {
     let mut l = Lowerer::new(default_name);
     l.conductance_hints = options.conductance_hints;
+    l.conductance = options.conductance;
     l.collect(module);
     l.lower_all();
     if l.diags.iter().any(|d| d.is_error()) {
@@ -211,8 +249,12 @@ struct Lowerer<'m> {
     randoms: Vec<String>,
     /// FUNCTION_TABLEs: name → (IR function, number of arguments).
     ftables: HashMap<String, (FunctionId, usize)>,
+    /// LAG histories by result name (`lag_<x>_<tau>`), declared by `declare_lags`.
+    lags: HashMap<String, LagHistory>,
     /// `LowerOptions::conductance_hints`.
     conductance_hints: bool,
+    /// `LowerOptions::conductance`.
+    conductance: Conductance,
     /// NET_RECEIVE's body, for FOR_NETCONS's check of the statements after it.
     net_receive_body: Option<&'m ast::Block>,
 }
@@ -250,7 +292,9 @@ impl<'m> Lowerer<'m> {
             watch_count: 0,
             randoms: vec![],
             ftables: HashMap::new(),
+            lags: HashMap::new(),
             conductance_hints: false,
+            conductance: Conductance::Difference,
             net_receive_body: None,
         }
     }
@@ -623,6 +667,8 @@ impl<'m> Lowerer<'m> {
             }
         }
 
+        self.declare_lags(&items);
+
         // Blocks and functions.
         let mut needs_v_column = false;
         for item in &items {
@@ -794,6 +840,19 @@ impl<'m> Lowerer<'m> {
                 );
                 table_2d(&name, &a1, &a2, y)
             }
+            0 => {
+                // nocmodl 9.0.2 stops with "FUNCTION_TABLE declaration must have one or more
+                // arguments", so no NEURON model has one; the constant function NEURON offers is a
+                // one-argument table filled with a single value.
+                self.refuse(
+                    f.name.span,
+                    "a FUNCTION_TABLE without arguments",
+                    "NEURON refuses it too (nocmodl: \"FUNCTION_TABLE declaration must have one or \
+                     more arguments\"); for a constant, declare one argument and give the table \
+                     `value = …` in the model file",
+                );
+                return;
+            }
             k => {
                 self.refuse(
                     f.name.span,
@@ -887,6 +946,7 @@ impl<'m> Lowerer<'m> {
     fn lower_init(&mut self) {
         let mut ctx = self.kernel_ctx();
         let mut out = self.kernel_prologue(&mut ctx, 0.0);
+        self.reset_lags(&mut out);
         for s in self.states.clone() {
             let Some(Sym::Column { id, len }) = self.syms.get(&s).cloned() else {
                 continue;
@@ -939,6 +999,28 @@ impl<'m> Lowerer<'m> {
         {
             self.current_from_hints(&others, &hints);
             return;
+        }
+        if self.conductance == Conductance::Symbolic {
+            // Diagnostics of the attempt are dropped when it fails: the finite difference below
+            // lowers the same statements again and reports them itself.
+            let reported = self.diags.len();
+            match self.current_symbolic(&others) {
+                Ok(()) => return,
+                Err(why) => {
+                    self.diags.truncate(reported);
+                    self.diags.push(
+                        Diagnostic::warning(
+                            "conductance",
+                            format!(
+                                "mechanism `{}`: the conductance cannot be differentiated \
+                                 symbolically ({why}); using NEURON's finite difference",
+                                self.mech.name
+                            ),
+                        )
+                        .with_label(bp.span, "the currents of this BREAKPOINT"),
+                    );
+                }
+            }
         }
 
         // Current: evaluate at v + dv, then at v.
@@ -1369,6 +1451,75 @@ impl<'m> Lowerer<'m> {
             bin(d_op, load(&d), scaled(total_g)),
         ));
         self.push_kernel(KernelKind::Current, ctx, out);
+    }
+
+    /// The Current kernel with di/dv by symbolic differentiation (`Conductance::Symbolic`): one
+    /// evaluation of BREAKPOINT at v, each v-dependent assignment followed by its derivative
+    /// (`VDerivative`), g = Σ dI/dv and each written ion's di/dv += its current's derivative. Fails
+    /// (nothing is added) with the reason when a current cannot be differentiated that way.
+    fn current_symbolic(&mut self, others: &[&ast::Stmt]) -> Result<(), String> {
+        let mut ctx = self.kernel_ctx();
+        let mut out = self.kernel_prologue(&mut ctx, 0.0);
+        let Some(v) = ctx.v.clone() else {
+            return Err("the mechanism has no membrane potential".into());
+        };
+        let mut primal = vec![];
+        for s in others {
+            self.stmt(&mut ctx, s, &mut primal);
+        }
+        let mut dv = VDerivative {
+            v,
+            d: vec![],
+            inits: vec![],
+            calls_may_read_v: self.v_column.is_some(),
+        };
+        let body = dv.stmts(&mut ctx, primal)?;
+        out.append(&mut dv.inits);
+        out.extend(body);
+        let currents = self.currents.clone();
+        let column = |l: &Self, name: &str| match l.syms.get(name) {
+            Some(Sym::Column { id, .. }) => Place::Column(*id),
+            _ => unreachable!("every current has a column"),
+        };
+        let point = self.mech.kind == MechanismKind::PointProcess;
+        let scaled = |e: Expr| {
+            if point {
+                mul(e, div(c(1e2), load(&Place::Node(NodeField::Area))))
+            } else {
+                e
+            }
+        };
+        let mut total_i = c(0.0);
+        let mut total_g = c(0.0);
+        for (name, slot) in &currents {
+            let place = column(self, name);
+            let i = load(&place);
+            let didv = dv.of(&place);
+            total_i = add(total_i, i.clone());
+            total_g = add(total_g, didv.clone());
+            if let Some(slot) = slot {
+                for (field, value) in [(IonField::I, i), (IonField::Didv, didv)] {
+                    let p = Place::Ion { slot: *slot, field };
+                    out.push(ir::Stmt::Assign(p.clone(), add(load(&p), scaled(value))));
+                }
+            }
+        }
+        let (rhs, d) = (Place::Node(NodeField::Rhs), Place::Node(NodeField::D));
+        let (rhs_op, d_op) = if self.mech.electrode_current {
+            (BinaryOp::Add, BinaryOp::Sub)
+        } else {
+            (BinaryOp::Sub, BinaryOp::Add)
+        };
+        out.push(ir::Stmt::Assign(
+            rhs.clone(),
+            bin(rhs_op, load(&rhs), scaled(total_i)),
+        ));
+        out.push(ir::Stmt::Assign(
+            d.clone(),
+            bin(d_op, load(&d), scaled(total_g)),
+        ));
+        self.push_kernel(KernelKind::Current, ctx, out);
+        Ok(())
     }
 
     fn lower_net_receive(&mut self) {
@@ -1853,11 +2004,7 @@ impl<'m> Lowerer<'m> {
             StmtKind::Protect(inner) => self.stmt(ctx, inner, out),
             StmtKind::MutexLock | StmtKind::MutexUnlock | StmtKind::Comment(_) => {}
             StmtKind::Conductance { .. } => {}
-            StmtKind::Lag { .. } => self.refuse(
-                s.span,
-                "LAG",
-                "LAG needs a history buffer that is not implemented",
-            ),
+            StmtKind::Lag { var, by } => self.lag(ctx, s.span, var, by, out),
             // The coefficients go to the LongitudinalDiffusion kernel (`lower_diffusion`); the
             // within-segment solve does not see them.
             StmtKind::LongitudinalDiffusion { .. } => {
@@ -3001,6 +3148,283 @@ impl<'m> Lowerer<'m> {
         }
     }
 
+    // ---------------------------------------------------------------- LAG
+
+    /// Declares, for every distinct `LAG x BY tau` of the file, the result column `lag_x_tau` (so
+    /// any block can read it, wherever the LAG statement is) and the instance's history columns.
+    fn declare_lags(&mut self, items: &[&'m ast::Item]) {
+        let mut found: Vec<(String, Span)> = vec![];
+        for item in items {
+            let body = match &item.kind {
+                ItemKind::Initial(b)
+                | ItemKind::Breakpoint { body: b, .. }
+                | ItemKind::Before { body: b, .. }
+                | ItemKind::After { body: b, .. } => b,
+                ItemKind::Derivative(nb)
+                | ItemKind::Kinetic(nb)
+                | ItemKind::Linear(nb)
+                | ItemKind::NonLinear(nb) => &nb.body,
+                ItemKind::Function(f) | ItemKind::Procedure(f) => &f.body,
+                ItemKind::NetReceive(n) => &n.body,
+                _ => continue,
+            };
+            visit_stmts(body, &mut |s| {
+                if let StmtKind::Lag { var, by } = &s.kind {
+                    found.push((lag_name(&var.name, &by.name), s.span));
+                }
+            });
+        }
+        for (name, span) in found {
+            if self.lags.contains_key(&name) {
+                continue;
+            }
+            let result = match self.syms.get(&name) {
+                Some(Sym::Column { id, len: 0 }) => Place::Column(*id),
+                Some(Sym::Global { id, len: 0 }) => Place::Global(*id),
+                Some(_) => {
+                    self.error(
+                        span,
+                        "lag",
+                        format!("`{name}` (the result of this LAG) is declared as something else"),
+                        "LAG stores its result in a scalar of this name",
+                    );
+                    continue;
+                }
+                None => {
+                    let id = self.add_column(&name, VarClass::Internal, false, 0.0, None, 0);
+                    self.syms.insert(name.clone(), Sym::Column { id, len: 0 });
+                    Place::Column(id)
+                }
+            };
+            let mut column = |suffix: &str, len: u32| {
+                self.add_column(
+                    &format!("_{name}_{suffix}"),
+                    VarClass::Internal,
+                    false,
+                    0.0,
+                    None,
+                    len,
+                )
+            };
+            let history = LagHistory {
+                result,
+                times: column("t", LAG_CAPACITY),
+                values: column("x", LAG_CAPACITY),
+                oldest: column("oldest", 0),
+                count: column("count", 0),
+                interpolated: column("interp", 0),
+                lag: column("by", 0),
+            };
+            self.lags.insert(name, history);
+        }
+    }
+
+    /// `LAG x BY tau`: `lag_x_tau` = x as it was tau ago, by NEURON's `lag()` (scopmath lag.c), which
+    /// keeps the (t, x) of every call and interpolates linearly at t − tau:
+    ///
+    /// - the first call (after INITIAL) starts the history and returns x itself; until tau has
+    ///   passed, every call returns that first value;
+    /// - a call at the same t as the newest point overwrites that point's value (the Current
+    ///   kernel evaluates BREAKPOINT twice per step, at v + 0.001 and at v) and returns the oldest
+    ///   kept value, or once tau has passed the last interpolated value;
+    /// - a later call appends (t, x); once t − tau has reached the second-oldest point the points
+    ///   before it are dropped, and the result is interpolated between the oldest kept point and
+    ///   the next (the oldest point's value when t − tau falls on it);
+    /// - a call with an earlier t than the newest point changes nothing and returns the oldest
+    ///   kept value.
+    ///
+    /// The history of an instance is a ring of `LAG_CAPACITY` points; needing more (tau longer than
+    /// about `LAG_CAPACITY` calls) records `FailCode::IndexOutOfRange` with the capacity. Where NEURON
+    /// starts a separate history for a new value of tau, this one restarts. tau ≤ 0 (on which
+    /// NEURON's `lag()` crashes) gives x itself.
+    fn lag(
+        &mut self,
+        ctx: &mut Ctx,
+        span: Span,
+        var: &ast::Ident,
+        by: &ast::Ident,
+        out: &mut Vec<ir::Stmt>,
+    ) {
+        let name = lag_name(&var.name, &by.name);
+        let Some(h) = self.lags.get(&name).cloned() else {
+            return; // declare_lags reported why
+        };
+        if matches!(
+            self.syms.get(&var.name),
+            Some(Sym::Column { len: 1.., .. } | Sym::Global { len: 1.., .. })
+        ) {
+            self.refuse(
+                span,
+                "LAG of an array",
+                "LAG of a scalar variable is implemented",
+            );
+            return;
+        }
+        let Some(x) = self.ident_value(ctx, var) else {
+            return;
+        };
+        let Some(tau) = self.ident_value(ctx, by) else {
+            return;
+        };
+        let local = |ctx: &mut Ctx, n: &str| Place::Local(ctx.local(n));
+        let (xl, tl, taul) = (
+            local(ctx, "_lag_x"),
+            local(ctx, "_lag_t"),
+            local(ctx, "_lag_tau"),
+        );
+        let (oldest, newest, next) = (
+            local(ctx, "_lag_oldest"),
+            local(ctx, "_lag_newest"),
+            local(ctx, "_lag_next"),
+        );
+        let col = |id: ColumnId| Place::Column(id);
+        let slot = |base: ColumnId, at: &Place| Place::ColumnIndexed {
+            base,
+            len: LAG_CAPACITY,
+            index: Box::new(load(at)),
+        };
+        let time_at = |at: &Place| load(&slot(h.times, at));
+        let value_at = |at: &Place| load(&slot(h.values, at));
+        let set = |p: &Place, e: Expr| ir::Stmt::Assign(p.clone(), e);
+        // Ring position k points after `from` (k < LAG_CAPACITY, from < LAG_CAPACITY).
+        let ahead = |from: Expr, k: Expr| {
+            let sum = add(from, k);
+            Expr::Select(
+                Box::new(bin(BinaryOp::Ge, sum.clone(), c(LAG_CAPACITY as f64))),
+                Box::new(sub(sum.clone(), c(LAG_CAPACITY as f64))),
+                Box::new(sum),
+            )
+        };
+        let result = |e: Expr| set(&h.result, e);
+        // Append (t, x) after the newest point; a full ring fails (the run stops).
+        let append = || ir::Stmt::If {
+            cond: bin(BinaryOp::Ge, load(&col(h.count)), c(LAG_CAPACITY as f64)),
+            then: vec![ir::Stmt::Eval(Expr::Runtime(
+                RuntimeFn::Fail,
+                vec![
+                    c(FailCode::IndexOutOfRange as u32 as f64),
+                    c(LAG_CAPACITY as f64),
+                ],
+            ))],
+            otherwise: vec![
+                set(&newest, ahead(load(&oldest), load(&col(h.count)))),
+                set(&slot(h.times, &newest), load(&tl)),
+                set(&slot(h.values, &newest), load(&xl)),
+                set(&col(h.count), add(load(&col(h.count)), c(1.0))),
+            ],
+        };
+        let start = vec![
+            set(&col(h.oldest), c(0.0)),
+            set(&col(h.count), c(1.0)),
+            set(&col(h.lag), load(&taul)),
+            set(&slot(h.times, &col(h.oldest)), load(&tl)),
+            set(&slot(h.values, &col(h.oldest)), load(&xl)),
+            set(&col(h.interpolated), load(&xl)),
+            result(load(&xl)),
+        ];
+        let lag_passed = |since: Expr| bin(BinaryOp::Ge, sub(load(&tl), since), load(&taul));
+        // NEURON's getinterpval: start + (target − t_start)/(t_end − t_start)·(end − start).
+        let ratio = div(
+            sub(sub(load(&tl), load(&taul)), time_at(&oldest)),
+            sub(time_at(&next), time_at(&oldest)),
+        );
+        let interpolation = add(
+            value_at(&oldest),
+            mul(ratio, sub(value_at(&next), value_at(&oldest))),
+        );
+        let advance = vec![
+            append(),
+            set(&next, ahead(load(&oldest), c(1.0))),
+            ir::Stmt::While {
+                cond: bin(
+                    BinaryOp::And,
+                    bin(BinaryOp::Gt, load(&col(h.count)), c(1.0)),
+                    lag_passed(time_at(&next)),
+                ),
+                body: vec![
+                    set(&oldest, load(&next)),
+                    set(&col(h.count), sub(load(&col(h.count)), c(1.0))),
+                    set(&next, ahead(load(&oldest), c(1.0))),
+                ],
+            },
+            set(&col(h.oldest), load(&oldest)),
+            ir::Stmt::If {
+                cond: bin(BinaryOp::Gt, sub(load(&tl), load(&taul)), time_at(&oldest)),
+                then: vec![
+                    set(&col(h.interpolated), interpolation),
+                    result(load(&col(h.interpolated))),
+                ],
+                otherwise: vec![result(value_at(&oldest))],
+            },
+        ];
+        let same_time = vec![
+            set(&slot(h.values, &newest), load(&xl)),
+            result(Expr::Select(
+                Box::new(lag_passed(time_at(&oldest))),
+                Box::new(load(&col(h.interpolated))),
+                Box::new(value_at(&oldest)),
+            )),
+        ];
+        let continuing = vec![
+            set(&oldest, load(&col(h.oldest))),
+            set(
+                &newest,
+                ahead(load(&oldest), sub(load(&col(h.count)), c(1.0))),
+            ),
+            ir::Stmt::If {
+                cond: bin(BinaryOp::Eq, load(&tl), time_at(&newest)),
+                then: same_time,
+                otherwise: vec![ir::Stmt::If {
+                    cond: lag_passed(time_at(&oldest)),
+                    then: advance,
+                    otherwise: vec![ir::Stmt::If {
+                        cond: bin(BinaryOp::Gt, load(&tl), time_at(&newest)),
+                        then: vec![append(), result(value_at(&oldest))],
+                        otherwise: vec![result(value_at(&oldest))],
+                    }],
+                }],
+            },
+        ];
+        out.push(set(&xl, x));
+        out.push(set(&tl, Expr::Load(Place::Time)));
+        out.push(set(&taul, tau));
+        out.push(ir::Stmt::If {
+            cond: bin(BinaryOp::Le, load(&taul), c(0.0)),
+            then: vec![result(load(&xl))],
+            otherwise: vec![ir::Stmt::If {
+                cond: bin(
+                    BinaryOp::Or,
+                    bin(BinaryOp::Eq, load(&col(h.count)), c(0.0)),
+                    bin(BinaryOp::Ne, load(&col(h.lag)), load(&taul)),
+                ),
+                then: start,
+                otherwise: continuing,
+            }],
+        });
+    }
+
+    /// Empties every LAG history (INITIAL: NEURON's `lag()` starts afresh after each finitialize).
+    fn reset_lags(&self, out: &mut Vec<ir::Stmt>) {
+        let mut names: Vec<&String> = self.lags.keys().collect();
+        names.sort();
+        for name in names {
+            out.push(ir::Stmt::Assign(
+                Place::Column(self.lags[name].count),
+                c(0.0),
+            ));
+        }
+    }
+
+    /// The value of a name used by LAG (a variable or a constant).
+    fn ident_value(&mut self, ctx: &mut Ctx, id: &ast::Ident) -> Option<Expr> {
+        if ctx.lookup(&id.name).is_none()
+            && let Some(Sym::Const(v)) = self.syms.get(&id.name)
+        {
+            return Some(c(*v));
+        }
+        self.name(ctx, id).map(|p| load(&p))
+    }
+
     // ---------------------------------------------------------------- names and expressions
 
     /// A module-level name as an expression (no locals).
@@ -3541,6 +3965,220 @@ fn visit_derivatives(
             | StmtKind::From { body: b, .. } => visit_derivatives(b, f, decl),
             _ => {}
         }
+    }
+}
+
+/// Forward-mode differentiation with respect to v through the statements of one BREAKPOINT
+/// evaluation: every assignment of a value that depends on v (directly, or through a place assigned
+/// earlier from v) is preceded by the assignment of its derivative to a local of its own, evaluated
+/// with the same operands (so `x = x·v` is handled). Branches and loops carry their derivatives with
+/// them; conditions count as piecewise constant, as `solve::diff` treats relational values.
+struct VDerivative {
+    v: Place,
+    /// d place / dv for every place assigned a v-dependent value so far.
+    d: Vec<(Place, LocalId)>,
+    /// `d = 0` for every derivative local: a place not (yet) assigned from v does not depend on it.
+    inits: Vec<ir::Stmt>,
+    /// FUNCTIONs read v from the instance (`Lowerer::v_column`), so no call can be trusted.
+    calls_may_read_v: bool,
+}
+
+impl VDerivative {
+    /// d place / dv as an expression (0 when the place was never assigned from v).
+    fn of(&self, p: &Place) -> Expr {
+        match self.d.iter().find(|(q, _)| q == p) {
+            Some((_, l)) => load(&Place::Local(*l)),
+            None => c(0.0),
+        }
+    }
+
+    fn depends(&self, e: &Expr) -> bool {
+        solve::depends_on(e, &self.v) || self.d.iter().any(|(p, _)| solve::depends_on(e, p))
+    }
+
+    /// Refuses what the chain rule here cannot see through: a FUNCTION/PROCEDURE or runtime call
+    /// whose arguments depend on v, a FUNCTION call at all when FUNCTIONs could read v or a
+    /// variable computed from it, and an array element read when an element of that array was
+    /// computed from v.
+    fn check(&self, e: &Expr) -> Result<(), String> {
+        match e {
+            Expr::Const(_) => Ok(()),
+            Expr::Load(p) => {
+                if let Place::ColumnIndexed { base, len, index } = p {
+                    let inside = |q: &Place| matches!(q, Place::Column(k) if (*base..base + len).contains(k));
+                    if self.d.iter().any(|(q, _)| inside(q)) {
+                        return Err("an array element is computed from v".into());
+                    }
+                    self.check(index)?;
+                }
+                if let Place::GlobalIndexed { base, len, index } = p {
+                    let inside = |q: &Place| matches!(q, Place::Global(k) if (*base..base + len).contains(k));
+                    if self.d.iter().any(|(q, _)| inside(q)) {
+                        return Err("an array element is computed from v".into());
+                    }
+                    self.check(index)?;
+                }
+                Ok(())
+            }
+            Expr::Unary(_, a) => self.check(a),
+            Expr::Binary(_, a, b) => {
+                self.check(a)?;
+                self.check(b)
+            }
+            Expr::Select(a, b, d) => {
+                self.check(a)?;
+                self.check(b)?;
+                self.check(d)
+            }
+            Expr::Math(_, args) => args.iter().try_for_each(|a| self.check(a)),
+            Expr::Call(_, args) | Expr::Runtime(_, args) => {
+                args.iter().try_for_each(|a| self.check(a))?;
+                if args.iter().any(|a| self.depends(a)) {
+                    return Err(
+                        "a current depends on v through a FUNCTION or PROCEDURE call".into(),
+                    );
+                }
+                let reads_dependent = self.calls_may_read_v
+                    || self.d.iter().any(|(p, _)| !matches!(p, Place::Local(_)));
+                if matches!(e, Expr::Call(..)) && reads_dependent {
+                    return Err(
+                        "a FUNCTION or PROCEDURE called there may read v or a variable computed \
+                         from v"
+                            .into(),
+                    );
+                }
+                Ok(())
+            }
+        }
+    }
+
+    /// d e / dv by the chain rule over the places computed from v.
+    fn derivative(&self, e: &Expr) -> Result<Expr, String> {
+        let mut total = solve::diff(e, &self.v)?;
+        for (p, l) in &self.d {
+            if solve::depends_on(e, p) {
+                total = add(total, mul(solve::diff(e, p)?, load(&Place::Local(*l))));
+            }
+        }
+        Ok(total)
+    }
+
+    fn stmts(&mut self, ctx: &mut Ctx, stmts: Vec<ir::Stmt>) -> Result<Vec<ir::Stmt>, String> {
+        let mut out = vec![];
+        for s in stmts {
+            match s {
+                ir::Stmt::Assign(p, e) => {
+                    self.check(&e)?;
+                    if p == self.v {
+                        return Err("BREAKPOINT assigns v".into());
+                    }
+                    if let Place::ColumnIndexed { index, .. } | Place::GlobalIndexed { index, .. } =
+                        &p
+                    {
+                        self.check(index)?;
+                        if self.depends(&e) {
+                            return Err("an array element is computed from v".into());
+                        }
+                        out.push(ir::Stmt::Assign(p, e));
+                        continue;
+                    }
+                    let de = if self.depends(&e) {
+                        self.derivative(&e)?
+                    } else {
+                        c(0.0)
+                    };
+                    let known = self.d.iter().find(|(q, _)| *q == p).map(|(_, l)| *l);
+                    if solve::is_zero(&de) && known.is_none() {
+                        out.push(ir::Stmt::Assign(p, e));
+                        continue;
+                    }
+                    let l = known.unwrap_or_else(|| {
+                        let l = ctx.local("_didv");
+                        self.inits.push(ir::Stmt::Assign(Place::Local(l), c(0.0)));
+                        self.d.push((p.clone(), l));
+                        l
+                    });
+                    // Before the assignment, so the derivative sees the operands' old values.
+                    out.push(ir::Stmt::Assign(Place::Local(l), de));
+                    out.push(ir::Stmt::Assign(p, e));
+                }
+                ir::Stmt::If {
+                    cond,
+                    then,
+                    otherwise,
+                } => {
+                    self.check(&cond)?;
+                    let then = self.stmts(ctx, then)?;
+                    let otherwise = self.stmts(ctx, otherwise)?;
+                    out.push(ir::Stmt::If {
+                        cond,
+                        then,
+                        otherwise,
+                    });
+                }
+                ir::Stmt::While { cond, body } => {
+                    self.check(&cond)?;
+                    // A place computed from v late in the body is read early in the next round:
+                    // go over the body until no new place turns up, then keep that last version.
+                    let body = loop {
+                        let known = self.d.len();
+                        let lowered = self.stmts(ctx, body.clone())?;
+                        if self.d.len() == known {
+                            break lowered;
+                        }
+                    };
+                    out.push(ir::Stmt::While { cond, body });
+                }
+                ir::Stmt::Eval(e) => {
+                    self.check(&e)?;
+                    out.push(ir::Stmt::Eval(e));
+                }
+                ir::Stmt::SolveDense { n, a, b, out: x } => {
+                    for e in a.iter().chain(&b) {
+                        self.check(e)?;
+                        if self.depends(e) {
+                            return Err("a current depends on v through a linear solve".into());
+                        }
+                    }
+                    if x.iter()
+                        .any(|l| self.d.iter().any(|(q, _)| *q == Place::Local(*l)))
+                    {
+                        return Err("a current depends on v through a linear solve".into());
+                    }
+                    out.push(ir::Stmt::SolveDense { n, a, b, out: x });
+                }
+                ir::Stmt::Return => out.push(ir::Stmt::Return),
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// Calls `f` for every statement of a block, nested ones too, in order.
+fn visit_stmts(b: &ast::Block, f: &mut dyn FnMut(&ast::Stmt)) {
+    for s in &b.stmts {
+        visit_stmt(s, f);
+    }
+}
+
+fn visit_stmt(s: &ast::Stmt, f: &mut dyn FnMut(&ast::Stmt)) {
+    f(s);
+    match &s.kind {
+        StmtKind::If {
+            then, otherwise, ..
+        } => {
+            visit_stmts(then, f);
+            if let Some(o) = otherwise {
+                visit_stmts(o, f);
+            }
+        }
+        StmtKind::Block(b)
+        | StmtKind::While { body: b, .. }
+        | StmtKind::From { body: b, .. }
+        | StmtKind::ForNetcons { body: b, .. }
+        | StmtKind::Initial(b) => visit_stmts(b, f),
+        StmtKind::Protect(inner) => visit_stmt(inner, f),
+        _ => {}
     }
 }
 

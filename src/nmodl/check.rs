@@ -792,6 +792,14 @@ impl<'a> Checker<'a> {
                 _ => {}
             }
         }
+        // `LAG x BY tau` declares its result `lag_x_tau`: one value for the file, as a top-level
+        // LOCAL (nocmodl's `static double lag_x_tau`).
+        for (name, span) in lag_results(&items) {
+            if self.table.get(&name).is_none() {
+                self.table
+                    .insert(Self::new_symbol(&name, VarClass::ModuleLocal, span));
+            }
+        }
         for item in &items {
             match &item.kind {
                 ItemKind::Function(f) => self.declare_callable(f, CallableKind::Function),
@@ -1413,6 +1421,53 @@ fn trim_span(sources: &SourceMap, span: Span) -> Span {
         end: end as u32,
         ..span
     }
+}
+
+/// `lag_<x>_<tau>` of every `LAG x BY tau` in the file's blocks, with the statement's span.
+fn lag_results(items: &[&Item]) -> Vec<(String, Span)> {
+    fn walk(stmts: &[Stmt], out: &mut Vec<(String, Span)>) {
+        for s in stmts {
+            match &s.kind {
+                StmtKind::Lag { var, by } => {
+                    out.push((format!("lag_{}_{}", var.name, by.name), s.span))
+                }
+                StmtKind::If {
+                    then, otherwise, ..
+                } => {
+                    walk(&then.stmts, out);
+                    if let Some(o) = otherwise {
+                        walk(&o.stmts, out);
+                    }
+                }
+                StmtKind::Block(b)
+                | StmtKind::While { body: b, .. }
+                | StmtKind::From { body: b, .. }
+                | StmtKind::ForNetcons { body: b, .. }
+                | StmtKind::Initial(b) => walk(&b.stmts, out),
+                StmtKind::Protect(inner) => walk(std::slice::from_ref(&**inner), out),
+                _ => {}
+            }
+        }
+    }
+    let mut out = vec![];
+    for item in items {
+        let body = match &item.kind {
+            ItemKind::Initial(b)
+            | ItemKind::Breakpoint { body: b, .. }
+            | ItemKind::Before { body: b, .. }
+            | ItemKind::After { body: b, .. } => b,
+            ItemKind::Derivative(nb)
+            | ItemKind::Kinetic(nb)
+            | ItemKind::Linear(nb)
+            | ItemKind::NonLinear(nb)
+            | ItemKind::Discrete(nb) => &nb.body,
+            ItemKind::Function(f) | ItemKind::Procedure(f) => &f.body,
+            ItemKind::NetReceive(n) => &n.body,
+            _ => continue,
+        };
+        walk(&body.stmts, &mut out);
+    }
+    out
 }
 
 fn array_size(v: f64) -> usize {

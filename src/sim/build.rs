@@ -38,14 +38,31 @@ pub fn compile_mod_file(
     path: &Path,
     include_paths: &[PathBuf],
     backend: Backend,
+    conductance: crate::mech::lower::Conductance,
 ) -> Result<Box<dyn Executable>, String> {
-    let loaded = crate::mech::compile::load_mechanism(path, include_paths).map_err(|f| {
-        format!(
-            "`{}` does not compile:\n{}",
-            path.display(),
-            crate::nmodl::diag::render(&f.sources, &f.diagnostics, false)
-        )
-    })?;
+    let options = crate::mech::compile::CompileOptions {
+        lower: crate::mech::lower::LowerOptions {
+            conductance,
+            ..Default::default()
+        },
+        optimize: true,
+    };
+    let loaded =
+        crate::mech::compile::load_mechanism_with(path, include_paths, &options).map_err(|f| {
+            format!(
+                "`{}` does not compile:\n{}",
+                path.display(),
+                crate::nmodl::diag::render(&f.sources, &f.diagnostics, false)
+            )
+        })?;
+    // The model asked for a symbolic conductance that this mechanism cannot have: say so.
+    for d in loaded
+        .diagnostics
+        .iter()
+        .filter(|d| d.code == "conductance")
+    {
+        eprintln!("warning: {}: {}", path.display(), d.message);
+    }
     match backend {
         Backend::Interp => Ok(Box::new(crate::mech::interp::Interpreted::new(
             loaded.mechanism,
@@ -213,7 +230,15 @@ impl Simulation {
                             ),
                         ));
                     };
-                    let exe = compile_mod_file(path, &dirs, options.backend)
+                    let conductance = match model.simulation.conductance {
+                        model::ConductanceSpec::Difference => {
+                            crate::mech::lower::Conductance::Difference
+                        }
+                        model::ConductanceSpec::Symbolic => {
+                            crate::mech::lower::Conductance::Symbolic
+                        }
+                    };
+                    let exe = compile_mod_file(path, &dirs, options.backend, conductance)
                         .map_err(|e| err(key.clone(), e))?;
                     let file_name = path.file_name().map(|f| f.to_string_lossy().into_owned());
                     (exe, file_name.unwrap_or_default())

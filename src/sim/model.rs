@@ -124,6 +124,20 @@ pub struct SimulationSpec {
     /// ms between trace samples (default dt).
     #[serde(default)]
     pub record_interval: Option<f64>,
+    /// How the mechanisms' conductance di/dv is computed.
+    #[serde(default)]
+    pub conductance: ConductanceSpec,
+}
+
+/// `[simulation] conductance`: `"difference"` (NEURON's finite difference at v + 0.001, the
+/// default) or `"symbolic"` (the derivative of the current expressions; see
+/// `crate::mech::lower::Conductance`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ConductanceSpec {
+    #[default]
+    Difference,
+    Symbolic,
 }
 
 impl Default for SimulationSpec {
@@ -136,6 +150,7 @@ impl Default for SimulationSpec {
             secondorder: 0,
             mechanisms: Vec::new(),
             record_interval: None,
+            conductance: ConductanceSpec::Difference,
         }
     }
 }

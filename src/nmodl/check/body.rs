@@ -409,6 +409,7 @@ impl<'c, 'a> BodyWalker<'c, 'a> {
             StmtKind::Lag { var, by } => {
                 self.var(var, false, false);
                 self.var(by, false, false);
+                self.mark(&format!("lag_{}_{}", var.name, by.name), true);
             }
             StmtKind::Watch(list) => {
                 if !matches!(self.ctx, Ctx::NetReceive | Ctx::NetReceiveInitial) {
