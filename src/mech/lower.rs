@@ -2335,6 +2335,13 @@ impl<'m> Lowerer<'m> {
                 let n = states.len();
                 let states = states.clone();
                 let want_jac = jac.is_some();
+                // derivimplicit: FUNCTION calls of the states written out, so the Jacobian below is
+                // symbolic through them and shares their values with the residual (solve::inline).
+                let f = if want_jac {
+                    solve::inline::inline_calls(&f, &self.mech.functions, &states)
+                } else {
+                    f
+                };
                 let local = ctx.locals.len() as LocalId;
                 ctx.locals.push(format!("_f{i}"));
                 out.push(ir::Stmt::Assign(Place::Local(local), f.clone()));
@@ -2536,7 +2543,9 @@ impl<'m> Lowerer<'m> {
         states
     }
 
-    /// derivimplicit: backward Euler, Newton on `x - x_old - dt·f(x) = 0`.
+    /// derivimplicit: backward Euler by Newton on NEURON's residual `G = f(x) - (x - x_old)/dt`
+    /// (nocmodl's generated `dynamics`), with a symbolic Jacobian `df/dx - I/dt` and NEURON's stopping
+    /// rule and chord iteration (`newton::neuron_newton_loop`).
     fn implicit(&mut self, ctx: &mut Ctx, nb: &ast::NamedBlock, out: &mut Vec<ir::Stmt>) {
         let states = self.block_states(nb);
         let n = states.len();
@@ -2571,29 +2580,49 @@ impl<'m> Lowerer<'m> {
             unreachable!()
         };
         let dt = ctx.dt.clone();
+        // 1/dt once, before the loop (the Jacobian's diagonal is df_ii/dx_i - 1/dt).
+        let inv_dt = ctx.local("_inv_dt");
+        out.push(ir::Stmt::Assign(
+            Place::Local(inv_dt),
+            div(c(1.0), dt.clone()),
+        ));
         let mut residual = vec![];
         let mut jacobian = vec![];
         for i in 0..n {
             let fi = f[i].map(|l| load(&Place::Local(l))).unwrap_or(c(0.0));
             residual.push(sub(
-                sub(load(&states[i]), load(&Place::Local(old[i]))),
-                mul(dt.clone(), fi),
+                fi,
+                div(
+                    sub(load(&states[i]), load(&Place::Local(old[i]))),
+                    dt.clone(),
+                ),
             ));
             for j in 0..n {
                 let dfij = jac[i * n + j]
                     .map(|l| load(&Place::Local(l)))
                     .unwrap_or(c(0.0));
-                let eye = if i == j { c(1.0) } else { c(0.0) };
-                jacobian.push(sub(eye, mul(dt.clone(), dfij)));
+                jacobian.push(if i == j {
+                    sub(dfij, load(&Place::Local(inv_dt)))
+                } else {
+                    dfij
+                });
             }
         }
+        // The Jacobian's statements run only when the chord iteration rebuilds it.
+        let entries: Vec<LocalId> = jac.iter().flatten().copied().collect();
+        let (body, jacobian_body) =
+            solve::derivimplicit::split_jacobian(body, &entries, &self.mech.functions);
         let sys = newton::System {
             unknowns: states,
             body,
             residual,
             jacobian,
         };
-        out.extend(newton::newton_loop(sys, &mut |name| ctx.local(name)));
+        out.extend(newton::neuron_newton_loop(
+            sys,
+            jacobian_body,
+            &mut |name| ctx.local(name),
+        ));
     }
 
     /// euler (forward) and runge (classic RK4).

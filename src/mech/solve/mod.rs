@@ -8,6 +8,8 @@
 //! count.
 
 pub mod cnexp;
+pub mod derivimplicit;
+pub mod inline;
 pub mod newton;
 
 use super::ir::{BinaryOp, Expr, MathFn, Place, UnaryOp};
@@ -111,8 +113,10 @@ fn place_depends(p: &Place, x: &Place) -> bool {
     }
 }
 
-/// d e / d x. Fails (with the reason) on constructs without a derivative here: calls of FUNCTIONs or
-/// runtime functions whose arguments depend on `x`.
+/// d e / d x. A call of a FUNCTION whose arguments depend on `x` gets a forward difference (callers
+/// that want it exact write the call out first with [`inline::inline_calls`]). Fails (with the
+/// reason) on constructs without a derivative here: runtime functions whose arguments depend on `x`,
+/// an array index that depends on `x`, atan2 and fmod of `x`.
 pub fn diff(e: &Expr, x: &Place) -> Result<Expr, String> {
     if !depends_on(e, x) {
         return Ok(c(0.0));
@@ -153,8 +157,9 @@ pub fn diff(e: &Expr, x: &Place) -> Result<Expr, String> {
         Expr::Select(cond, a, b) => {
             Expr::Select(cond.clone(), Box::new(diff(a, x)?), Box::new(diff(b, x)?))
         }
-        // A FUNCTION of the variable: a forward difference, as NEURON's own Newton Jacobians are.
-        // Only the Jacobian is approximate; the residual (and so the converged answer) is exact.
+        // A FUNCTION of the variable that `inline::inline_calls` could not write out (or that the
+        // caller did not try to): a forward difference, one more call. Only the Jacobian is
+        // approximate; the residual (and so the converged answer) is exact.
         Expr::Call(id, args) => {
             let h = add(
                 mul(c(1e-7), Expr::Math(MathFn::Fabs, vec![load(x)])),

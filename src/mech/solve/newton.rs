@@ -1,6 +1,8 @@
 //! Newton's method on a small dense system `G(x) = 0`, lowered to IR: derivimplicit (backward Euler
 //! on a DERIVATIVE block), sparse (backward Euler on a KINETIC scheme), NONLINEAR and LINEAR blocks
-//! and STEADYSTATE all build a [`System`] and get the same loop:
+//! and STEADYSTATE all build a [`System`] and get one of two loops.
+//!
+//! [`newton_loop`] (sparse, NONLINEAR, LINEAR, STEADYSTATE of a KINETIC block) stops on the step size:
 //!
 //! ```text
 //! iter = 0; done = 0
@@ -15,14 +17,52 @@
 //! ```
 //! A linear system converges after the second iteration (the first one solves it, the second sees a
 //! zero step).
+//!
+//! [`neuron_newton_loop`] (derivimplicit): the iteration of NEURON 9.0.2's `nrn_newton_thread`
+//! (newton_thread.hpp, constants from errcodes.hpp). After each update G is evaluated at the new x,
+//! and the loop stops when the update was small relative to x *and* the new residual is small; the
+//! Jacobian is recomputed only when the last update changed some x_i by more than MAXCHANGE (chord
+//! iterations otherwise):
+//!
+//! ```text
+//! iter = 0; done = 0; change_ok = 0; rebuild = 1
+//! while done == 0 {
+//!     <body>                      (G at the current x)
+//!     done = iter > 0 && change_ok && all |G_i| <= ZERO
+//!     if done == 0 {
+//!         if iter >= MAX_ITER { fail(NoConvergence, iter); done = 1 }
+//!         else {
+//!             if rebuild { <jacobian body> }          (J at the current x)
+//!             solve J · delta = -G
+//!             change_ok = all (|x_i| <= ZERO || |delta_i / x_i| <= CONVERGE)   (x before the update)
+//!             rebuild = any (|x_i| > ZERO && !(|delta_i / x_i| <= MAXCHANGE))
+//!             x += delta
+//!             iter += 1
+//!         }
+//!     }
+//! }
+//! ```
+//! `change_ok` is NEURON's `max_i |Δx_i / x_i| (over |x_i| > ZERO) <= CONVERGE`, written per element
+//! so that a NaN step fails it. There is always at least one update, as in NEURON, and the body runs
+//! once more than there are updates (the last run supplies the residual of the test). NEURON's
+//! Jacobian is a central difference; sinew's is symbolic. A lowering that cannot separate the
+//! Jacobian's statements from the body passes none and computes J in the body (Newton, not chord).
 
 use super::{bin, c, load, neg};
-use crate::mech::ir::{BinaryOp, Expr, FailCode, LocalId, MathFn, Place, RuntimeFn, Stmt};
+use crate::mech::ir::{BinaryOp, Expr, FailCode, LocalId, MathFn, Place, RuntimeFn, Stmt, UnaryOp};
 
-/// Relative step size below which Newton stops.
+/// Relative step size below which the step-size rule stops.
 pub const TOL: f64 = 1e-10;
 /// Iterations before giving up with `FailCode::NoConvergence`.
 pub const MAX_ITER: f64 = 50.0;
+/// NEURON's `CONVERGE`: the largest relative change of the last update for the NEURON rule.
+pub const NEURON_CONVERGE: f64 = 1e-6;
+/// NEURON's `ZERO`: the largest |G_i| at the new x, and the |x_i| below which an element's relative
+/// change is not counted.
+pub const NEURON_ZERO: f64 = 1e-8;
+/// NEURON's `MAXCHANGE`: the Jacobian is rebuilt after an update that changed some x_i by more than
+/// this fraction.
+pub const NEURON_MAXCHANGE: f64 = 0.05;
 
 pub struct System {
     pub unknowns: Vec<Place>,
@@ -33,46 +73,82 @@ pub struct System {
     pub jacobian: Vec<Expr>,
 }
 
+/// The step-size loop (sparse, NONLINEAR, LINEAR, STEADYSTATE of a KINETIC block).
 pub fn newton_loop(sys: System, new_local: &mut dyn FnMut(&str) -> LocalId) -> Vec<Stmt> {
+    step_size_loop(sys, new_local)
+}
+
+/// NEURON's loop (derivimplicit). `jacobian_body` computes what `sys.jacobian` reads; it runs after
+/// `sys.body` (so it may read what the body computed) and only when the Jacobian is rebuilt.
+pub fn neuron_newton_loop(
+    sys: System,
+    jacobian_body: Vec<Stmt>,
+    new_local: &mut dyn FnMut(&str) -> LocalId,
+) -> Vec<Stmt> {
+    neuron_loop(sys, jacobian_body, new_local)
+}
+
+fn local(l: LocalId) -> Expr {
+    load(&Place::Local(l))
+}
+
+fn fabs(e: Expr) -> Expr {
+    Expr::Math(MathFn::Fabs, vec![e])
+}
+
+/// `a && b`, or `b` alone when there is no `a` yet.
+fn and(a: Option<Expr>, b: Expr) -> Expr {
+    match a {
+        None => b,
+        Some(a) => bin(BinaryOp::And, a, b),
+    }
+}
+
+fn increment(l: LocalId) -> Stmt {
+    Stmt::Assign(Place::Local(l), bin(BinaryOp::Add, local(l), c(1.0)))
+}
+
+fn solve(sys_jacobian: Vec<Expr>, residual: Vec<Expr>, delta: &[LocalId]) -> Stmt {
+    Stmt::SolveDense {
+        n: delta.len() as u32,
+        a: sys_jacobian,
+        b: residual.into_iter().map(neg).collect(),
+        out: delta.to_vec(),
+    }
+}
+
+fn no_convergence(iter: LocalId) -> Stmt {
+    Stmt::Eval(Expr::Runtime(
+        RuntimeFn::Fail,
+        vec![c(FailCode::NoConvergence as u32 as f64), local(iter)],
+    ))
+}
+
+fn step_size_loop(sys: System, new_local: &mut dyn FnMut(&str) -> LocalId) -> Vec<Stmt> {
     let n = sys.unknowns.len();
     let iter = new_local("_newton_iter");
     let done = new_local("_newton_done");
     let delta: Vec<LocalId> = (0..n).map(|i| new_local(&format!("_delta{i}"))).collect();
     let mut body = sys.body;
-    body.push(Stmt::SolveDense {
-        n: n as u32,
-        a: sys.jacobian,
-        b: sys.residual.into_iter().map(neg).collect(),
-        out: delta.clone(),
-    });
+    body.push(solve(sys.jacobian, sys.residual, &delta));
     let mut converged: Option<Expr> = None;
     for (x, d) in sys.unknowns.iter().zip(&delta) {
         body.push(Stmt::Assign(
             x.clone(),
-            bin(BinaryOp::Add, load(x), load(&Place::Local(*d))),
+            bin(BinaryOp::Add, load(x), local(*d)),
         ));
         let small = bin(
             BinaryOp::Le,
-            Expr::Math(MathFn::Fabs, vec![load(&Place::Local(*d))]),
+            fabs(local(*d)),
             bin(
                 BinaryOp::Mul,
                 c(TOL),
-                bin(
-                    BinaryOp::Add,
-                    c(1.0),
-                    Expr::Math(MathFn::Fabs, vec![load(x)]),
-                ),
+                bin(BinaryOp::Add, c(1.0), fabs(load(x))),
             ),
         );
-        converged = Some(match converged {
-            None => small,
-            Some(prev) => bin(BinaryOp::And, prev, small),
-        });
+        converged = Some(and(converged, small));
     }
-    body.push(Stmt::Assign(
-        Place::Local(iter),
-        bin(BinaryOp::Add, load(&Place::Local(iter)), c(1.0)),
-    ));
+    body.push(increment(iter));
     body.push(Stmt::Assign(
         Place::Local(done),
         converged.unwrap_or(c(1.0)),
@@ -80,17 +156,11 @@ pub fn newton_loop(sys: System, new_local: &mut dyn FnMut(&str) -> LocalId) -> V
     body.push(Stmt::If {
         cond: bin(
             BinaryOp::And,
-            bin(BinaryOp::Eq, load(&Place::Local(done)), c(0.0)),
-            bin(BinaryOp::Ge, load(&Place::Local(iter)), c(MAX_ITER)),
+            bin(BinaryOp::Eq, local(done), c(0.0)),
+            bin(BinaryOp::Ge, local(iter), c(MAX_ITER)),
         ),
         then: vec![
-            Stmt::Eval(Expr::Runtime(
-                RuntimeFn::Fail,
-                vec![
-                    c(FailCode::NoConvergence as u32 as f64),
-                    load(&Place::Local(iter)),
-                ],
-            )),
+            no_convergence(iter),
             Stmt::Assign(Place::Local(done), c(1.0)),
         ],
         otherwise: vec![],
@@ -99,7 +169,114 @@ pub fn newton_loop(sys: System, new_local: &mut dyn FnMut(&str) -> LocalId) -> V
         Stmt::Assign(Place::Local(iter), c(0.0)),
         Stmt::Assign(Place::Local(done), c(0.0)),
         Stmt::While {
-            cond: bin(BinaryOp::Eq, load(&Place::Local(done)), c(0.0)),
+            cond: bin(BinaryOp::Eq, local(done), c(0.0)),
+            body,
+        },
+    ]
+}
+
+fn neuron_loop(
+    sys: System,
+    jacobian_body: Vec<Stmt>,
+    new_local: &mut dyn FnMut(&str) -> LocalId,
+) -> Vec<Stmt> {
+    let n = sys.unknowns.len();
+    let iter = new_local("_newton_iter");
+    let done = new_local("_newton_done");
+    let change_ok = new_local("_newton_change_ok");
+    let rebuild = new_local("_newton_rebuild");
+    let delta: Vec<LocalId> = (0..n).map(|i| new_local(&format!("_delta{i}"))).collect();
+
+    // The test, on the residual the body just computed at the current x.
+    let mut residual_ok = None;
+    for g in &sys.residual {
+        residual_ok = Some(and(
+            residual_ok,
+            bin(BinaryOp::Le, fabs(g.clone()), c(NEURON_ZERO)),
+        ));
+    }
+    let converged = bin(
+        BinaryOp::And,
+        bin(
+            BinaryOp::And,
+            bin(BinaryOp::Gt, local(iter), c(0.0)),
+            local(change_ok),
+        ),
+        residual_ok.unwrap_or(c(1.0)),
+    );
+
+    // One update: the relative change is measured against x before it moves, as NEURON does.
+    let mut update = vec![];
+    if !jacobian_body.is_empty() {
+        update.push(Stmt::If {
+            cond: bin(BinaryOp::Ne, local(rebuild), c(0.0)),
+            then: jacobian_body,
+            otherwise: vec![],
+        });
+    }
+    update.push(solve(sys.jacobian, sys.residual, &delta));
+    let mut small_change = None;
+    let mut large_change = None;
+    for (x, d) in sys.unknowns.iter().zip(&delta) {
+        let counted = bin(BinaryOp::Gt, fabs(load(x)), c(NEURON_ZERO));
+        let relative = fabs(bin(BinaryOp::Div, local(*d), load(x)));
+        let small = bin(BinaryOp::Le, relative.clone(), c(NEURON_CONVERGE));
+        small_change = Some(and(
+            small_change,
+            bin(
+                BinaryOp::Or,
+                Expr::Unary(UnaryOp::Not, Box::new(counted.clone())),
+                small,
+            ),
+        ));
+        let not_large = bin(BinaryOp::Le, relative, c(NEURON_MAXCHANGE));
+        let large = bin(
+            BinaryOp::And,
+            counted,
+            Expr::Unary(UnaryOp::Not, Box::new(not_large)),
+        );
+        large_change = Some(match large_change {
+            None => large,
+            Some(prev) => bin(BinaryOp::Or, prev, large),
+        });
+    }
+    update.push(Stmt::Assign(
+        Place::Local(change_ok),
+        small_change.unwrap_or(c(1.0)),
+    ));
+    update.push(Stmt::Assign(
+        Place::Local(rebuild),
+        large_change.unwrap_or(c(0.0)),
+    ));
+    for (x, d) in sys.unknowns.iter().zip(&delta) {
+        update.push(Stmt::Assign(
+            x.clone(),
+            bin(BinaryOp::Add, load(x), local(*d)),
+        ));
+    }
+    update.push(increment(iter));
+
+    let mut body = sys.body;
+    body.push(Stmt::Assign(Place::Local(done), converged));
+    body.push(Stmt::If {
+        cond: bin(BinaryOp::Eq, local(done), c(0.0)),
+        then: vec![Stmt::If {
+            cond: bin(BinaryOp::Ge, local(iter), c(MAX_ITER)),
+            then: vec![
+                no_convergence(iter),
+                Stmt::Assign(Place::Local(done), c(1.0)),
+            ],
+            otherwise: update,
+        }],
+        otherwise: vec![],
+    });
+    vec![
+        Stmt::Assign(Place::Local(iter), c(0.0)),
+        Stmt::Assign(Place::Local(done), c(0.0)),
+        Stmt::Assign(Place::Local(change_ok), c(0.0)),
+        Stmt::Assign(Place::Local(rebuild), c(1.0)),
+        Stmt::While {
+            cond: bin(BinaryOp::Eq, local(done), c(0.0)),
             body,
         },
     ]
