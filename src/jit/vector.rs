@@ -1024,24 +1024,35 @@ impl Vector<'_, '_, '_> {
         for (index, len) in groups {
             let x = self.expr(index, None)?;
             let x = self.val(x);
-            let mut ks = [x; 2];
-            for (lane, k_out) in ks.iter_mut().enumerate() {
-                let xl = self.b.ins().extractlane(x, lane as u8);
-                let k = self.b.ins().fcvt_to_sint_sat(types::I64, xl);
-                let in_len = self
-                    .b
-                    .ins()
-                    .icmp_imm_u(IntCC::UnsignedLessThan, k, *len as i64);
-                let not_nan = self.b.ins().fcmp(FloatCC::Ordered, xl, xl);
-                let lane_ok = self.b.ins().band(in_len, not_nan);
-                ok = Some(match ok {
-                    Some(o) => self.b.ins().band(o, lane_ok),
-                    None => lane_ok,
-                });
-                *k_out = k;
-            }
+            // The scalar path's index is x truncated toward zero, in range when 0 <= k < len:
+            // exactly when -1 < x < len (NaN is neither). Both lanes are checked with two compares,
+            // and k comes out of trunc(x) + 2^52, whose low mantissa bits are k (0 <= k < 2^31), in
+            // place of a saturating conversion and its fix-ups per lane.
+            let (above, below) = (self.splat(-1.0), self.splat(*len as f64));
+            let gt = self.b.ins().fcmp(FloatCC::GreaterThan, x, above);
+            let lt = self.b.ins().fcmp(FloatCC::LessThan, x, below);
+            let in_range = self.b.ins().band(gt, lt);
+            ok = Some(match ok {
+                Some(o) => self.b.ins().band(o, in_range),
+                None => in_range,
+            });
+            let whole = self.b.ins().trunc(x);
+            let two52 = self.splat(4503599627370496.0);
+            let shifted = self.b.ins().fadd(whole, two52);
+            let bits = self.b.ins().bitcast(types::I64X2, lanes_le(), shifted);
+            let offset = self
+                .b
+                .ins()
+                .iconst(types::I64, 4503599627370496.0f64.to_bits() as i64);
+            let offset = self.b.ins().splat(types::I64X2, offset);
+            let k = self.b.ins().isub(bits, offset);
+            let ks = [
+                self.b.ins().extractlane(k, 0),
+                self.b.ins().extractlane(k, 1),
+            ];
             proven.push((index.clone(), *len, ks));
         }
+        let ok = ok.map(|m| self.b.ins().vall_true(m));
         let (fast, slow, merge) = (
             self.b.create_block(),
             self.b.create_block(),
