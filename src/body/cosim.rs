@@ -10,10 +10,13 @@
 use std::collections::BTreeMap;
 use std::fmt;
 use std::path::Path;
+use std::ptr::NonNull;
 use std::time::Instant;
 
+use super::clock::{self, Ticks};
 use super::link::{Link, LinkError, LinkFile, Mapped, Record};
 use super::mujoco::{Body, BodyError, ObjectKind};
+use super::plan::Plan;
 use crate::out::{self, FigureSpec, Spike, Traces};
 
 /// What the loop needs from the neural simulator. `crate::sim::Simulation` implements it; tests use
@@ -29,6 +32,13 @@ pub trait NeuralSide {
     }
     fn get(&self, var: Self::Var) -> f64;
     fn set(&mut self, var: Self::Var, value: f64);
+    /// Where `var` is stored, if that address stays valid and fixed while `self` lives and `get` and
+    /// `set` only read and write the number there. The loop then reads and writes it in place each
+    /// step instead of calling `get` and `set` (see [`super::plan`]). The default, `None`, keeps the
+    /// calls.
+    fn address(&mut self, _var: Self::Var) -> Option<NonNull<f64>> {
+        None
+    }
     /// `finitialize`.
     fn initialize(&mut self) -> Result<(), String>;
     /// One fixed step (`fadvance`).
@@ -203,6 +213,11 @@ pub fn default_records(body: &Body) -> Vec<Record> {
 }
 
 /// Runs the loop for `nsteps` neural steps (0 = until the neural side's tstop). No files are written.
+///
+/// The loop goes interval by interval (one interval = `mujoco_every` neural steps, 1 in lockstep):
+/// drive, sense, the interval's neural steps, `mj_step`, then the interval's body samples. The body
+/// does not move during the neural steps, so the samples after all but the last step of an interval
+/// are one reading taken before `mj_step`, and the last is read after it.
 pub fn cosimulate<N: NeuralSide>(
     neural: &mut N,
     body: &mut Body,
@@ -212,7 +227,7 @@ pub fn cosimulate<N: NeuralSide>(
     let dt = neural.dt();
     let tstop = opts.tstop.unwrap_or_else(|| neural.tstop());
     let nsteps = (tstop / dt).round().max(0.0) as u64;
-    let k = link.mujoco_every as u64;
+    let k = link.mujoco_every.max(1) as u64;
     let records: Vec<Record> = if link.records.is_empty() {
         default_records(body)
     } else {
@@ -226,69 +241,83 @@ pub fn cosimulate<N: NeuralSide>(
     } else {
         Vec::new()
     };
+    let ctrl_ids: Vec<usize> = ctrl_names.iter().map(|(_, a)| *a).collect();
+    let plan = Plan::new(neural, body, link, &records, &ctrl_ids)?;
 
     body.reset();
     body.forward();
     // the sensed values are in place before the neural initialisation (INITIAL blocks may use them)
-    for s in &link.senses {
-        let v = s.source.value(body);
-        for &var in &s.targets {
-            neural.set(var, v);
-        }
-    }
+    plan.sense(neural);
     neural.initialize().map_err(CosimError::Neural)?;
 
     let mut body_cols: Vec<Vec<f64>> =
-        vec![Vec::with_capacity(nsteps as usize + 1); records.len() + ctrl_names.len()];
-    let sample = |body: &Body, cols: &mut Vec<Vec<f64>>| {
-        for (c, r) in cols.iter_mut().zip(&records) {
-            c.push(r.source.value(body));
-        }
-        for (c, (_, a)) in cols[records.len()..].iter_mut().zip(&ctrl_names) {
-            c.push(body.ctrl(*a));
+        vec![Vec::with_capacity(nsteps as usize + 1); plan.columns()];
+    // one body reading, pushed `times` times
+    let mut row = vec![0.0; plan.columns()];
+    let push = |cols: &mut [Vec<f64>], row: &[f64], times: u64| {
+        for (c, &x) in cols.iter_mut().zip(row) {
+            c.extend(std::iter::repeat_n(x, times as usize));
         }
     };
-    sample(body, &mut body_cols);
+    plan.sample(&mut row);
+    push(&mut body_cols, &row, 1);
 
     let progress = out::progress::Progress::new(nsteps, opts.quiet);
-    let mut split = TimeSplit::default();
+    let clock = Ticks::new();
+    let (mut neural_ticks, mut mujoco_ticks) = (0u64, 0u64);
     let mut mujoco_steps = 0u64;
+    let mut done = 0u64;
     let start = Instant::now();
-    // Three clock reads per step (a read costs ~20 ns, as much as a small neural step's overhead):
-    // neural and MuJoCo time are measured, the coupling is the rest of the loop.
-    for i in 0..nsteps {
-        if i % k == 0 {
-            for d in &link.drives {
-                body.set_ctrl(d.actuator, d.ctrl(neural.get(d.var)));
-            }
-            for s in &link.senses {
-                let v = s.source.value(body);
-                for &var in &s.targets {
-                    neural.set(var, v);
-                }
-            }
+    let start_tick = clock.now();
+    // Three clock reads per interval (the TSC where it can be trusted, see `clock`): neural and
+    // MuJoCo time are measured, the coupling is the rest of the loop.
+    while done < nsteps {
+        // a final incomplete interval does not step MuJoCo
+        let len = k.min(nsteps - done);
+        let stepped = len == k;
+        plan.drive(neural);
+        plan.sense(neural);
+        if len > 1 || !stepped {
+            // the body as the neural steps before the last one leave it: with the new controls
+            plan.sample(&mut row);
         }
-        let t1 = Instant::now();
-        neural
-            .step()
-            .map_err(|e| CosimError::Neural(format!("at t = {} ms: {e}", neural.t())))?;
-        let t2 = Instant::now();
-        let stepped = (i + 1) % k == 0;
+        let t1 = clock.now();
+        for _ in 0..len {
+            neural
+                .step()
+                .map_err(|e| CosimError::Neural(format!("at t = {} ms: {e}", neural.t())))?;
+        }
+        let t2 = clock.now();
+        neural_ticks += t2 - t1;
         if stepped {
             body.step();
             mujoco_steps += 1;
+            mujoco_ticks += clock.now() - t2;
+            push(&mut body_cols, &row, len - 1);
+            plan.sample(&mut row);
+            push(&mut body_cols, &row, 1);
+        } else {
+            push(&mut body_cols, &row, len);
         }
-        let t3 = Instant::now();
-        sample(body, &mut body_cols);
-        split.neural_s += (t2 - t1).as_secs_f64();
-        split.mujoco_s += (t3 - t2).as_secs_f64();
-        progress.update(i + 1);
-        if i % 256 == 0 && out::interrupt::requested() {
+        done += len;
+        // the bar moves in whole blocks of its update period; Ctrl-C is checked every 256 steps
+        // (or every interval, if longer)
+        if done % out::progress::UPDATE_EVERY < len {
+            progress.update(done - done % out::progress::UPDATE_EVERY);
+        }
+        if done % 256 < len && out::interrupt::requested() {
             progress.finish();
             return Err(CosimError::Interrupted { t: neural.t() });
         }
     }
+    let loop_ticks = clock.now() - start_tick;
     let wall_s = start.elapsed().as_secs_f64();
+    let per_tick = clock::seconds_per_tick(loop_ticks, wall_s);
+    let mut split = TimeSplit {
+        neural_s: neural_ticks as f64 * per_tick,
+        mujoco_s: mujoco_ticks as f64 * per_tick,
+        coupling_s: 0.0,
+    };
     split.coupling_s = (wall_s - split.neural_s - split.mujoco_s).max(0.0);
     progress.finish();
 
@@ -302,6 +331,9 @@ pub fn cosimulate<N: NeuralSide>(
         .iter()
         .map(|t| ((t / dt).round().max(0.0) as usize).min(nsteps as usize))
         .collect();
+    // the usual case, one neural sample per step: the body columns are used as they are
+    let every_step =
+        index.len() == nsteps as usize + 1 && index.iter().enumerate().all(|(i, &j)| i == j);
     let names = records
         .iter()
         .map(|r| r.name.clone())
@@ -312,7 +344,12 @@ pub fn cosimulate<N: NeuralSide>(
                 "the body recording `{name}` has the same name as a neural recording; rename one of them"
             )));
         }
-        traces.push(name, index.iter().map(|&i| col[i]).collect());
+        let col = if every_step {
+            col
+        } else {
+            index.iter().map(|&i| col[i]).collect()
+        };
+        traces.push(name, col);
     }
     let spikes = neural.spikes();
     let mut spike_counts = BTreeMap::new();

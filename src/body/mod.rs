@@ -3,10 +3,12 @@
 //! See docs/link-format.md.
 
 pub mod analysis;
+pub mod clock;
 pub mod cosim;
 pub mod link;
 pub mod mujoco;
 pub mod names;
+pub mod plan;
 
 pub use cosim::{CosimError, NeuralSide, RunOptions, Summary, TimeSplit};
 pub use link::{Link, LinkError};

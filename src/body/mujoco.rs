@@ -5,6 +5,7 @@
 
 use std::fmt;
 use std::path::{Path, PathBuf};
+use std::ptr::NonNull;
 
 use mujoco_rs::mujoco_c::mjtJoint;
 use mujoco_rs::prelude::*;
@@ -233,6 +234,29 @@ impl Body {
         }
     }
 
+    /// Where a probe's value lives in mjData, or `None` if its index is out of range. The address
+    /// stays valid while this `Body` lives: MuJoCo allocates every mjData array once (mj_makeData),
+    /// and reset, forward and step only write into them. For the coupling loop, which reads these
+    /// values every step without going through [`Body::read`].
+    pub fn address(&self, probe: Probe) -> Option<NonNull<f64>> {
+        let m = self.model().ffi();
+        let d = self.data.ffi();
+        let (base, index, len) = match probe {
+            Probe::TendonLength(i) => (d.ten_length, i, m.ntendon),
+            Probe::TendonVelocity(i) => (d.ten_velocity, i, m.ntendon),
+            Probe::JointPosition(a) => (d.qpos, a, m.nq),
+            Probe::JointVelocity(a) => (d.qvel, a, m.nv),
+            Probe::ActuatorForce(i) => (d.actuator_force, i, m.nu),
+            Probe::Sensor(a) => (d.sensordata, a, m.nsensordata),
+        };
+        element(base, index, len)
+    }
+
+    /// Where actuator `id`'s control lives in mjData (see [`Body::address`]).
+    pub fn ctrl_address(&mut self, id: usize) -> Option<NonNull<f64>> {
+        element(self.data.ffi().ctrl, id, self.model().ffi().nu)
+    }
+
     pub fn tendon_length(&self, tendon: &str) -> Result<f64, BodyError> {
         Ok(self.read(self.tendon_length_probe(tendon)?))
     }
@@ -295,4 +319,14 @@ impl Body {
     pub fn timestep(&self) -> f64 {
         self.model().opt().timestep
     }
+}
+
+/// `base + index` if `index < len` (mjData's arrays are C arrays of `len` numbers).
+fn element(base: *mut f64, index: usize, len: i64) -> Option<NonNull<f64>> {
+    if base.is_null() || index >= len.max(0) as usize {
+        return None;
+    }
+    // SAFETY: `base` points to an array of `len` numbers and `index < len`, so the result stays
+    // inside that allocation.
+    NonNull::new(unsafe { base.add(index) })
 }

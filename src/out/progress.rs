@@ -7,7 +7,7 @@ use std::io::IsTerminal;
 /// Steps below which no bar is shown (such a run ends before a bar would be useful).
 const MIN_STEPS: u64 = 20_000;
 /// The bar is updated every this many steps; indicatif's own rate limit does the rest.
-const UPDATE_EVERY: u64 = 1024;
+pub const UPDATE_EVERY: u64 = 1024;
 
 pub struct Progress {
     bar: Option<ProgressBar>,

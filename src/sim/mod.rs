@@ -461,6 +461,11 @@ impl crate::body::NeuralSide for Simulation {
         Simulation::set(self, var, value)
     }
 
+    /// Every array slot (not `t`, a field): `get`/`set` only read and write it (see `slot`).
+    fn address(&mut self, var: VarRef) -> Option<std::ptr::NonNull<f64>> {
+        (var != VarRef::Time).then(|| std::ptr::NonNull::from(self.slot(var)))
+    }
+
     fn initialize(&mut self) -> Result<(), String> {
         self.finitialize().map_err(|e| e.to_string())
     }

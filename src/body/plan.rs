@@ -1,0 +1,294 @@
+//! The coupling path of the loop, resolved once at start-up: flat lists of raw reads and writes.
+//!
+//! Every coupled value is a number at a fixed address: a mechanism variable in the neural
+//! simulator's arrays ([`NeuralSide::address`]) and a tendon length, joint angle, actuator force,
+//! sensor value or actuator control in MuJoCo's mjData ([`Body::address`]). The loop reads and writes
+//! them there, with the scale, offset, sign and clamp folded into a few numbers per entry: no name
+//! lookups, no matching on the kind of quantity and no allocation per step. A neural side without
+//! fixed addresses (the tests' fakes) is reached through `get`/`set` instead, entry by entry.
+//!
+//! The arithmetic is exactly that of [`Drive::ctrl`] and [`Mapped::value`], so a run gives the same
+//! numbers bit for bit.
+
+use std::ops::Range;
+use std::ptr::NonNull;
+
+use super::cosim::{CosimError, NeuralSide};
+use super::link::{Drive, Link, Mapped, Record};
+use super::mujoco::{Body, BodyError};
+
+/// A number at a fixed address.
+///
+/// Built only from [`Body::address`] / [`Body::ctrl_address`] and [`NeuralSide::address`], whose
+/// addresses stay valid while the body and the neural side live; a [`Plan`] is used only inside
+/// `cosimulate`, which holds both mutably borrowed for the plan's whole life, so neither can be
+/// dropped or moved meanwhile. Nothing else holds a Rust reference to these numbers while the loop
+/// reads or writes them (MuJoCo and the JIT kernels reach them through raw pointers too).
+#[derive(Debug, Clone, Copy)]
+struct Slot(NonNull<f64>);
+
+impl Slot {
+    #[inline(always)]
+    fn get(self) -> f64 {
+        // SAFETY: see the type's comment: the address is valid and not borrowed elsewhere now.
+        unsafe { self.0.read() }
+    }
+
+    #[inline(always)]
+    fn set(self, value: f64) {
+        // SAFETY: as for `get`.
+        unsafe { self.0.write(value) }
+    }
+}
+
+/// A mechanism variable: in place, or through the neural side's `get`/`set`.
+#[derive(Debug, Clone, Copy)]
+enum NeuralSlot<V> {
+    Direct(Slot),
+    Call(V),
+}
+
+impl<V: Copy> NeuralSlot<V> {
+    fn new<N: NeuralSide<Var = V>>(neural: &mut N, var: V) -> NeuralSlot<V> {
+        match neural.address(var) {
+            Some(p) => NeuralSlot::Direct(Slot(p)),
+            None => NeuralSlot::Call(var),
+        }
+    }
+
+    #[inline(always)]
+    fn get<N: NeuralSide<Var = V>>(self, neural: &N) -> f64 {
+        match self {
+            NeuralSlot::Direct(s) => s.get(),
+            NeuralSlot::Call(v) => neural.get(v),
+        }
+    }
+
+    #[inline(always)]
+    fn set<N: NeuralSide<Var = V>>(self, neural: &mut N, value: f64) {
+        match self {
+            NeuralSlot::Direct(s) => s.set(value),
+            NeuralSlot::Call(v) => neural.set(v, value),
+        }
+    }
+}
+
+/// `[[drive]]`'s arithmetic: `ctrl = clamp(gain · value + offset, lo, hi)` with gain = sign · scale
+/// (the product [`Drive::ctrl`] forms first) and lo, hi = ±∞ without a clamp (`clamp` then returns
+/// its input unchanged, NaN and −0 included).
+#[derive(Debug, Clone, Copy)]
+struct DriveMap {
+    gain: f64,
+    offset: f64,
+    lo: f64,
+    hi: f64,
+}
+
+impl DriveMap {
+    fn new<V>(d: &Drive<V>) -> DriveMap {
+        let (lo, hi) = d.clamp.unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
+        DriveMap {
+            gain: d.sign * d.scale,
+            offset: d.offset,
+            lo,
+            hi,
+        }
+    }
+
+    #[inline(always)]
+    fn ctrl(&self, value: f64) -> f64 {
+        (self.gain * value + self.offset).clamp(self.lo, self.hi)
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct DriveOp<V> {
+    from: NeuralSlot<V>,
+    ctrl: Slot,
+    map: DriveMap,
+}
+
+/// A body quantity mapped as `scale · (value − reference) + offset` ([`Mapped::value`]).
+#[derive(Debug, Clone, Copy)]
+struct MappedOp {
+    at: Slot,
+    scale: f64,
+    reference: f64,
+    offset: f64,
+}
+
+impl MappedOp {
+    #[inline(always)]
+    fn value(&self) -> f64 {
+        self.scale * (self.at.get() - self.reference) + self.offset
+    }
+}
+
+/// `[[sense]]`: one body quantity written into `targets` (a range of [`Plan::targets`]).
+#[derive(Debug, Clone)]
+struct SenseOp {
+    source: MappedOp,
+    targets: Range<usize>,
+}
+
+/// The resolved coupling path of one run.
+pub struct Plan<V> {
+    drives: Vec<DriveOp<V>>,
+    senses: Vec<SenseOp>,
+    /// Every sense's target variables, sense after sense, in the linking file's order.
+    targets: Vec<NeuralSlot<V>>,
+    /// The body recordings, in column order: the mapped records, then the raw actuator controls.
+    records: Vec<MappedOp>,
+    ctrls: Vec<Slot>,
+}
+
+fn no_address(what: &str) -> CosimError {
+    CosimError::Body(BodyError::Unsupported(format!(
+        "{what}: the index is outside the MuJoCo model's arrays"
+    )))
+}
+
+fn mapped(body: &Body, m: &Mapped, what: &str) -> Result<MappedOp, CosimError> {
+    Ok(MappedOp {
+        at: Slot(body.address(m.probe).ok_or_else(|| no_address(what))?),
+        scale: m.scale,
+        reference: m.reference,
+        offset: m.offset,
+    })
+}
+
+fn drive<N: NeuralSide>(
+    neural: &mut N,
+    body: &mut Body,
+    d: &Drive<N::Var>,
+) -> Result<DriveOp<N::Var>, CosimError> {
+    let ctrl = body
+        .ctrl_address(d.actuator)
+        .ok_or_else(|| no_address(&d.actuator_name))?;
+    Ok(DriveOp {
+        from: NeuralSlot::new(neural, d.var),
+        ctrl: Slot(ctrl),
+        map: DriveMap::new(d),
+    })
+}
+
+impl<V: Copy> Plan<V> {
+    /// Resolves the link's drives and senses and the body recordings (`records`, then the raw
+    /// controls of the actuators `ctrls`).
+    pub fn new<N: NeuralSide<Var = V>>(
+        neural: &mut N,
+        body: &mut Body,
+        link: &Link<V>,
+        records: &[Record],
+        ctrls: &[usize],
+    ) -> Result<Plan<V>, CosimError> {
+        let mut plan = Plan {
+            drives: Vec::with_capacity(link.drives.len()),
+            senses: Vec::with_capacity(link.senses.len()),
+            targets: Vec::new(),
+            records: Vec::with_capacity(records.len()),
+            ctrls: Vec::with_capacity(ctrls.len()),
+        };
+        for d in &link.drives {
+            plan.drives.push(drive(neural, body, d)?);
+        }
+        for s in &link.senses {
+            let start = plan.targets.len();
+            for &var in &s.targets {
+                plan.targets.push(NeuralSlot::new(neural, var));
+            }
+            plan.senses.push(SenseOp {
+                source: mapped(body, &s.source, &s.label)?,
+                targets: start..plan.targets.len(),
+            });
+        }
+        for r in records {
+            plan.records.push(mapped(body, &r.source, &r.name)?);
+        }
+        for &a in ctrls {
+            let at = body
+                .ctrl_address(a)
+                .ok_or_else(|| no_address(&format!("actuator #{a}")))?;
+            plan.ctrls.push(Slot(at));
+        }
+        Ok(plan)
+    }
+
+    /// Step 1 of docs/link-format.md: the neural forces become the actuator controls.
+    #[inline]
+    pub fn drive<N: NeuralSide<Var = V>>(&self, neural: &N) {
+        for d in &self.drives {
+            d.ctrl.set(d.map.ctrl(d.from.get(neural)));
+        }
+    }
+
+    /// Step 2: the body quantities are written into the neural variables.
+    #[inline]
+    pub fn sense<N: NeuralSide<Var = V>>(&self, neural: &mut N) {
+        for s in &self.senses {
+            let v = s.source.value();
+            for t in &self.targets[s.targets.clone()] {
+                t.set(neural, v);
+            }
+        }
+    }
+
+    /// The number of recorded body columns.
+    pub fn columns(&self) -> usize {
+        self.records.len() + self.ctrls.len()
+    }
+
+    /// The body recordings now, one value per column, into `row`.
+    #[inline]
+    pub fn sample(&self, row: &mut [f64]) {
+        let (mapped, raw) = row.split_at_mut(self.records.len());
+        for (x, r) in mapped.iter_mut().zip(&self.records) {
+            *x = r.value();
+        }
+        for (x, c) in raw.iter_mut().zip(&self.ctrls) {
+            *x = c.get();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_folded_drive_formula_is_drive_ctrl_bit_for_bit() {
+        for (sign, scale, offset, clamp) in [
+            (-1.0, 3e-3, 0.0, None),
+            (1.0, 2.0, 0.05, Some((0.0, 0.045))),
+            (-1.0, 0.7, -0.3, Some((-1.0, 1.0))),
+            (1.0, 1.0, 0.0, None),
+        ] {
+            let d = Drive {
+                from: String::new(),
+                var: 0usize,
+                actuator_name: String::new(),
+                actuator: 0,
+                scale,
+                offset,
+                sign,
+                clamp,
+            };
+            let map = DriveMap::new(&d);
+            let values = [
+                0.0,
+                -0.0,
+                1e-300,
+                -7.25,
+                13.0,
+                0.1,
+                -2.2e-3,
+                f64::NAN,
+                f64::INFINITY,
+            ];
+            for value in values {
+                let (got, want) = (map.ctrl(value), d.ctrl(value));
+                assert_eq!(got.to_bits(), want.to_bits(), "{value}: {got} vs {want}");
+            }
+        }
+    }
+}
