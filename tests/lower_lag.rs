@@ -1,6 +1,7 @@
 //! LAG x BY tau, lowered and interpreted on one instance, against hand-computed values and against
 //! an independent transcription of the rules of NEURON's `lag()` (scopmath lag.c). The JIT and the
 //! whole simulator are compared with NEURON itself on models/validation/lag (tests/neuron_diff.rs).
+//! Also the other gap of the language table: a FUNCTION_TABLE without arguments.
 mod lower_support;
 use lower_support::Cell;
 use sinew::mech::ir::{FailCode, KernelKind};
@@ -230,4 +231,25 @@ BREAKPOINT { LAG x BY tau }
     };
     // (The checker refuses it first; nocmodl would accept it and make `lag_x_tau` a pointer.)
     assert!(err.contains("`x` is an array"), "{err}");
+}
+
+#[test]
+fn a_function_table_without_arguments_is_refused_as_nocmodl_does() {
+    // nocmodl 9.0.2: "FUNCTION_TABLE declaration must have one or more arguments".
+    let src = "
+NEURON { SUFFIX ft0 RANGE y }
+ASSIGNED { y }
+FUNCTION_TABLE k()
+BREAKPOINT { y = k() }
+";
+    let err = match sinew::mech::compile::compile_str("t.mod", src) {
+        Ok(_) => panic!("a zero-argument FUNCTION_TABLE compiled"),
+        Err(f) => sinew::nmodl::diag::render(&f.sources, &f.diagnostics, false),
+    };
+    assert!(
+        err.contains("a FUNCTION_TABLE without arguments is not supported")
+            && err.contains("NEURON refuses it too")
+            && err.contains("t.mod:4:16"),
+        "{err}"
+    );
 }

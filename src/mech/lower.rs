@@ -9,7 +9,8 @@
 //! - `Current` (only when the mechanism writes a current): the statements of BREAKPOINT other than
 //!   SOLVE, evaluated at v + 0.001 and at v with the old states; the conductance and every written
 //!   ion's di/dv by NEURON's finite difference; node rhs/d and ion i/didv accumulated as nocmodl does
-//!   (point processes scale by `1e2/area`).
+//!   (point processes scale by `1e2/area`). Options: CONDUCTANCE hints, or one evaluation at v and
+//!   the symbolic derivative ([`Conductance::Symbolic`]).
 //! - `State`: the SOLVE'd blocks with the new v (and, without currents, the rest of BREAKPOINT after
 //!   them, in source order).
 //! - `NetReceive`/`NetReceiveInit`, BEFORE/AFTER blocks.
@@ -18,8 +19,9 @@
 //! here with a small resolver of our own (the checker was not available when this was written); it
 //! follows NEURON's rules for which names are columns and which are globals.
 //!
-//! Anything that cannot be compiled (VERBATIM, FUNCTION_TABLE, LAG, …) is refused with an error naming
-//! the construct and its line; the rest of the file is still lowered so all problems are reported.
+//! Anything that cannot be compiled (VERBATIM, DISCRETE, a FUNCTION_TABLE without arguments, …) is
+//! refused with an error naming the construct and its line; the rest of the file is still lowered so
+//! all problems are reported.
 
 use crate::mech::ir::{self, *};
 use crate::mech::solve::{self, add, bin, c, cnexp, div, load, mul, neg, newton, sub};
