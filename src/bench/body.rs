@@ -239,8 +239,9 @@ pub fn closed_loop<N: NeuralSide>(
             .ratio(lock / mj, "sinew/MuJoCo")
             .target(Target::AtMost(1.25))
             .note(format!(
-                "{note}; inside sinew's loop (its own clock, last repetition): {}",
-                split_text(&lock_split)
+                "{note}; inside sinew's loop (its own clock, last repetition): {}; MuJoCo inside the loop {:.2}× mj_step alone",
+                split_text(&lock_split),
+                lock_split.mujoco_s / mj
             )),
         Row::new("body-closedloop", what("lockstep vs Python loop"))
             .sinew(seconds(lock))
