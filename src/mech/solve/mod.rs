@@ -5,7 +5,8 @@
 //!
 //! Dependence is explicit only, as in nocmodl: an expression depends on `x` when it loads `x` itself;
 //! a LOCAL or ASSIGNED computed earlier from `x`, or a FUNCTION reading `x` from the instance, does not
-//! count.
+//! count. (derivimplicit writes out the FUNCTIONs called with arguments that depend on a state first,
+//! [`inline`]; what such a body reads is then explicit, and its derivative exact.)
 
 pub mod cnexp;
 pub mod derivimplicit;
