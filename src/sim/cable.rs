@@ -333,22 +333,27 @@ impl Cable {
         let n = self.len();
         let (v, rhs, d) = (&self.v[..n], &mut self.rhs[..n], &mut self.d[..n]);
         let (a, b, cm, parent) = (&self.a[..n], &self.b[..n], &self.cm[..n], &self.parent[..n]);
-        // One pass in node order, as NEURON's two (capacitance on every node, then the axial terms):
-        // a node's capacitance is added at its own turn, before any axial term reaches its d (its own
-        // comes right after, its children's later, as children follow parents), so every sum is
-        // formed in NEURON's order. cm is 0 on the nodes without membrane, where this adds +0.0: d
-        // there is a sum that started at +0.0, so it is never -0.0 and adding +0.0 leaves it bit
-        // for bit unchanged.
+        // NEURON adds the capacitance to every node, then goes through the nodes in order adding
+        // each node's own axial term to its row and its term in the parent's row. Node i's d is
+        // thus d + capacitance − b[i], then − a[j] for each child j in increasing order (children
+        // follow their parent), and rhs likewise. Two passes form every sum in that order: the own
+        // terms first, then the parents' terms. (One pass would carry a dependency from node to
+        // node through memory: node i's own term and its child's term on the same d, one right
+        // after the other.) cm is 0 on the nodes without membrane, where this adds +0.0: d there is
+        // a sum that started at +0.0, so it is never -0.0 and adding +0.0 leaves it bit for bit
+        // unchanged.
         for i in 0..self.roots {
             d[i] += cm[i] * 0.001 * cj;
         }
         for i in self.roots..n {
-            d[i] += cm[i] * 0.001 * cj;
+            let dv = v[parent[i] as usize] - v[i];
+            d[i] = d[i] + cm[i] * 0.001 * cj - b[i];
+            rhs[i] -= b[i] * dv;
+        }
+        for i in self.roots..n {
             let p = parent[i] as usize;
             let dv = v[p] - v[i];
-            rhs[i] -= b[i] * dv;
             rhs[p] += a[i] * dv;
-            d[i] -= b[i];
             d[p] -= a[i];
         }
     }
@@ -459,6 +464,43 @@ mod tests {
                 c.rhs[i],
                 xi
             );
+        }
+    }
+
+    #[test]
+    fn axial_terms_are_summed_in_neurons_order() {
+        // NEURON's order: capacitance on every node, then per node in order its own axial term
+        // and its term in the parent's row. The two-pass version must give the same bits.
+        let mut c = Cable::build(&[
+            geom("soma", 3, None),
+            geom("d1", 4, Some((0, 0.5))),
+            geom("d2", 2, Some((0, 0.5))),
+            geom("d3", 1, Some((1, 1.0))),
+        ])
+        .unwrap();
+        let n = c.len();
+        for i in 0..n {
+            c.v[i] = -65.0 + (i as f64 * 0.37).sin() * 20.0;
+            c.d[i] = 0.1 + (i as f64 * 0.11).cos();
+            c.rhs[i] = (i as f64).sin();
+        }
+        let (mut d, mut rhs) = (c.d.clone(), c.rhs.clone());
+        let cj = 40.0;
+        for i in 0..n {
+            d[i] += c.cm[i] * 0.001 * cj;
+        }
+        for i in c.roots..n {
+            let p = c.parent[i] as usize;
+            let dv = c.v[p] - c.v[i];
+            rhs[i] -= c.b[i] * dv;
+            rhs[p] += c.a[i] * dv;
+            d[i] -= c.b[i];
+            d[p] -= c.a[i];
+        }
+        c.add_capacitance_and_axial(cj);
+        for i in 0..n {
+            assert_eq!(c.d[i].to_bits(), d[i].to_bits(), "d at node {i}");
+            assert_eq!(c.rhs[i].to_bits(), rhs[i].to_bits(), "rhs at node {i}");
         }
     }
 
