@@ -247,8 +247,8 @@ BREAKPOINT { y = k() }
         Err(f) => sinew::nmodl::diag::render(&f.sources, &f.diagnostics, false),
     };
     assert!(
-        err.contains("a FUNCTION_TABLE without arguments is not supported")
-            && err.contains("NEURON refuses it too")
+        err.contains("FUNCTION_TABLE `k` must have one or more arguments")
+            && err.contains("nocmodl refuses it too")
             && err.contains("t.mod:4:16"),
         "{err}"
     );

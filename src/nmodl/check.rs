@@ -805,6 +805,22 @@ impl<'a> Checker<'a> {
                 ItemKind::Function(f) => self.declare_callable(f, CallableKind::Function),
                 ItemKind::Procedure(f) => self.declare_callable(f, CallableKind::Procedure),
                 ItemKind::FunctionTable(ft) => {
+                    if ft.params.is_empty() {
+                        self.emit(
+                            Diagnostic::error(
+                                "function-table-arguments",
+                                format!(
+                                    "FUNCTION_TABLE `{}` must have one or more arguments",
+                                    ft.name.name
+                                ),
+                            )
+                            .with_label(ft.name.span, "declared without arguments")
+                            .with_help(
+                                "nocmodl refuses it too; for a constant, declare one argument \
+                                 and give the table `value = …` in the model file",
+                            ),
+                        );
+                    }
                     let f = Function {
                         name: ft.name.clone(),
                         params: ft.params.clone(),
