@@ -98,6 +98,11 @@ pub struct Elimination {
     pub upper: Vec<f64>,
     /// The elimination roots, solved last in the forward pass and first in the back pass.
     pub roots: Vec<u32>,
+    /// Whether `node[j]` belongs to a tree that kept its root: its back substitution is then
+    /// NEURON's own, bit for bit.
+    pub neuron_order: Vec<bool>,
+    /// Scratch for the solve: `upper[j]` over the eliminated diagonal of `node[j]`.
+    pub scaled_upper: Vec<f64>,
 }
 
 impl Elimination {
@@ -135,6 +140,8 @@ impl Elimination {
         let mut from = vec![u32::MAX; n];
         let mut new_roots = Vec::new();
         let mut rerooted = false;
+        // Per node: whether its tree keeps its root.
+        let mut kept = vec![true; n];
         for r in 0..cable.roots {
             let order = bfs(r, &mut dist, &mut from);
             let deepest = *order
@@ -156,7 +163,12 @@ impl Elimination {
             for _ in 0..dist[far as usize] / 2 {
                 centre = from[centre as usize];
             }
-            rerooted |= centre as usize != r;
+            if centre as usize != r {
+                rerooted = true;
+                for &u in &order {
+                    kept[u as usize] = false;
+                }
+            }
             new_roots.push(centre);
         }
         if !rerooted {
@@ -188,7 +200,9 @@ impl Elimination {
             e.into.push(q);
             e.lower.push(lower);
             e.upper.push(upper);
+            e.neuron_order.push(kept[c as usize]);
         }
+        e.scaled_upper = vec![0.0; e.node.len()];
         Some(e)
     }
 }
@@ -360,7 +374,7 @@ impl Cable {
 
     /// Hines elimination; rhs becomes Δv.
     pub fn solve(&mut self) {
-        if let Some(e) = &self.elimination {
+        if let Some(e) = &mut self.elimination {
             Self::solve_in_order(e, &mut self.rhs, &mut self.d);
             return;
         }
@@ -383,24 +397,37 @@ impl Cable {
         }
     }
 
-    /// The Hines elimination in the order of `e` (the same operations per node as [`Cable::solve`]'s
-    /// own loop, with the re-rooted coefficients).
-    fn solve_in_order(e: &Elimination, rhs: &mut [f64], d: &mut [f64]) {
+    /// The Hines elimination in the order of `e`. The forward pass does NEURON's operations per
+    /// node. In a re-rooted tree the back pass takes the divisions off its chain: x = (r − u·x_parent)/d
+    /// is computed as r/d − (u/d)·x_parent, with r/d and u/d formed in the forward pass, where they
+    /// run alongside the chain of eliminations instead of lengthening the chain of substitutions
+    /// (a few ulp of difference in Δv); a tree that kept its root gets NEURON's back pass.
+    fn solve_in_order(e: &mut Elimination, rhs: &mut [f64], d: &mut [f64]) {
         let m = e.node.len();
         let (node, into, lower, upper) = (&e.node[..m], &e.into[..m], &e.lower[..m], &e.upper[..m]);
+        let (neuron_order, scaled_upper) = (&e.neuron_order[..m], &mut e.scaled_upper[..m]);
         for j in 0..m {
             let (c, q) = (node[j] as usize, into[j] as usize);
             let f = lower[j] / d[c];
             d[q] -= f * upper[j];
             rhs[q] -= f * rhs[c];
+            if !neuron_order[j] {
+                // Node c's row is final: every node eliminated into it came before.
+                scaled_upper[j] = upper[j] / d[c];
+                rhs[c] /= d[c];
+            }
         }
         for &r in &e.roots {
             rhs[r as usize] /= d[r as usize];
         }
         for j in (0..m).rev() {
             let (c, q) = (node[j] as usize, into[j] as usize);
-            rhs[c] -= upper[j] * rhs[q];
-            rhs[c] /= d[c];
+            if neuron_order[j] {
+                rhs[c] -= upper[j] * rhs[q];
+                rhs[c] /= d[c];
+            } else {
+                rhs[c] -= scaled_upper[j] * rhs[q];
+            }
         }
     }
 }
