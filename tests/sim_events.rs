@@ -85,3 +85,20 @@ fn two_cells_interp() {
 fn two_cells_jit() {
     check(SimOptions::default(), "jit");
 }
+
+/// NEURON checks thresholds at the start of a step, on the voltage the previous step left: a
+/// crossing in the last step of a run (`psolve(2.0)` for cell a, which crosses in the step ending
+/// at t = 2) is not reported; the next step reports it, dated t + 1e-10 of the crossing step.
+#[test]
+fn a_crossing_in_the_last_step_is_reported_by_the_next() {
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/golden/two_cells/model.toml");
+    let mut sim = Simulation::from_model_file(&file).unwrap_or_else(|e| panic!("{e}"));
+    sim.finitialize().unwrap();
+    sim.run_until(2.0).unwrap();
+    assert!((sim.t() - 2.0).abs() < 1e-9, "t = {}", sim.t());
+    assert_eq!(sim.spike_records()[0].times, Vec::<f64>::new());
+    sim.step().unwrap();
+    let times = &sim.spike_records()[0].times;
+    assert_eq!(times.len(), 1, "{times:?}");
+    assert!((times[0] - A_SPIKES[0]).abs() < 5e-11, "{times:?}");
+}
