@@ -41,7 +41,8 @@ impl Fake {
     }
 }
 
-impl NeuralSide for Fake {
+// SAFETY: the fake keeps the default `address` (None): nothing to uphold.
+unsafe impl NeuralSide for Fake {
     type Var = usize;
     fn resolve(&self, name: &str) -> Result<usize, String> {
         self.names

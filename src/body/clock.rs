@@ -9,7 +9,8 @@
 
 use std::time::Instant;
 
-/// A tick counter; [`Ticks::now`] is monotonic within one run of the loop.
+/// A tick counter. The TSC is not serialising and need not agree across cores or after a VM
+/// migration, so a later reading may be smaller: differences are taken with `saturating_sub`.
 pub struct Ticks {
     epoch: Instant,
     tsc: bool,

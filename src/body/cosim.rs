@@ -21,7 +21,14 @@ use crate::out::{self, FigureSpec, Spike, Traces};
 
 /// What the loop needs from the neural simulator. `crate::sim::Simulation` implements it; tests use
 /// small fakes.
-pub trait NeuralSide {
+///
+/// # Safety
+///
+/// The trait is unsafe to implement because of [`NeuralSide::address`]: an address it returns must
+/// stay valid, fixed and unaliased by Rust references for as long as the implementor lives, and
+/// `get`/`set` of that variable must be plain loads and stores there. The loop writes through it.
+/// Implementors that keep the default `address` (always `None`) have nothing to uphold.
+pub unsafe trait NeuralSide {
     /// A resolved variable reference.
     type Var: Copy;
     /// Resolves a variable reference such as `extensor_force.F`; the error says what exists.
@@ -288,11 +295,11 @@ pub fn cosimulate<N: NeuralSide>(
                 .map_err(|e| CosimError::Neural(format!("at t = {} ms: {e}", neural.t())))?;
         }
         let t2 = clock.now();
-        neural_ticks += t2 - t1;
+        neural_ticks += t2.saturating_sub(t1);
         if stepped {
             body.step();
             mujoco_steps += 1;
-            mujoco_ticks += clock.now() - t2;
+            mujoco_ticks += clock.now().saturating_sub(t2);
             push(&mut body_cols, &row, len - 1);
             plan.sample(&mut row);
             push(&mut body_cols, &row, 1);
@@ -310,7 +317,7 @@ pub fn cosimulate<N: NeuralSide>(
             return Err(CosimError::Interrupted { t: neural.t() });
         }
     }
-    let loop_ticks = clock.now() - start_tick;
+    let loop_ticks = clock.now().saturating_sub(start_tick);
     let wall_s = start.elapsed().as_secs_f64();
     let per_tick = clock::seconds_per_tick(loop_ticks, wall_s);
     let mut split = TimeSplit {

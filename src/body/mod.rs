@@ -8,7 +8,7 @@ pub mod cosim;
 pub mod link;
 pub mod mujoco;
 pub mod names;
-pub mod plan;
+mod plan;
 
 pub use cosim::{CosimError, NeuralSide, RunOptions, Summary, TimeSplit};
 pub use link::{Link, LinkError};

@@ -442,7 +442,10 @@ pub(crate) fn read_var(
 }
 
 /// The neural side of the MuJoCo co-simulation (`crate::body::cosim`).
-impl crate::body::NeuralSide for Simulation {
+// SAFETY: `address` returns slots of the simulator's arrays, which are allocated once when the
+// model is built and never resized (the POINTER wiring relies on the same), and `get`/`set` of
+// those variables are plain loads and stores of the same slots.
+unsafe impl crate::body::NeuralSide for Simulation {
     type Var = VarRef;
 
     fn resolve(&self, name: &str) -> Result<VarRef, String> {
