@@ -567,7 +567,10 @@ impl<'m> Lowerer<'m> {
                             continue;
                         }
                         let len = d.array.as_ref().map(|n| n.value as u32).unwrap_or(0);
-                        let value = d.value.as_ref().map(|n| n.value).unwrap_or(0.0);
+                        let mut value = d.value.as_ref().map(|n| n.value).unwrap_or(0.0);
+                        if is_param {
+                            value = nocmodl_parameter_default(value);
+                        }
                         let class = if is_param {
                             VarClass::Parameter
                         } else {
@@ -1545,6 +1548,13 @@ impl<'m> Lowerer<'m> {
             }
             self.stmt(&mut ctx, s, &mut out);
         }
+        // NEURON's NET_RECEIVE ends with `NODEV(node) = v`: an assignment to v (an integrate-and-
+        // fire reset `v = c`) moves the membrane potential of the node the point process sits on.
+        if block_mentions(&nr.body, "v")
+            && let Some(v) = ctx.v.clone()
+        {
+            out.push(ir::Stmt::Assign(Place::Node(NodeField::V), load(&v)));
+        }
         self.push_kernel(KernelKind::NetReceive, ctx, out);
     }
 
@@ -2457,9 +2467,10 @@ impl<'m> Lowerer<'m> {
             (BlockKind::Derivative, Some("euler")) => self.explicit(ctx, nb, false, out),
             (BlockKind::Derivative, Some("runge")) => self.explicit(ctx, nb, true, out),
             (BlockKind::Kinetic, Some("sparse" | "_advance" | "derivimplicit") | None) => {
-                self.kinetic(ctx, nb, out);
                 if steady {
-                    self.kinetic(ctx, nb, out);
+                    self.kinetic_steady_state(ctx, nb, out);
+                } else {
+                    self.kinetic(ctx, nb, None, out);
                 }
             }
             (BlockKind::Linear, Some("simeq") | None)
@@ -2716,7 +2727,80 @@ impl<'m> Lowerer<'m> {
 
     // ---------------------------------------------------------------- KINETIC
 
-    fn kinetic(&mut self, ctx: &mut Ctx, nb: &ast::NamedBlock, out: &mut Vec<ir::Stmt>) {
+    /// STEADYSTATE sparse as NEURON's `_ss_sparse_thread` does it, with dt = 1e9 (set by the
+    /// caller): a scheme nocmodl calls linear gets the full nonlinear iteration once; any other gets
+    /// up to 7 attempts of one update each, after which a state below -1e-6 is set to 0 and the
+    /// attempt repeated, and the full iteration once every state is above that. After 7 failed
+    /// attempts NEURON reports an error code that INITIAL ignores, so the states stay as they are.
+    fn kinetic_steady_state(
+        &mut self,
+        ctx: &mut Ctx,
+        nb: &ast::NamedBlock,
+        out: &mut Vec<ir::Stmt>,
+    ) {
+        if reactions_linear(&nb.body) {
+            self.kinetic(ctx, nb, Some(false), out);
+            return;
+        }
+        let attempt = ctx.local("_ss_attempt");
+        let done = ctx.local("_ss_done");
+        let states_ok = ctx.local("_ss_states_ok");
+        let mut body = vec![];
+        self.kinetic(ctx, nb, Some(true), &mut body);
+        let mut states = vec![];
+        let mut terms = vec![];
+        visit_reactions(&nb.body, &mut |t| terms.push(t.clone()));
+        for t in terms {
+            for p in self.state_elements(&t.name, t.index.as_ref()) {
+                if !states.contains(&p) {
+                    states.push(p);
+                }
+            }
+        }
+        body.push(ir::Stmt::Assign(Place::Local(states_ok), c(1.0)));
+        for x in &states {
+            body.push(ir::Stmt::If {
+                cond: bin(BinaryOp::Lt, load(x), c(-1e-6)),
+                then: vec![
+                    ir::Stmt::Assign(x.clone(), c(0.0)),
+                    ir::Stmt::Assign(Place::Local(states_ok), c(0.0)),
+                ],
+                otherwise: vec![],
+            });
+        }
+        body.push(ir::Stmt::Assign(
+            Place::Local(attempt),
+            add(load(&Place::Local(attempt)), c(1.0)),
+        ));
+        let mut full = vec![];
+        self.kinetic(ctx, nb, Some(false), &mut full);
+        full.push(ir::Stmt::Assign(Place::Local(done), c(1.0)));
+        body.push(ir::Stmt::If {
+            cond: bin(BinaryOp::Ne, load(&Place::Local(states_ok)), c(0.0)),
+            then: full,
+            otherwise: vec![ir::Stmt::If {
+                cond: bin(BinaryOp::Ge, load(&Place::Local(attempt)), c(7.0)),
+                then: vec![ir::Stmt::Assign(Place::Local(done), c(1.0))],
+                otherwise: vec![],
+            }],
+        });
+        out.push(ir::Stmt::Assign(Place::Local(attempt), c(0.0)));
+        out.push(ir::Stmt::Assign(Place::Local(done), c(0.0)));
+        out.push(ir::Stmt::While {
+            cond: bin(BinaryOp::Eq, load(&Place::Local(done)), c(0.0)),
+            body,
+        });
+    }
+
+    /// One call of NEURON's `sparse_thread` on the block: `linear` is its `linflag` (one update
+    /// and no clamping), by default nocmodl's `_linmat` of the block.
+    fn kinetic(
+        &mut self,
+        ctx: &mut Ctx,
+        nb: &ast::NamedBlock,
+        linear: Option<bool>,
+        out: &mut Vec<ir::Stmt>,
+    ) {
         let mut states = vec![];
         let mut terms = vec![];
         visit_reactions(&nb.body, &mut |t| terms.push(t.clone()));
@@ -2776,9 +2860,16 @@ impl<'m> Lowerer<'m> {
                 let (coefs, total, _) = &k.conserve[ci];
                 let mut g = c(0.0);
                 let mut row = vec![c(0.0); n];
+                // nocmodl weights each term by its state's COMPARTMENT volume: with
+                // `COMPARTMENT A*v {pump pumpca}`, `CONSERVE pump + pumpca = T*A*v` means
+                // pump + pumpca = T.
                 for &(j, a) in coefs {
-                    g = add(g, mul(c(a), load(&states[j])));
-                    row[j] = add(row[j].clone(), c(a));
+                    let coef = match k.volume[j] {
+                        Some(vol) => mul(c(a), load(&Place::Local(vol))),
+                        None => c(a),
+                    };
+                    g = add(g, mul(coef.clone(), load(&states[j])));
+                    row[j] = add(row[j].clone(), coef);
                 }
                 residual.push(sub(g, load(&Place::Local(*total))));
                 jacobian.extend(row);
@@ -2808,7 +2899,10 @@ impl<'m> Lowerer<'m> {
             residual,
             jacobian,
         };
-        out.extend(newton::newton_loop(sys, &mut |name| ctx.local(name)));
+        let linear = linear.unwrap_or_else(|| reactions_linear(&nb.body));
+        out.extend(newton::sparse_loop(sys, linear, &mut |name| {
+            ctx.local(name)
+        }));
     }
 
     /// The places of a reaction's terms with their coefficients. A term that is not a STATE (an
@@ -4231,6 +4325,40 @@ fn visit_reactions(b: &ast::Block, f: &mut dyn FnMut(&ast::ReactTerm)) {
             _ => {}
         }
     }
+}
+
+/// A PARAMETER's default as NEURON has it: nocmodl prints defaults into the generated C with
+/// `%g` (six significant digits), so `K = 15.87301587302` is 15.873 in NEURON (both RANGE and
+/// GLOBAL parameters; CONSTANTs and literals in code keep every digit).
+fn nocmodl_parameter_default(value: f64) -> f64 {
+    if value == 0.0 || !value.is_finite() {
+        return value;
+    }
+    // `{:.5e}` rounds to six significant digits like `%g` (which only changes the notation).
+    format!("{value:.5e}").parse().unwrap_or(value)
+}
+
+/// nocmodl's `_linmat` of a KINETIC block: linear unless some side of a `<->` or `->` reaction
+/// holds more than one molecule (`A + B`, `2 A`; any term counts, STATE or not). Rates or fluxes
+/// that depend on states do not make it nonlinear (NEURON then makes one Newton update all the same).
+fn reactions_linear(b: &ast::Block) -> bool {
+    fn molecules(side: &[ast::ReactTerm]) -> f64 {
+        side.iter()
+            .map(|t| t.coefficient.as_ref().map(|c| c.value).unwrap_or(1.0))
+            .sum()
+    }
+    b.stmts.iter().all(|s| match &s.kind {
+        StmtKind::Reaction { lhs, op, rhs, .. } => {
+            *op == ast::ReactionOp::Flux || (molecules(lhs) <= 1.0 && molecules(rhs) <= 1.0)
+        }
+        StmtKind::If {
+            then, otherwise, ..
+        } => reactions_linear(then) && otherwise.as_ref().is_none_or(reactions_linear),
+        StmtKind::Block(b) | StmtKind::While { body: b, .. } | StmtKind::From { body: b, .. } => {
+            reactions_linear(b)
+        }
+        _ => true,
+    })
 }
 
 /// Whether a block uses the name `name` anywhere (as a variable, target or array).

@@ -2,7 +2,7 @@
 //! on a DERIVATIVE block), sparse (backward Euler on a KINETIC scheme), NONLINEAR and LINEAR blocks
 //! and STEADYSTATE all build a [`System`] and get one of two loops.
 //!
-//! [`newton_loop`] (sparse, NONLINEAR, LINEAR, STEADYSTATE of a KINETIC block) stops on the step size:
+//! [`newton_loop`] (NONLINEAR and LINEAR blocks) stops on the step size:
 //!
 //! ```text
 //! iter = 0; done = 0
@@ -17,6 +17,29 @@
 //! ```
 //! A linear system converges after the second iteration (the first one solves it, the second sees a
 //! zero step).
+//!
+//! [`sparse_loop`] (KINETIC blocks: METHOD sparse, and the pieces of STEADYSTATE sparse, which
+//! lowering strings together as NEURON's `_ss_sparse_thread` does): one call of NEURON 9.0.2's
+//! `sparse_thread` (sparse_thread.hpp, constants from errcodes.hpp). A scheme nocmodl calls linear
+//! (`_linmat` 1: no reaction side with more than one molecule) gets exactly one update; any other
+//! stops when the summed absolute change of the last update is at most CONVERGE, clamps a state
+//! that went negative to 0 after each update, and fails after more than MAXSTEPS + 1 updates. The
+//! block runs once more at the answer, as NEURON calls it once more after the loop, so what it
+//! assigns (`cai = ca`, a pump current from f_flux) belongs to the final states:
+//!
+//! ```text
+//! iter = 0; done = 0
+//! while done == 0 {
+//!     <body>; solve J · delta = -G
+//!     err = 0
+//!     for each i { x_i += delta_i; if !linear && x_i < 0 { x_i = 0 }; err += |delta_i| }
+//!     iter += 1
+//!     if linear { done = 1 }
+//!     else if iter > MAXSTEPS + 1 { fail(NoConvergence, iter); done = 1 }
+//!     else { done = !(err > CONVERGE) }
+//! }
+//! <body>
+//! ```
 //!
 //! [`neuron_newton_loop`] (derivimplicit): the iteration of NEURON 9.0.2's `nrn_newton_thread`
 //! (newton_thread.hpp, constants from errcodes.hpp). After each update G is evaluated at the new x,
@@ -57,6 +80,8 @@ pub const TOL: f64 = 1e-10;
 pub const MAX_ITER: f64 = 50.0;
 /// NEURON's `CONVERGE`: the largest relative change of the last update for the NEURON rule.
 pub const NEURON_CONVERGE: f64 = 1e-6;
+/// NEURON's `MAXSTEPS`: sparse fails on the update after MAXSTEPS + 1 updates.
+pub const NEURON_MAXSTEPS: f64 = 20.0;
 /// NEURON's `ZERO`: the largest |G_i| at the new x, and the |x_i| below which an element's relative
 /// change is not counted.
 pub const NEURON_ZERO: f64 = 1e-8;
@@ -73,9 +98,74 @@ pub struct System {
     pub jacobian: Vec<Expr>,
 }
 
-/// The step-size loop (sparse, NONLINEAR, LINEAR, STEADYSTATE of a KINETIC block).
+/// The step-size loop (NONLINEAR and LINEAR blocks).
 pub fn newton_loop(sys: System, new_local: &mut dyn FnMut(&str) -> LocalId) -> Vec<Stmt> {
     step_size_loop(sys, new_local)
+}
+
+/// NEURON's sparse loop (a KINETIC block's METHOD sparse); `linear` is nocmodl's `_linmat`.
+pub fn sparse_loop(
+    sys: System,
+    linear: bool,
+    new_local: &mut dyn FnMut(&str) -> LocalId,
+) -> Vec<Stmt> {
+    let n = sys.unknowns.len();
+    let iter = new_local("_newton_iter");
+    let done = new_local("_newton_done");
+    let err = new_local("_sparse_err");
+    let delta: Vec<LocalId> = (0..n).map(|i| new_local(&format!("_delta{i}"))).collect();
+    let final_body = sys.body.clone();
+    let mut body = sys.body;
+    body.push(solve(sys.jacobian, sys.residual, &delta));
+    body.push(Stmt::Assign(Place::Local(err), c(0.0)));
+    for (x, d) in sys.unknowns.iter().zip(&delta) {
+        body.push(Stmt::Assign(
+            x.clone(),
+            bin(BinaryOp::Add, load(x), local(*d)),
+        ));
+        if !linear {
+            // As NEURON does: a Newton step of a nonlinear scheme can overshoot below zero.
+            body.push(Stmt::If {
+                cond: bin(BinaryOp::Lt, load(x), c(0.0)),
+                then: vec![Stmt::Assign(x.clone(), c(0.0))],
+                otherwise: vec![],
+            });
+        }
+        body.push(Stmt::Assign(
+            Place::Local(err),
+            bin(BinaryOp::Add, local(err), fabs(local(*d))),
+        ));
+    }
+    body.push(increment(iter));
+    if linear {
+        body.push(Stmt::Assign(Place::Local(done), c(1.0)));
+    } else {
+        body.push(Stmt::If {
+            cond: bin(BinaryOp::Gt, local(iter), c(NEURON_MAXSTEPS + 1.0)),
+            then: vec![
+                no_convergence(iter),
+                Stmt::Assign(Place::Local(done), c(1.0)),
+            ],
+            // Written as not(err > CONVERGE) so that a NaN change ends the loop, as in NEURON.
+            otherwise: vec![Stmt::Assign(
+                Place::Local(done),
+                Expr::Unary(
+                    UnaryOp::Not,
+                    Box::new(bin(BinaryOp::Gt, local(err), c(NEURON_CONVERGE))),
+                ),
+            )],
+        });
+    }
+    let mut out = vec![
+        Stmt::Assign(Place::Local(iter), c(0.0)),
+        Stmt::Assign(Place::Local(done), c(0.0)),
+        Stmt::While {
+            cond: bin(BinaryOp::Eq, local(done), c(0.0)),
+            body,
+        },
+    ];
+    out.extend(final_body);
+    out
 }
 
 /// NEURON's loop (derivimplicit). `jacobian_body` computes what `sys.jacobian` reads; it runs after
