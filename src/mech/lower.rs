@@ -139,11 +139,14 @@ enum DerivSink {
     None,
     /// cnexp: update the state in place.
     Cnexp,
-    /// Capture `f` (and the Jacobian row when `jac` is set) into locals at the equation's position.
+    /// Capture `f` into locals at the equation's position (derivimplicit builds its Jacobian
+    /// from the whole block afterwards, `solve::derivimplicit`).
     Capture {
         states: Vec<Place>,
         f: Vec<Option<LocalId>>,
-        jac: Option<Vec<Option<LocalId>>>,
+        /// derivimplicit: FUNCTION calls of the states written out (`solve::inline`), so that the
+        /// residual and the symbolic Jacobian share their values.
+        inline: bool,
     },
     Kinetic(Kinetic),
     /// NONLINEAR/LINEAR: `~ lhs = rhs` equations become residual rows.
@@ -2338,53 +2341,22 @@ impl<'m> Lowerer<'m> {
                 let Some(x) = x else {
                     return;
                 };
-                let DerivSink::Capture { states, jac, .. } = &ctx.deriv else {
+                let DerivSink::Capture { states, inline, .. } = &ctx.deriv else {
                     unreachable!()
                 };
                 let Some(i) = states.iter().position(|p| *p == x) else {
                     return;
                 };
-                let n = states.len();
-                let states = states.clone();
-                let want_jac = jac.is_some();
-                // derivimplicit: FUNCTION calls of the states written out, so the Jacobian below is
-                // symbolic through them and shares their values with the residual (solve::inline).
-                let f = if want_jac {
-                    solve::inline::inline_calls(&f, &self.mech.functions, &states)
+                let f = if *inline {
+                    solve::inline::inline_calls(&f, &self.mech.functions, states)
                 } else {
                     f
                 };
                 let local = ctx.locals.len() as LocalId;
                 ctx.locals.push(format!("_f{i}"));
-                out.push(ir::Stmt::Assign(Place::Local(local), f.clone()));
-                let mut row = vec![None; n];
-                if want_jac {
-                    for (j, xj) in states.iter().enumerate() {
-                        match solve::diff(&f, xj) {
-                            Ok(d) if solve::is_zero(&d) => {}
-                            Ok(d) => {
-                                let jl = ctx.local(&format!("_j{i}_{j}"));
-                                out.push(ir::Stmt::Assign(Place::Local(jl), d));
-                                row[j] = Some(jl);
-                            }
-                            Err(why) => self.error(
-                                span,
-                                "jacobian",
-                                format!(
-                                    "cannot differentiate this equation for derivimplicit: {why}"
-                                ),
-                                "here",
-                            ),
-                        }
-                    }
-                }
-                if let DerivSink::Capture { f: fl2, jac, .. } = &mut ctx.deriv {
+                out.push(ir::Stmt::Assign(Place::Local(local), f));
+                if let DerivSink::Capture { f: fl2, .. } = &mut ctx.deriv {
                     fl2[i] = Some(local);
-                    if let Some(jac) = jac {
-                        for (j, r) in row.into_iter().enumerate() {
-                            jac[i * n + j] = r;
-                        }
-                    }
                 }
             }
             DerivSink::Kinetic(_) | DerivSink::Equations { .. } => self.error(
@@ -2581,15 +2553,12 @@ impl<'m> Lowerer<'m> {
             DerivSink::Capture {
                 states: states.clone(),
                 f: vec![None; n],
-                jac: Some(vec![None; n * n]),
+                inline: true,
             },
             nb,
             &mut body,
         );
-        let DerivSink::Capture {
-            f, jac: Some(jac), ..
-        } = sink
-        else {
+        let DerivSink::Capture { f, .. } = sink else {
             unreachable!()
         };
         let dt = ctx.dt.clone();
@@ -2599,32 +2568,77 @@ impl<'m> Lowerer<'m> {
             Place::Local(inv_dt),
             div(c(1.0), dt.clone()),
         ));
-        let mut residual = vec![];
-        let mut jacobian = vec![];
-        for i in 0..n {
-            let fi = f[i].map(|l| load(&Place::Local(l))).unwrap_or(c(0.0));
-            residual.push(sub(
-                fi,
-                div(
-                    sub(load(&states[i]), load(&Place::Local(old[i]))),
-                    dt.clone(),
-                ),
-            ));
-            for j in 0..n {
-                let dfij = jac[i * n + j]
-                    .map(|l| load(&Place::Local(l)))
-                    .unwrap_or(c(0.0));
-                jacobian.push(if i == j {
+        let residual: Vec<Expr> = (0..n)
+            .map(|i| {
+                let fi = f[i].map(|l| load(&Place::Local(l))).unwrap_or(c(0.0));
+                sub(
+                    fi,
+                    div(
+                        sub(load(&states[i]), load(&Place::Local(old[i]))),
+                        dt.clone(),
+                    ),
+                )
+            })
+            .collect();
+        // Each f written out through the block's assignments (solve::derivimplicit), so that the
+        // symbolic Jacobian sees what NEURON's central difference over the whole block sees.
+        let f_locals: Vec<LocalId> = f.iter().flatten().copied().collect();
+        let written = solve::derivimplicit::block_values(
+            &body,
+            &f_locals,
+            &states,
+            &self.mech.functions,
+        );
+        let mut jacobian = vec![c(0.0); n * n];
+        let mut jacobian_body = vec![];
+        let mut fd_columns = vec![];
+        for (j, xj) in states.iter().enumerate() {
+            // Column j symbolically: ∂f_i/∂x_j for every i, or none (a central difference).
+            let column: Option<Vec<Expr>> = written.as_ref().and_then(|w| {
+                (0..n)
+                    .map(|i| match f[i] {
+                        None => Some(c(0.0)),
+                        Some(l) => {
+                            let k = f_locals.iter().position(|x| *x == l)?;
+                            solve::diff(&w[k], xj).ok()
+                        }
+                    })
+                    .collect()
+            });
+            let Some(column) = column else {
+                fd_columns.push(j);
+                continue;
+            };
+            for (i, d) in column.into_iter().enumerate() {
+                let dfij = if solve::is_zero(&d) {
+                    c(0.0)
+                } else {
+                    let jl = ctx.local(&format!("_j{i}_{j}"));
+                    jacobian_body.push(ir::Stmt::Assign(Place::Local(jl), d));
+                    load(&Place::Local(jl))
+                };
+                jacobian[i * n + j] = if i == j {
                     sub(dfij, load(&Place::Local(inv_dt)))
                 } else {
                     dfij
-                });
+                };
             }
         }
-        // The Jacobian's statements run only when the chord iteration rebuilds it.
-        let entries: Vec<LocalId> = jac.iter().flatten().copied().collect();
-        let (body, jacobian_body) =
-            solve::derivimplicit::split_jacobian(body, &entries, &self.mech.functions);
+        // The columns that cannot be written out: NEURON's central difference of the residual,
+        // after the symbolic entries (which read only what the block leaves as it found it).
+        for j in fd_columns {
+            let out: Vec<LocalId> = (0..n).map(|i| ctx.local(&format!("_j{i}_{j}"))).collect();
+            jacobian_body.extend(solve::derivimplicit::fd_column(
+                &body,
+                &residual,
+                &states[j],
+                &out,
+                &mut |name| ctx.local(name),
+            ));
+            for (i, l) in out.into_iter().enumerate() {
+                jacobian[i * n + j] = load(&Place::Local(l));
+            }
+        }
         let sys = newton::System {
             unknowns: states,
             body,
@@ -2655,7 +2669,7 @@ impl<'m> Lowerer<'m> {
                 DerivSink::Capture {
                     states: states.clone(),
                     f: vec![None; n],
-                    jac: None,
+                    inline: false,
                 },
                 nb,
                 out,

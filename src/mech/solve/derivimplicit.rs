@@ -1,351 +1,567 @@
-//! derivimplicit's Jacobian statements taken out of the loop body, so that NEURON's chord iteration
-//! ([`super::newton::neuron_newton_loop`]) computes them only when it rebuilds the Jacobian, and the
-//! last run of the body (which only supplies the residual for the stopping test) skips them.
+//! derivimplicit's Jacobian. NEURON builds it by central differences over the whole DERIVATIVE block
+//! (newton_thread.hpp), so it sees every way an equation depends on a state: directly, through a
+//! LOCAL or ASSIGNED assigned earlier in the block (`a = exp(-m)  m' = a - m`), through a FUNCTION
+//! or PROCEDURE that reads the state. sinew differentiates symbolically, which sees only what an
+//! expression loads itself ([`super::diff`]); so before differentiating, [`block_values`] runs the
+//! block symbolically and writes each `f_i` out in terms of places the block does not write:
 //!
-//! The lowering emits each Jacobian entry `_j<i>_<j> = ∂f_i/∂x_j` right after its equation's
-//! `_f<i> = f_i`, in the middle of the block's statements. Running it after the whole body instead
-//! gives the same value when nothing after it in the body writes a place it reads; [`split_jacobian`]
-//! checks exactly that (conservatively: a call of a FUNCTION or PROCEDURE that may write, a runtime
-//! call, an indexed place or a POINTER may alias too much) and otherwise leaves the body as it is.
+//! - an assignment's value replaces later loads of its place (LOCALs, ASSIGNED, ion and node fields);
+//! - an `if`/`else` becomes a `Select` per place it assigns (the truth test `cond != 0` an `if` makes);
+//! - a FUNCTION call of a state is written out ([`super::inline`]); a call that stays a call must
+//!   not read a state (or a place the block computed from one) from the instance, nor write outside
+//!   its frame;
+//! - a statement that is not an expression (a PROCEDURE call such as `rates(v)`, a `while` loop) is
+//!   kept as it is when it reads no state and nothing the block computed from one: what it writes
+//!   is then independent of the states, and is read as it is.
+//!
+//! The expressions read only places the block leaves as it found them (checked: a place read as it
+//! is may not be written later in the block), so the Jacobian computed from them after the block has
+//! run is the Jacobian at the block's x. It runs only when the chord iteration rebuilds the Jacobian
+//! ([`super::newton::neuron_newton_loop`]).
+//!
+//! Where that is impossible (a state written or read by a statement that is not an expression, a
+//! runtime function, an array written in the block or indexed by a state, a FUNCTION reading a state
+//! from the instance...), or where the written-out `f` has no derivative here, the Jacobian's column
+//! is NEURON's: a central difference of the whole block's residual with NEURON's increment
+//! `max(|0.02 x_j|, 1e-6)`, the block run at `x_j + h`, at `x_j + h - 2h`, and again at `x_j + h - 2h + h`
+//! (the x NEURON continues from, and the residual it solves with) — [`fd_column`].
 
-use crate::mech::ir::{Expr, Function, FunctionId, LocalId, Place, Stmt};
+use super::{depends_on, inline};
+use crate::mech::ir::{BinaryOp, Expr, Function, FunctionId, LocalId, MathFn, Place, Stmt};
 
-/// `(body without the Jacobian statements, the Jacobian statements)` when every statement that
-/// assigns one of `jacobian` is a top-level assignment of `body` that may run after all of `body`;
-/// `(body, [])` otherwise.
-pub fn split_jacobian(
-    body: Vec<Stmt>,
-    jacobian: &[LocalId],
+/// NEURON's `STEP`: the smallest central-difference increment.
+pub const FD_MIN_STEP: f64 = 1e-6;
+/// NEURON's relative increment of a central-difference column.
+pub const FD_RELATIVE_STEP: f64 = 0.02;
+
+/// The value of each local in `outputs` after `body` has run, written out in places `body` does not
+/// write (see the module doc); `None` when the block cannot be written out.
+pub fn block_values(
+    body: &[Stmt],
+    outputs: &[LocalId],
+    states: &[Place],
     functions: &[Function],
-) -> (Vec<Stmt>, Vec<Stmt>) {
-    let is_entry = |s: &Stmt| matches!(s, Stmt::Assign(Place::Local(l), _) if jacobian.contains(l));
-    let mut movable = true;
-    for (k, s) in body.iter().enumerate() {
-        if is_entry(s) {
-            let Stmt::Assign(_, e) = s else {
-                unreachable!()
-            };
-            let mut reads = vec![];
-            if !collect_reads(e, &mut reads, functions) {
-                movable = false;
+) -> Option<Vec<Expr>> {
+    let mut run = Forward {
+        states,
+        functions,
+        env: vec![],
+        as_is: vec![],
+    };
+    run.stmts(body)?;
+    outputs
+        .iter()
+        .map(|l| match run.lookup(&Place::Local(*l)) {
+            Some(Some(e)) => Some(e.clone()),
+            _ => None,
+        })
+        .collect()
+}
+
+/// The statements of one central-difference column `j` of NEURON's Jacobian of the residual
+/// (`residual[i]` is `G_i`, read after `body` has run): `out[i]` receives `∂G_i/∂x_j`.
+pub fn fd_column(
+    body: &[Stmt],
+    residual: &[Expr],
+    xj: &Place,
+    out: &[LocalId],
+    new_local: &mut dyn FnMut(&str) -> LocalId,
+) -> Vec<Stmt> {
+    let load = |p: &Place| Expr::Load(p.clone());
+    let local = |l: LocalId| Expr::Load(Place::Local(l));
+    let bin = |op, a, b| Expr::Binary(op, Box::new(a), Box::new(b));
+    let h = new_local("_fd_h");
+    let high: Vec<LocalId> = (0..residual.len())
+        .map(|i| new_local(&format!("_fd_high{i}")))
+        .collect();
+    // h = fmax(|0.02 x|, STEP), written as `a > STEP ? a : STEP` (fmax's value, NaN included).
+    let mut s = vec![
+        Stmt::Assign(
+            Place::Local(h),
+            Expr::Math(
+                MathFn::Fabs,
+                vec![bin(BinaryOp::Mul, Expr::Const(FD_RELATIVE_STEP), load(xj))],
+            ),
+        ),
+        Stmt::Assign(
+            Place::Local(h),
+            Expr::Select(
+                Box::new(bin(BinaryOp::Gt, local(h), Expr::Const(FD_MIN_STEP))),
+                Box::new(local(h)),
+                Box::new(Expr::Const(FD_MIN_STEP)),
+            ),
+        ),
+    ];
+    // x += h; G -> high
+    s.push(Stmt::Assign(
+        xj.clone(),
+        bin(BinaryOp::Add, load(xj), local(h)),
+    ));
+    s.extend(body.iter().cloned());
+    for (g, hi) in residual.iter().zip(&high) {
+        s.push(Stmt::Assign(Place::Local(*hi), g.clone()));
+    }
+    // x -= 2h; column = (high - G) / (2h)
+    let two_h = bin(BinaryOp::Mul, Expr::Const(2.0), local(h));
+    s.push(Stmt::Assign(
+        xj.clone(),
+        bin(BinaryOp::Sub, load(xj), two_h.clone()),
+    ));
+    s.extend(body.iter().cloned());
+    for ((g, hi), o) in residual.iter().zip(&high).zip(out) {
+        s.push(Stmt::Assign(
+            Place::Local(*o),
+            bin(
+                BinaryOp::Div,
+                bin(BinaryOp::Sub, local(*hi), g.clone()),
+                two_h.clone(),
+            ),
+        ));
+    }
+    // x += h, and the block once more there, as NEURON restores x and G.
+    s.push(Stmt::Assign(
+        xj.clone(),
+        bin(BinaryOp::Add, load(xj), local(h)),
+    ));
+    s.extend(body.iter().cloned());
+    s
+}
+
+/// The block run symbolically.
+struct Forward<'a> {
+    states: &'a [Place],
+    functions: &'a [Function],
+    /// Places the block has written so far: their value as an expression in places it does not
+    /// write, or `None` when a statement that is not an expression wrote them (a value independent
+    /// of the states, read as it is).
+    env: Vec<(Place, Option<Expr>)>,
+    /// Places read as they are: they must not be written after the read.
+    as_is: Vec<Place>,
+}
+
+impl Forward<'_> {
+    fn lookup(&self, p: &Place) -> Option<&Option<Expr>> {
+        self.env.iter().rev().find(|(q, _)| q == p).map(|(_, v)| v)
+    }
+
+    fn of_states(&self, e: &Expr) -> bool {
+        self.states.iter().any(|x| depends_on(e, x))
+    }
+
+    /// Whether a read of `r` may see a state, or a value the block computed from one.
+    fn reads_state_dependent(&self, r: &Place) -> bool {
+        self.states.iter().any(|x| overlaps(r, x))
+            || self
+                .env
+                .iter()
+                .any(|(p, v)| overlaps(p, r) && v.as_ref().is_some_and(|e| self.of_states(e)))
+    }
+
+    fn write(&mut self, p: &Place, v: Option<Expr>) -> Option<()> {
+        let tracked = matches!(
+            p,
+            Place::Local(_)
+                | Place::Column(_)
+                | Place::Global(_)
+                | Place::Node(_)
+                | Place::Ion { .. }
+        );
+        if !tracked
+            || self.states.iter().any(|x| overlaps(p, x))
+            || self.as_is.iter().any(|r| overlaps(p, r))
+        {
+            return None;
+        }
+        if let Some(e) = &v
+            && inline::size(e) > inline::MAX_NODES
+        {
+            return None;
+        }
+        self.env.retain(|(q, _)| q != p);
+        self.env.push((p.clone(), v));
+        Some(())
+    }
+
+    fn stmts(&mut self, stmts: &[Stmt]) -> Option<()> {
+        for s in stmts {
+            self.stmt(s)?;
+        }
+        Some(())
+    }
+
+    fn stmt(&mut self, s: &Stmt) -> Option<()> {
+        match s {
+            Stmt::Assign(p, e) => {
+                let v = self.expr(e)?;
+                self.write(p, Some(v))
             }
-            for later in &body[k + 1..] {
-                if !is_entry(later) && may_write_any(later, &reads, functions) {
-                    movable = false;
+            Stmt::If {
+                cond,
+                then,
+                otherwise,
+            } => {
+                let cond = self.expr(cond)?;
+                let before = self.env.clone();
+                let as_is = self.as_is.clone();
+                self.stmts(then)?;
+                let when_true = std::mem::replace(&mut self.env, before.clone());
+                let true_as_is = std::mem::replace(&mut self.as_is, as_is);
+                self.stmts(otherwise)?;
+                let when_false = std::mem::replace(&mut self.env, before);
+                for r in true_as_is {
+                    if !self.as_is.contains(&r) {
+                        self.as_is.push(r);
+                    }
+                }
+                let mut written: Vec<Place> = vec![];
+                for (p, _) in when_true.iter().chain(&when_false) {
+                    if !written.contains(p) {
+                        written.push(p.clone());
+                    }
+                }
+                for p in written {
+                    let value_in = |env: &[(Place, Option<Expr>)]| {
+                        env.iter()
+                            .rev()
+                            .find(|(q, _)| *q == p)
+                            .map(|(_, v)| v.clone())
+                    };
+                    let (t, f) = (value_in(&when_true), value_in(&when_false));
+                    if t == f {
+                        let v = t.expect("written in a branch");
+                        self.env.retain(|(q, _)| *q != p);
+                        self.env.push((p, v));
+                        continue;
+                    }
+                    let as_expr = |v: Option<Option<Expr>>, this: &mut Self| -> Option<Expr> {
+                        match v {
+                            Some(Some(e)) => Some(e),
+                            Some(None) => None,
+                            // Not written on this path: the value the place had before the `if`,
+                            // which it still has after the block when nothing writes it later.
+                            None => {
+                                this.as_is.push(p.clone());
+                                Some(Expr::Load(p.clone()))
+                            }
+                        }
+                    };
+                    let v = match (as_expr(t, self), as_expr(f, self)) {
+                        (Some(t), Some(f)) => Some(Expr::Select(
+                            Box::new(cond.clone()),
+                            Box::new(t),
+                            Box::new(f),
+                        )),
+                        // A value independent of the states on both paths, chosen by a condition
+                        // independent of them.
+                        _ if !self.of_states(&cond) => None,
+                        _ => return None,
+                    };
+                    if let Some(e) = &v
+                        && inline::size(e) > inline::MAX_NODES
+                    {
+                        return None;
+                    }
+                    self.env.retain(|(q, _)| *q != p);
+                    self.env.push((p, v));
+                }
+                Some(())
+            }
+            Stmt::Return => None,
+            // Not an expression: kept when it neither reads a state nor anything computed from one.
+            Stmt::Eval(_) | Stmt::While { .. } | Stmt::SolveDense { .. } => {
+                let mut access = Access::default();
+                access.stmt(s, self.functions, 0, true);
+                if access.unknown || access.reads.iter().any(|r| self.reads_state_dependent(r)) {
+                    return None;
+                }
+                for w in access.writes {
+                    self.write(&w, None)?;
+                }
+                Some(())
+            }
+        }
+    }
+
+    /// `e` written out in places the block does not write.
+    fn expr(&mut self, e: &Expr) -> Option<Expr> {
+        Some(match e {
+            Expr::Const(_) => e.clone(),
+            Expr::Load(p) => self.load(p)?,
+            Expr::Unary(op, a) => Expr::Unary(*op, Box::new(self.expr(a)?)),
+            Expr::Binary(op, a, b) => {
+                Expr::Binary(*op, Box::new(self.expr(a)?), Box::new(self.expr(b)?))
+            }
+            Expr::Math(f, args) => Expr::Math(*f, self.all(args)?),
+            Expr::Select(a, b, d) => Expr::Select(
+                Box::new(self.expr(a)?),
+                Box::new(self.expr(b)?),
+                Box::new(self.expr(d)?),
+            ),
+            Expr::Call(id, args) => {
+                let args = self.all(args)?;
+                if args.iter().any(|a| self.of_states(a))
+                    && let Some(body) = inline::expression_form(self.functions, *id, &args, 0)
+                {
+                    // What the body reads from the instance, written out too.
+                    return self.expr(&body);
+                }
+                self.opaque_call(*id)?;
+                Expr::Call(*id, args)
+            }
+            // Random numbers, events: NEURON's difference runs them again; so does sinew's.
+            Expr::Runtime(..) => return None,
+        })
+    }
+
+    fn all(&mut self, args: &[Expr]) -> Option<Vec<Expr>> {
+        args.iter().map(|a| self.expr(a)).collect()
+    }
+
+    fn load(&mut self, p: &Place) -> Option<Expr> {
+        let p = match p {
+            Place::ColumnIndexed { base, len, index } => Place::ColumnIndexed {
+                base: *base,
+                len: *len,
+                index: Box::new(self.expr(index)?),
+            },
+            Place::GlobalIndexed { base, len, index } => Place::GlobalIndexed {
+                base: *base,
+                len: *len,
+                index: Box::new(self.expr(index)?),
+            },
+            _ => p.clone(),
+        };
+        match self.lookup(&p) {
+            Some(Some(e)) => return Some(e.clone()),
+            Some(None) => {}
+            None => {
+                let indexed =
+                    matches!(p, Place::ColumnIndexed { .. } | Place::GlobalIndexed { .. });
+                // An element of an array that holds a state, or that the block wrote.
+                if indexed
+                    && (self.states.iter().any(|x| overlaps(&p, x))
+                        || self.env.iter().any(|(q, _)| overlaps(q, &p)))
+                {
+                    return None;
                 }
             }
-        } else if assigns_any(s, jacobian) {
-            // An entry inside an `if` or a loop, or written twice in an unexpected way.
-            movable = false;
         }
+        self.as_is.push(p.clone());
+        Some(Expr::Load(p))
     }
-    if !movable {
-        return (body, vec![]);
-    }
-    body.into_iter().partition(|s| !is_entry(s))
-}
 
-/// Stands for "any place outside the frame" in a read set: what a FUNCTION call may read. (A POINTER
-/// load aliases every write outside the frame, which is what is wanted.)
-const ANY_NON_LOCAL: Place = Place::Pointer(u32::MAX);
-
-/// Pushes the places `e` loads; false if it loads an indexed place, makes a runtime call or calls a
-/// FUNCTION that may write outside its frame (such an entry is left in the body).
-fn collect_reads(e: &Expr, reads: &mut Vec<Place>, functions: &[Function]) -> bool {
-    let mut rec = |a: &Expr| collect_reads(a, reads, functions);
-    match e {
-        Expr::Const(_) => true,
-        Expr::Load(Place::ColumnIndexed { .. } | Place::GlobalIndexed { .. }) => false,
-        Expr::Load(p) => {
-            reads.push(p.clone());
-            true
+    /// A FUNCTION that stays a call: it must not write outside its frame, nor read a state or a
+    /// place the block wrote (it would read the value at the time of the call, which the Jacobian,
+    /// computed after the block, may not see).
+    fn opaque_call(&mut self, id: FunctionId) -> Option<()> {
+        let mut access = Access::default();
+        access.call(id, self.functions, 0);
+        if access.unknown || !access.writes.is_empty() {
+            return None;
         }
-        Expr::Unary(_, a) => rec(a),
-        Expr::Binary(_, a, b) => rec(a) && rec(b),
-        Expr::Math(_, args) => args.iter().all(rec),
-        Expr::Select(a, b, d) => rec(a) && rec(b) && rec(d),
-        // A FUNCTION's value (or a forward difference of one that could not be written out): it may
-        // read anything outside the frame.
-        Expr::Call(id, args) => {
-            if writes_outside_frame(*id, functions, 0) || !args.iter().all(rec) {
-                return false;
+        for r in access.reads {
+            if self.states.iter().any(|x| overlaps(&r, x))
+                || self.env.iter().any(|(q, _)| overlaps(q, &r))
+            {
+                return None;
             }
-            reads.push(ANY_NON_LOCAL);
-            true
+            self.as_is.push(r);
         }
-        Expr::Runtime(..) => false,
+        Some(())
     }
 }
 
-/// Whether `s` assigns one of the locals `ls` anywhere inside it.
-fn assigns_any(s: &Stmt, ls: &[LocalId]) -> bool {
-    match s {
-        Stmt::Assign(Place::Local(l), _) => ls.contains(l),
-        Stmt::Assign(..) | Stmt::Eval(_) | Stmt::Return => false,
-        Stmt::If {
-            then, otherwise, ..
-        } => then.iter().chain(otherwise).any(|s| assigns_any(s, ls)),
-        Stmt::While { body, .. } => body.iter().any(|s| assigns_any(s, ls)),
-        Stmt::SolveDense { out, .. } => out.iter().any(|l| ls.contains(l)),
+/// Whether a write of `a` may change what a read of `b` sees (or the other way round).
+fn overlaps(a: &Place, b: &Place) -> bool {
+    use Place::*;
+    let in_range = |base: u32, len: u32, c: u32| c >= base && c < base + len;
+    match (a, b) {
+        (Local(x), Local(y)) => x == y,
+        (Local(_), _) | (_, Local(_)) => false,
+        // A POINTER is taken to point outside the instance's own variables (as the explicit rule
+        // always took it); writes through one are not written out (`Forward::write`).
+        (Pointer(x), Pointer(y)) => x == y,
+        (Pointer(_), _) | (_, Pointer(_)) => false,
+        (ColumnIndexed { base, len, .. }, Column(c))
+        | (Column(c), ColumnIndexed { base, len, .. }) => in_range(*base, *len, *c),
+        (GlobalIndexed { base, len, .. }, Global(g))
+        | (Global(g), GlobalIndexed { base, len, .. }) => in_range(*base, *len, *g),
+        (
+            ColumnIndexed {
+                base: b1, len: l1, ..
+            },
+            ColumnIndexed {
+                base: b2, len: l2, ..
+            },
+        )
+        | (
+            GlobalIndexed {
+                base: b1, len: l1, ..
+            },
+            GlobalIndexed {
+                base: b2, len: l2, ..
+            },
+        ) => b1 < &(b2 + l2) && b2 < &(b1 + l1),
+        _ => a == b,
     }
 }
 
-/// Whether running `s` may change one of the places `reads`.
-fn may_write_any(s: &Stmt, reads: &[Place], functions: &[Function]) -> bool {
-    let effect = |e: &Expr| has_effect(e, functions, 0);
-    match s {
-        Stmt::Assign(p, e) => reads.iter().any(|r| aliases(p, r)) || effect(e),
-        Stmt::If {
-            cond,
-            then,
-            otherwise,
-        } => {
-            effect(cond)
-                || then
-                    .iter()
-                    .chain(otherwise)
-                    .any(|s| may_write_any(s, reads, functions))
-        }
-        Stmt::While { cond, body } => {
-            effect(cond) || body.iter().any(|s| may_write_any(s, reads, functions))
-        }
-        Stmt::Eval(e) => effect(e),
-        Stmt::SolveDense { a, b, out, .. } => {
-            out.iter()
-                .any(|l| reads.iter().any(|r| aliases(&Place::Local(*l), r)))
-                || a.iter().chain(b).any(effect)
-        }
-        Stmt::Return => true,
-    }
+/// The places a statement or a call reads and writes: the caller's locals at the top level, and
+/// everything outside the frame of the FUNCTIONs and PROCEDUREs it calls, transitively. `unknown`
+/// when that cannot be told: a runtime call (random numbers, events), `return` at the top level,
+/// calls nested deeper than [`inline::MAX_DEPTH`].
+#[derive(Default)]
+struct Access {
+    reads: Vec<Place>,
+    writes: Vec<Place>,
+    unknown: bool,
 }
 
-/// Whether writing `w` may change what a load of `r` reads.
-fn aliases(w: &Place, r: &Place) -> bool {
-    match (w, r) {
-        (Place::Local(a), Place::Local(b)) => a == b,
-        (Place::Local(_), _) | (_, Place::Local(_)) => false,
-        // A POINTER may point anywhere outside the frame.
-        (Place::Pointer(_), _) | (_, Place::Pointer(_)) => true,
-        (Place::ColumnIndexed { .. }, Place::Column(_) | Place::ColumnIndexed { .. }) => true,
-        (Place::GlobalIndexed { .. }, Place::Global(_) | Place::GlobalIndexed { .. }) => true,
-        _ => w == r,
+impl Access {
+    fn place(&mut self, p: &Place, top: bool, functions: &[Function], depth: usize, write: bool) {
+        if let Place::ColumnIndexed { index, .. } | Place::GlobalIndexed { index, .. } = p {
+            self.expr(index, functions, depth, top);
+        }
+        if matches!(p, Place::Local(_)) && !top {
+            return;
+        }
+        let set = if write {
+            &mut self.writes
+        } else {
+            &mut self.reads
+        };
+        if !set.contains(p) {
+            set.push(p.clone());
+        }
     }
-}
 
-/// Whether evaluating `e` may write a place: a runtime call, or a call of a FUNCTION/PROCEDURE that
-/// writes anything but its own locals (or that is too deeply nested to tell).
-fn has_effect(e: &Expr, functions: &[Function], depth: usize) -> bool {
-    let any = |args: &[Expr]| args.iter().any(|a| has_effect(a, functions, depth));
-    match e {
-        Expr::Const(_) => false,
-        Expr::Load(Place::ColumnIndexed { index, .. } | Place::GlobalIndexed { index, .. }) => {
-            has_effect(index, functions, depth)
+    fn expr(&mut self, e: &Expr, functions: &[Function], depth: usize, top: bool) {
+        match e {
+            Expr::Const(_) => {}
+            Expr::Load(p) => self.place(p, top, functions, depth, false),
+            Expr::Unary(_, a) => self.expr(a, functions, depth, top),
+            Expr::Binary(_, a, b) => {
+                self.expr(a, functions, depth, top);
+                self.expr(b, functions, depth, top);
+            }
+            Expr::Math(_, args) => args
+                .iter()
+                .for_each(|a| self.expr(a, functions, depth, top)),
+            Expr::Select(a, b, d) => {
+                for x in [a, b, d] {
+                    self.expr(x, functions, depth, top);
+                }
+            }
+            Expr::Call(id, args) => {
+                args.iter()
+                    .for_each(|a| self.expr(a, functions, depth, top));
+                self.call(*id, functions, depth + 1);
+            }
+            Expr::Runtime(..) => self.unknown = true,
         }
-        Expr::Load(_) => false,
-        Expr::Unary(_, a) => has_effect(a, functions, depth),
-        Expr::Binary(_, a, b) => has_effect(a, functions, depth) || has_effect(b, functions, depth),
-        Expr::Math(_, args) => any(args),
-        Expr::Select(a, b, d) => {
-            has_effect(a, functions, depth)
-                || has_effect(b, functions, depth)
-                || has_effect(d, functions, depth)
-        }
-        Expr::Runtime(..) => true,
-        Expr::Call(id, args) => any(args) || writes_outside_frame(*id, functions, depth + 1),
     }
-}
 
-fn writes_outside_frame(id: FunctionId, functions: &[Function], depth: usize) -> bool {
-    if depth > super::inline::MAX_DEPTH {
-        return true;
+    fn call(&mut self, id: FunctionId, functions: &[Function], depth: usize) {
+        match functions.get(id as usize) {
+            Some(f) if depth <= inline::MAX_DEPTH => {
+                for s in &f.body {
+                    self.stmt(s, functions, depth, false);
+                }
+            }
+            _ => self.unknown = true,
+        }
     }
-    let Some(f) = functions.get(id as usize) else {
-        return true;
-    };
-    f.body
-        .iter()
-        .any(|s| stmt_writes_outside(s, functions, depth))
-}
 
-fn stmt_writes_outside(s: &Stmt, functions: &[Function], depth: usize) -> bool {
-    let effect = |e: &Expr| has_effect(e, functions, depth);
-    match s {
-        Stmt::Assign(Place::Local(_), e) => effect(e),
-        Stmt::Assign(..) => true,
-        Stmt::If {
-            cond,
-            then,
-            otherwise,
-        } => {
-            effect(cond)
-                || then
-                    .iter()
-                    .chain(otherwise)
-                    .any(|s| stmt_writes_outside(s, functions, depth))
+    fn stmt(&mut self, s: &Stmt, functions: &[Function], depth: usize, top: bool) {
+        match s {
+            Stmt::Assign(p, e) => {
+                self.expr(e, functions, depth, top);
+                self.place(p, top, functions, depth, true);
+            }
+            Stmt::If {
+                cond,
+                then,
+                otherwise,
+            } => {
+                self.expr(cond, functions, depth, top);
+                for s in then.iter().chain(otherwise) {
+                    self.stmt(s, functions, depth, top);
+                }
+            }
+            Stmt::While { cond, body } => {
+                self.expr(cond, functions, depth, top);
+                for s in body {
+                    self.stmt(s, functions, depth, top);
+                }
+            }
+            Stmt::Eval(e) => self.expr(e, functions, depth, top),
+            Stmt::SolveDense { a, b, out, .. } => {
+                for e in a.iter().chain(b) {
+                    self.expr(e, functions, depth, top);
+                }
+                for l in out {
+                    self.place(&Place::Local(*l), top, functions, depth, true);
+                }
+            }
+            // A FUNCTION's `return` ends its own body; at the top level it would end the block.
+            Stmt::Return => self.unknown |= top,
         }
-        Stmt::While { cond, body } => {
-            effect(cond)
-                || body
-                    .iter()
-                    .any(|s| stmt_writes_outside(s, functions, depth))
-        }
-        Stmt::Eval(e) => effect(e),
-        Stmt::SolveDense { a, b, .. } => a.iter().chain(b).any(effect),
-        Stmt::Return => false,
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mech::compile::{CompileOptions, compile_str_opts};
-    use crate::mech::ir::{BinaryOp, KernelKind, Mechanism};
 
-    /// Every FUNCTION call in `stmts`: the FUNCTION's name and the arguments.
-    fn called(m: &Mechanism, stmts: &[Stmt], out: &mut Vec<(String, Vec<Expr>)>) {
-        fn expr(m: &Mechanism, e: &Expr, out: &mut Vec<(String, Vec<Expr>)>) {
-            match e {
-                Expr::Const(_) | Expr::Load(_) => {}
-                Expr::Unary(_, a) => expr(m, a, out),
-                Expr::Binary(_, a, b) => {
-                    expr(m, a, out);
-                    expr(m, b, out);
-                }
-                Expr::Select(a, b, d) => [a, b, d].iter().for_each(|x| expr(m, x, out)),
-                Expr::Math(_, args) | Expr::Runtime(_, args) => {
-                    args.iter().for_each(|a| expr(m, a, out))
-                }
-                Expr::Call(id, args) => {
-                    out.push((m.functions[*id as usize].name.clone(), args.clone()));
-                    args.iter().for_each(|a| expr(m, a, out));
-                }
-            }
-        }
-        for s in stmts {
-            match s {
-                Stmt::Assign(_, e) | Stmt::Eval(e) => expr(m, e, out),
-                Stmt::If {
-                    cond,
-                    then,
-                    otherwise,
-                } => {
-                    expr(m, cond, out);
-                    called(m, then, out);
-                    called(m, otherwise, out);
-                }
-                Stmt::While { cond, body } => {
-                    expr(m, cond, out);
-                    called(m, body, out);
-                }
-                Stmt::SolveDense { a, b, .. } => a.iter().chain(b).for_each(|e| expr(m, e, out)),
-                Stmt::Return => {}
-            }
-        }
+    fn exp(e: Expr) -> Expr {
+        Expr::Math(MathFn::Exp, vec![e])
     }
 
     #[test]
-    fn derivimplicit_differentiates_through_function_bodies() {
-        let text = "NEURON { SUFFIX t RANGE I }
-            PARAMETER { I = 1  E = 15 }
-            STATE { V N }
-            BREAKPOINT { SOLVE d METHOD derivimplicit }
-            DERIVATIVE d {
-                V' = I - minf(V) * V - slow(V) * N - fixed(I) * V
-                N' = (minf(V) - N) / 10
-            }
-            FUNCTION minf(x) {
-                LOCAL u
-                u = x / E
-                if (u > 0) { minf = 0.5 * (1 + tanh(u)) } else { minf = 0.5 }
-            }
-            FUNCTION slow(x) {
-                slow = 0
-                FROM i = 0 TO 2 { slow = slow + x }
-            }
-            FUNCTION fixed(x) { fixed = x * 2 }";
-        let options = CompileOptions {
-            optimize: false,
-            ..CompileOptions::default()
-        };
-        let Ok(loaded) = compile_str_opts("t.mod", text, &options) else {
-            panic!("the test mechanism does not compile");
-        };
-        let m = &loaded.mechanism;
-        let state = m.kernel(KernelKind::State).expect("a State kernel");
-        let mut calls = vec![];
-        called(m, &state.body, &mut calls);
-        // minf (straight line with if/else) is written out, for the residual and the Jacobian;
-        // slow (a loop) keeps its calls, and its derivative is a forward difference: a call at a
-        // shifted argument; fixed's argument does not depend on a state, so it stays a call of I.
-        let v = m.columns.iter().position(|c| c.name == "V").unwrap() as u32;
-        let at_v = vec![Expr::Load(Place::Column(v))];
-        let named = |name: &'static str| calls.iter().filter(move |(n, _)| n == name);
-        assert_eq!(named("minf").count(), 0, "calls: {calls:?}");
-        assert!(
-            named("slow").any(|(_, args)| *args == at_v),
-            "calls: {calls:?}"
-        );
-        assert!(
-            named("slow").any(|(_, args)| *args != at_v),
-            "calls: {calls:?}"
-        );
-        assert!(named("fixed").count() > 0, "calls: {calls:?}");
-        assert!(
-            named("fixed").all(|(_, args)| *args != at_v),
-            "calls: {calls:?}"
-        );
-    }
-
-    fn assign(p: Place, e: Expr) -> Stmt {
-        Stmt::Assign(p, e)
-    }
-    fn load(p: Place) -> Expr {
-        Expr::Load(p)
-    }
-
-    #[test]
-    fn entries_move_out_when_nothing_later_writes_what_they_read() {
-        // _f0 = a*x ; _j0 = a ; _f1 = x   (locals: 0 a, 1 _f0, 2 _j0, 3 _f1; x = column 0)
-        let x = Place::Column(0);
+    fn a_local_assigned_from_a_state_is_written_out() {
+        // LOCAL a   a = exp(-m)   m' = a - m   (m: column 0, a: local 0, f: local 1)
+        let m = Place::Column(0);
         let body = vec![
-            assign(Place::Local(0), Expr::Const(2.0)),
-            assign(
+            Stmt::Assign(
+                Place::Local(0),
+                exp(Expr::Unary(
+                    crate::mech::ir::UnaryOp::Neg,
+                    Box::new(Expr::Load(m.clone())),
+                )),
+            ),
+            Stmt::Assign(
+                Place::Local(1),
+                Expr::Binary(
+                    BinaryOp::Sub,
+                    Box::new(Expr::Load(Place::Local(0))),
+                    Box::new(Expr::Load(m.clone())),
+                ),
+            ),
+        ];
+        let f =
+            block_values(&body, &[1], std::slice::from_ref(&m), &[]).expect("straight-line block");
+        assert!(depends_on(&f[0], &m));
+        assert!(!depends_on(&f[0], &Place::Local(0)));
+    }
+
+    #[test]
+    fn a_later_write_of_a_place_read_as_it_is_refuses() {
+        // f = a (read as it is), then a = 1: the Jacobian after the block would see the new a.
+        let m = Place::Column(0);
+        let body = vec![
+            Stmt::Assign(
                 Place::Local(1),
                 Expr::Binary(
                     BinaryOp::Mul,
-                    Box::new(load(Place::Local(0))),
-                    Box::new(load(x.clone())),
+                    Box::new(Expr::Load(Place::Column(3))),
+                    Box::new(Expr::Load(m.clone())),
                 ),
             ),
-            assign(Place::Local(2), load(Place::Local(0))),
-            assign(Place::Local(3), load(x.clone())),
+            Stmt::Assign(Place::Column(3), Expr::Const(1.0)),
         ];
-        let (rest, jac) = split_jacobian(body.clone(), &[2], &[]);
-        assert_eq!(jac, vec![body[2].clone()]);
-        assert_eq!(rest.len(), 3);
-
-        // `a` is assigned again after the entry: the entry must stay where it is.
-        let mut later_write = body.clone();
-        later_write.push(assign(Place::Local(0), Expr::Const(3.0)));
-        let (rest, jac) = split_jacobian(later_write.clone(), &[2], &[]);
-        assert!(jac.is_empty());
-        assert_eq!(rest, later_write);
-
-        // A write through a POINTER may change a column the entry reads.
-        let mut pointer_write = body.clone();
-        pointer_write[2] = assign(Place::Local(2), load(Place::Column(7)));
-        pointer_write.push(assign(Place::Pointer(0), Expr::Const(1.0)));
-        let (_, jac) = split_jacobian(pointer_write, &[2], &[]);
-        assert!(jac.is_empty());
-
-        // An entry inside an `if` keeps every entry in the body.
-        let nested = vec![Stmt::If {
-            cond: Expr::Const(1.0),
-            then: vec![assign(Place::Local(2), Expr::Const(1.0))],
-            otherwise: vec![],
-        }];
-        let (rest, jac) = split_jacobian(nested.clone(), &[2], &[]);
-        assert!(jac.is_empty());
-        assert_eq!(rest, nested);
+        assert!(block_values(&body, &[1], std::slice::from_ref(&m), &[]).is_none());
+        // Writing a state refuses too.
+        let writes_state = vec![Stmt::Assign(m.clone(), Expr::Const(0.0))];
+        assert!(block_values(&writes_state, &[], &[m], &[]).is_none());
     }
 }

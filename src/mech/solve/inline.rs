@@ -166,7 +166,7 @@ fn substitutable(e: &Expr) -> bool {
 }
 
 /// Number of nodes of `e`.
-fn size(e: &Expr) -> usize {
+pub fn size(e: &Expr) -> usize {
     1 + match e {
         Expr::Const(_) | Expr::Load(_) => 0,
         Expr::Unary(_, a) => size(a),

@@ -3,10 +3,12 @@
 //! of an expression with respect to a variable (Jacobians for derivimplicit, sparse, NONLINEAR), and
 //! the linear form `A + B·x` that `cnexp` needs.
 //!
-//! Dependence is explicit only, as in nocmodl: an expression depends on `x` when it loads `x` itself;
-//! a LOCAL or ASSIGNED computed earlier from `x`, or a FUNCTION reading `x` from the instance, does not
-//! count. (derivimplicit writes out the FUNCTIONs called with arguments that depend on a state first,
-//! [`inline`]; what such a body reads is then explicit, and its derivative exact.)
+//! Dependence here is explicit only: an expression depends on `x` when it loads `x` itself; a LOCAL
+//! or ASSIGNED computed earlier from `x`, or a FUNCTION reading `x` from the instance, does not count.
+//! derivimplicit, whose NEURON Jacobian is a central difference over the whole block, first writes
+//! each equation out through the block's assignments and FUNCTION bodies ([`derivimplicit`],
+//! [`inline`]) so that the dependence is explicit, and falls back to NEURON's central difference
+//! for a column where that is impossible.
 
 pub mod cnexp;
 pub mod derivimplicit;

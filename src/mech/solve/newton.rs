@@ -65,11 +65,15 @@
 //!     }
 //! }
 //! ```
-//! `change_ok` is NEURON's `max_i |Δx_i / x_i| (over |x_i| > ZERO) <= CONVERGE`, written per element
-//! so that a NaN step fails it. There is always at least one update, as in NEURON, and the body runs
-//! once more than there are updates (the last run supplies the residual of the test). NEURON's
-//! Jacobian is a central difference; sinew's is symbolic. A lowering that cannot separate the
-//! Jacobian's statements from the body passes none and computes J in the body (Newton, not chord).
+//! For finite steps `change_ok` is NEURON's `max_i |Δx_i / x_i| (over |x_i| > ZERO) <= CONVERGE`. It
+//! is written per element so that a NaN step fails it, which deliberately differs from NEURON: its
+//! maximum is kept with `temp > change`, which a NaN never is, so NEURON ignores a NaN element (of
+//! the change and of |G| alike) and can stop on a NaN x; sinew runs on to MAX_ITER and reports
+//! `NoConvergence`. There is always at least one update, as in NEURON, and the body runs once more
+//! than there are updates (the last run supplies the residual of the test). NEURON's Jacobian is a
+//! central difference over the whole block; sinew's is symbolic where the block can be written out
+//! as expressions, and NEURON's central difference per column where it cannot
+//! (`super::derivimplicit`). The Jacobian's statements run only when the chord iteration rebuilds it.
 
 use super::{bin, c, load, neg};
 use crate::mech::ir::{BinaryOp, Expr, FailCode, LocalId, MathFn, Place, RuntimeFn, Stmt, UnaryOp};
@@ -96,11 +100,6 @@ pub struct System {
     pub residual: Vec<Expr>,
     /// Row-major `n × n`: dG_i / dx_j.
     pub jacobian: Vec<Expr>,
-}
-
-/// The step-size loop (NONLINEAR and LINEAR blocks).
-pub fn newton_loop(sys: System, new_local: &mut dyn FnMut(&str) -> LocalId) -> Vec<Stmt> {
-    step_size_loop(sys, new_local)
 }
 
 /// NEURON's sparse loop (a KINETIC block's METHOD sparse); `linear` is nocmodl's `_linmat`.
@@ -168,16 +167,6 @@ pub fn sparse_loop(
     out
 }
 
-/// NEURON's loop (derivimplicit). `jacobian_body` computes what `sys.jacobian` reads; it runs after
-/// `sys.body` (so it may read what the body computed) and only when the Jacobian is rebuilt.
-pub fn neuron_newton_loop(
-    sys: System,
-    jacobian_body: Vec<Stmt>,
-    new_local: &mut dyn FnMut(&str) -> LocalId,
-) -> Vec<Stmt> {
-    neuron_loop(sys, jacobian_body, new_local)
-}
-
 fn local(l: LocalId) -> Expr {
     load(&Place::Local(l))
 }
@@ -214,7 +203,8 @@ fn no_convergence(iter: LocalId) -> Stmt {
     ))
 }
 
-fn step_size_loop(sys: System, new_local: &mut dyn FnMut(&str) -> LocalId) -> Vec<Stmt> {
+/// The step-size loop (NONLINEAR and LINEAR blocks).
+pub fn newton_loop(sys: System, new_local: &mut dyn FnMut(&str) -> LocalId) -> Vec<Stmt> {
     let n = sys.unknowns.len();
     let iter = new_local("_newton_iter");
     let done = new_local("_newton_done");
@@ -265,7 +255,9 @@ fn step_size_loop(sys: System, new_local: &mut dyn FnMut(&str) -> LocalId) -> Ve
     ]
 }
 
-fn neuron_loop(
+/// NEURON's loop (derivimplicit). `jacobian_body` computes what `sys.jacobian` reads; it runs after
+/// `sys.body` (so it may read what the body computed) and only when the Jacobian is rebuilt.
+pub fn neuron_newton_loop(
     sys: System,
     jacobian_body: Vec<Stmt>,
     new_local: &mut dyn FnMut(&str) -> LocalId,
