@@ -162,14 +162,29 @@ fn lag_in_the_current_kernel_keeps_the_value_at_v() {
     assert!((cell.d - 0.001).abs() < 1e-12, "d = {}", cell.d);
 }
 
+/// Init, then `steps` State kernels, recording `xd` after each.
+fn trajectory(cell: &mut Cell, steps: usize) -> Vec<f64> {
+    cell.t = 0.0;
+    cell.run(KernelKind::Init);
+    let mut xd = vec![];
+    for _ in 0..steps {
+        cell.t += cell.dt;
+        cell.run(KernelKind::State);
+        xd.push(cell.col("xd"));
+    }
+    assert!(cell.rt.failures.is_empty(), "{:?}", cell.rt.failures);
+    xd
+}
+
 #[test]
 fn initial_starts_a_new_history() {
     let mut cell = Cell::new(SIGNAL, 0.1);
-    cell.simulate(20);
-    let first_run = cell.col("xd");
-    cell.t = 0.0;
-    cell.simulate(20);
-    assert_eq!(cell.col("xd"), first_run);
+    let first_run = trajectory(&mut cell, 20);
+    let second_run = trajectory(&mut cell, 20);
+    // Without the reset, the second run's calls (earlier t than the history's newest point) would
+    // return the old history's oldest kept value instead of starting again at x(0.1).
+    assert_eq!(second_run[0], 0.1 * 0.1);
+    assert_eq!(second_run, first_run);
 }
 
 #[test]
@@ -193,7 +208,7 @@ fn a_history_longer_than_the_ring_stops_with_a_failure() {
     }
     assert_eq!(
         cell.rt.failures,
-        vec![FailCode::IndexOutOfRange as u32],
+        vec![FailCode::LagHistoryFull as u32],
         "one failure when point {} does not fit",
         LAG_CAPACITY + 1
     );
@@ -209,12 +224,14 @@ fn a_lag_of_zero_is_the_value_itself() {
 
 #[test]
 fn lag_result_is_readable_from_another_block_and_arrays_are_refused() {
-    // The result is declared for the whole file, so INITIAL may read it before any LAG ran.
+    // The result is declared for the whole file, so a block after the LAG (here INITIAL) may read
+    // it, even before any LAG ran (nocmodl refuses a mention before the LAG statement).
     let src = "
 NEURON { SUFFIX lagany RANGE y }
+PARAMETER { tau = 0.1 }
 ASSIGNED { x y }
-INITIAL { y = lag_x_dt }
-BREAKPOINT { x = t LAG x BY dt }
+BREAKPOINT { x = t LAG x BY tau }
+INITIAL { y = lag_x_tau }
 ";
     let mut cell = Cell::new(src, 0.1);
     cell.simulate(3);

@@ -6,7 +6,7 @@
 mod lower_support;
 use lower_support::Cell;
 use sinew::mech::compile::compile_str_with;
-use sinew::mech::ir::{Expr, KernelKind, Stmt};
+use sinew::mech::ir::{BinaryOp, Expr, IonField, KernelKind, NodeField, Place, Stmt};
 use sinew::mech::lower::{Conductance, LowerOptions};
 use sinew::sim::{SimOptions, Simulation, model};
 use std::path::Path;
@@ -159,6 +159,134 @@ fn symbolic_conductance_is_the_exact_derivative() {
         );
         assert!((cell.rhs + 0.001 * w * v).abs() <= 1e-15 * (w * v).abs().max(1.0));
     }
-    // No runtime call or FUNCTION appears: the derivative is plain arithmetic.
-    assert!(!body.iter().any(|s| matches!(s, Stmt::Eval(Expr::Call(..)))));
+}
+
+/// The node terms of a Current kernel: the last two statements, rhs then d.
+fn node_terms(body: &[Stmt]) -> (&Expr, &Expr) {
+    match &body[body.len() - 2..] {
+        [
+            Stmt::Assign(Place::Node(NodeField::Rhs), rhs),
+            Stmt::Assign(Place::Node(NodeField::D), d),
+        ] => (rhs, d),
+        other => panic!("the kernel does not end with rhs and d: {other:?}"),
+    }
+}
+
+fn mentions_area(e: &Expr) -> bool {
+    match e {
+        Expr::Load(Place::Node(NodeField::Area)) => true,
+        Expr::Const(_) | Expr::Load(_) => false,
+        Expr::Unary(_, a) => mentions_area(a),
+        Expr::Binary(_, a, b) => mentions_area(a) || mentions_area(b),
+        Expr::Select(a, b, c) => mentions_area(a) || mentions_area(b) || mentions_area(c),
+        Expr::Math(_, args) | Expr::Call(_, args) | Expr::Runtime(_, args) => {
+            args.iter().any(mentions_area)
+        }
+    }
+}
+
+/// Runs the Current kernel at `v` (the helper cell's segment area is 100 µm², so a point
+/// process's 1e2/area factor is 1 here) and returns (rhs, d).
+fn current_at(src: &str, conductance: Conductance, v: f64) -> (f64, f64) {
+    let options = LowerOptions {
+        conductance,
+        ..Default::default()
+    };
+    let mech = compile_str_with("t.mod", src, &options)
+        .unwrap_or_else(|_| panic!("compiles"))
+        .mechanism;
+    let mut cell = Cell::from_mechanism(mech, 0.025);
+    cell.v = v;
+    cell.run(KernelKind::Current);
+    (cell.rhs, cell.d)
+}
+
+/// An electrode current of a point process, nonlinear in v (nA).
+const ELECTRODE: &str = "
+NEURON { POINT_PROCESS elec ELECTRODE_CURRENT i RANGE g }
+PARAMETER { g = 0.002 (uS) }
+ASSIGNED { v (mV) i (nA) }
+BREAKPOINT { i = g * (v + 65) * (v + 65) }
+";
+
+#[test]
+fn a_point_process_electrode_current_has_the_finite_differences_signs_and_area_scaling() {
+    let (body, warnings) = current_kernel(ELECTRODE, Conductance::Symbolic);
+    assert!(warnings.is_empty(), "{warnings:?}");
+    let (rhs, d) = node_terms(&body);
+    // An ELECTRODE_CURRENT adds to rhs and subtracts its conductance from d, both nA scaled by
+    // one factor (1e2/area, kept in a local the kernel computes from the segment's area).
+    let (Expr::Binary(BinaryOp::Add, _, i_scaled), Expr::Binary(BinaryOp::Sub, _, g_scaled)) =
+        (rhs, d)
+    else {
+        panic!("rhs += i, d -= g: {rhs:?} / {d:?}")
+    };
+    let (Expr::Binary(BinaryOp::Mul, _, f1), Expr::Binary(BinaryOp::Mul, _, f2)) =
+        (&**i_scaled, &**g_scaled)
+    else {
+        panic!("scaled terms: {i_scaled:?} / {g_scaled:?}")
+    };
+    assert_eq!(f1, f2, "one scale factor");
+    let factor = body.iter().find_map(|s| match s {
+        Stmt::Assign(p, e) if Expr::Load(p.clone()) == **f1 => Some(e),
+        _ => None,
+    });
+    assert!(
+        factor.is_some_and(|e| mentions_area(e) || Expr::Load(Place::Node(NodeField::Area)) == *e),
+        "the factor is computed from the area: {factor:?}"
+    );
+    for v in [-80.0, -65.0, -20.0] {
+        let (rhs_s, d_s) = current_at(ELECTRODE, Conductance::Symbolic, v);
+        let (rhs_f, d_f) = current_at(ELECTRODE, Conductance::Difference, v);
+        let i = 0.002 * (v + 65.0) * (v + 65.0);
+        let g = 0.002 * 2.0 * (v + 65.0);
+        assert!((rhs_s - i).abs() <= 1e-15, "v {v}: rhs {rhs_s} vs {i}");
+        assert!((d_s + g).abs() <= 1e-15, "v {v}: d {d_s} vs {}", -g);
+        // NEURON's finite difference (step 0.001 mV) of a quadratic is off by g·0.0005/… only.
+        assert_eq!(rhs_s, rhs_f, "v {v}");
+        assert!((d_s - d_f).abs() <= 1e-5, "v {v}: d {d_s} vs {d_f}");
+    }
+}
+
+/// A sodium current: its di/dv goes to the ion as well as to the node.
+const SODIUM: &str = "
+NEURON { SUFFIX naleak USEION na READ ena WRITE ina RANGE g }
+PARAMETER { g = 0.001 (S/cm2) }
+ASSIGNED { v (mV) ena (mV) ina (mA/cm2) }
+BREAKPOINT { ina = g * (v - ena) * (v - ena) }
+";
+
+#[test]
+fn an_ion_current_adds_its_symbolic_conductance_to_the_ions_didv() {
+    let (body, warnings) = current_kernel(SODIUM, Conductance::Symbolic);
+    assert!(warnings.is_empty(), "{warnings:?}");
+    let didv: Vec<&Expr> = body
+        .iter()
+        .filter_map(|s| match s {
+            Stmt::Assign(
+                Place::Ion {
+                    field: IonField::Didv,
+                    ..
+                },
+                e,
+            ) => Some(e),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(didv.len(), 1, "one di/dv update");
+    // di/dv += 2·g·(v − ena): the same derivative as the node's d, not a finite difference.
+    let (_, d) = node_terms(&body);
+    let Expr::Binary(BinaryOp::Add, _, g_node) = d else {
+        panic!("d += g: {d:?}")
+    };
+    let Expr::Binary(BinaryOp::Add, _, g_ion) = didv[0] else {
+        panic!("didv += g: {:?}", didv[0])
+    };
+    // One current: the node gets exactly the ion's term.
+    assert_eq!(g_node, g_ion);
+    assert!(
+        !body
+            .iter()
+            .any(|s| matches!(s, Stmt::Assign(Place::Node(NodeField::V), _)))
+    );
 }

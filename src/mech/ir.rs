@@ -257,6 +257,8 @@ pub enum FailCode {
     SingularMatrix = 3,
     /// A `while` loop ran more than the iteration limit.
     LoopLimit = 4,
+    /// A LAG history needs more points than its ring holds (the value: the ring's capacity).
+    LagHistoryFull = 5,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize)]

@@ -19,9 +19,10 @@
 //! here with a small resolver of our own (the checker was not available when this was written); it
 //! follows NEURON's rules for which names are columns and which are globals.
 //!
-//! Anything that cannot be compiled (VERBATIM, DISCRETE, a FUNCTION_TABLE without arguments, …) is
-//! refused with an error naming the construct and its line; the rest of the file is still lowered so
-//! all problems are reported.
+//! Anything that cannot be compiled (VERBATIM, DISCRETE, …) is refused with an error naming the
+//! construct and its line; the rest of the file is still lowered so all problems are reported.
+//! (What the checker already refuses, such as a FUNCTION_TABLE without arguments, never gets here
+//! through `compile`; the few such refusals kept here are defensive.)
 
 use crate::mech::ir::{self, *};
 use crate::mech::solve::{self, add, bin, c, cnexp, div, load, mul, neg, newton, sub};
@@ -56,7 +57,11 @@ pub enum Conductance {
     Symbolic,
 }
 
-/// Points one LAG history of an instance holds (enough for tau up to about this many steps).
+/// Points one LAG history of an instance holds (enough for tau up to about this many steps; the
+/// Current kernel's two calls per step overwrite one point). Each point is a (t, x) pair of f64,
+/// so every LAG costs 64 KiB per instance (640 MB for 10 000 instances): tau is a PARAMETER that
+/// may change after compiling, so the ring cannot be sized from tau / dt here. A run that needs
+/// more stops with `FailCode::LagHistoryFull`.
 pub const LAG_CAPACITY: u32 = 4096;
 
 /// Where one `LAG x BY tau` keeps its result and its per-instance history: a ring of (t, x) points
@@ -71,11 +76,6 @@ struct LagHistory {
     count: ColumnId,
     interpolated: ColumnId,
     lag: ColumnId,
-}
-
-/// NEURON's name for the result of `LAG x BY tau`.
-fn lag_name(var: &str, by: &str) -> String {
-    format!("lag_{var}_{by}")
 }
 
 /// Iterations after which a `while` loop fails with `FailCode::LoopLimit`.
@@ -849,6 +849,8 @@ impl<'m> Lowerer<'m> {
                 table_2d(&name, &a1, &a2, y)
             }
             0 => {
+                // Not reached through `compile`: the checker refuses it first. Kept as a
+                // defensive refusal for callers that lower an unchecked module.
                 // nocmodl 9.0.2 stops with "FUNCTION_TABLE declaration must have one or more
                 // arguments", so no NEURON model has one; the constant function NEURON offers is a
                 // one-argument table filled with a single value.
@@ -1418,46 +1420,7 @@ impl<'m> Lowerer<'m> {
         for s in others {
             self.stmt(&mut ctx, s, &mut out);
         }
-        let currents = self.currents.clone();
-        let column = |l: &Self, name: &str| match l.syms.get(name) {
-            Some(Sym::Column { id, .. }) => Place::Column(*id),
-            _ => unreachable!("every current has a column"),
-        };
-        let point = self.mech.kind == MechanismKind::PointProcess;
-        let scaled = |e: Expr| {
-            if point {
-                mul(e, div(c(1e2), load(&Place::Node(NodeField::Area))))
-            } else {
-                e
-            }
-        };
-        let mut total_i = c(0.0);
-        let mut total_g = c(0.0);
-        for ((name, slot), hint) in currents.iter().zip(hints) {
-            let i = load(&column(self, name));
-            total_i = add(total_i, i.clone());
-            total_g = add(total_g, load(hint));
-            if let Some(slot) = slot {
-                for (field, value) in [(IonField::I, i), (IonField::Didv, load(hint))] {
-                    let p = Place::Ion { slot: *slot, field };
-                    out.push(ir::Stmt::Assign(p.clone(), add(load(&p), scaled(value))));
-                }
-            }
-        }
-        let (rhs, d) = (Place::Node(NodeField::Rhs), Place::Node(NodeField::D));
-        let (rhs_op, d_op) = if self.mech.electrode_current {
-            (BinaryOp::Add, BinaryOp::Sub)
-        } else {
-            (BinaryOp::Sub, BinaryOp::Add)
-        };
-        out.push(ir::Stmt::Assign(
-            rhs.clone(),
-            bin(rhs_op, load(&rhs), scaled(total_i)),
-        ));
-        out.push(ir::Stmt::Assign(
-            d.clone(),
-            bin(d_op, load(&d), scaled(total_g)),
-        ));
+        self.add_currents(&mut |k, _| load(&hints[k]), &mut out);
         self.push_kernel(KernelKind::Current, ctx, out);
     }
 
@@ -1484,11 +1447,21 @@ impl<'m> Lowerer<'m> {
         let body = dv.stmts(&mut ctx, primal)?;
         out.append(&mut dv.inits);
         out.extend(body);
-        let currents = self.currents.clone();
-        let column = |l: &Self, name: &str| match l.syms.get(name) {
-            Some(Sym::Column { id, .. }) => Place::Column(*id),
-            _ => unreachable!("every current has a column"),
-        };
+        self.add_currents(&mut |_, place| dv.of(place), &mut out);
+        self.push_kernel(KernelKind::Current, ctx, out);
+        Ok(())
+    }
+
+    /// The end of a Current kernel: the mechanism's currents (in `self.currents` order) added to
+    /// the node's rhs and their conductances to its d, and each written ion's i and di/dv, given
+    /// `conductance(k, place)`, the dI/dv of the k-th current whose value is in `place`. A point
+    /// process's currents (nA) are scaled by 1e2/area to the node's mA/cm2; an ELECTRODE_CURRENT
+    /// (positive depolarises) adds to rhs and subtracts from d.
+    fn add_currents(
+        &self,
+        conductance: &mut dyn FnMut(usize, &Place) -> Expr,
+        out: &mut Vec<ir::Stmt>,
+    ) {
         let point = self.mech.kind == MechanismKind::PointProcess;
         let scaled = |e: Expr| {
             if point {
@@ -1499,14 +1472,17 @@ impl<'m> Lowerer<'m> {
         };
         let mut total_i = c(0.0);
         let mut total_g = c(0.0);
-        for (name, slot) in &currents {
-            let place = column(self, name);
+        for (k, (name, slot)) in self.currents.iter().enumerate() {
+            let place = match self.syms.get(name) {
+                Some(Sym::Column { id, .. }) => Place::Column(*id),
+                _ => unreachable!("every current has a column"),
+            };
             let i = load(&place);
-            let didv = dv.of(&place);
+            let g = conductance(k, &place);
             total_i = add(total_i, i.clone());
-            total_g = add(total_g, didv.clone());
+            total_g = add(total_g, g.clone());
             if let Some(slot) = slot {
-                for (field, value) in [(IonField::I, i), (IonField::Didv, didv)] {
+                for (field, value) in [(IonField::I, i), (IonField::Didv, g)] {
                     let p = Place::Ion { slot: *slot, field };
                     out.push(ir::Stmt::Assign(p.clone(), add(load(&p), scaled(value))));
                 }
@@ -1526,8 +1502,6 @@ impl<'m> Lowerer<'m> {
             d.clone(),
             bin(d_op, load(&d), scaled(total_g)),
         ));
-        self.push_kernel(KernelKind::Current, ctx, out);
-        Ok(())
     }
 
     fn lower_net_receive(&mut self) {
@@ -3292,28 +3266,10 @@ impl<'m> Lowerer<'m> {
     /// Declares, for every distinct `LAG x BY tau` of the file, the result column `lag_x_tau` (so
     /// any block can read it, wherever the LAG statement is) and the instance's history columns.
     fn declare_lags(&mut self, items: &[&'m ast::Item]) {
-        let mut found: Vec<(String, Span)> = vec![];
-        for item in items {
-            let body = match &item.kind {
-                ItemKind::Initial(b)
-                | ItemKind::Breakpoint { body: b, .. }
-                | ItemKind::Before { body: b, .. }
-                | ItemKind::After { body: b, .. } => b,
-                ItemKind::Derivative(nb)
-                | ItemKind::Kinetic(nb)
-                | ItemKind::Linear(nb)
-                | ItemKind::NonLinear(nb) => &nb.body,
-                ItemKind::Function(f) | ItemKind::Procedure(f) => &f.body,
-                ItemKind::NetReceive(n) => &n.body,
-                _ => continue,
-            };
-            visit_stmts(body, &mut |s| {
-                if let StmtKind::Lag { var, by } = &s.kind {
-                    found.push((lag_name(&var.name, &by.name), s.span));
-                }
-            });
-        }
-        for (name, span) in found {
+        for lag in ast::lag_stmts(items) {
+            let (name, span) = (lag.result_name(), lag.span);
+            // The checker refuses a second LAG of one name (as nocmodl does); were one to get
+            // here, it would share the first one's history.
             if self.lags.contains_key(&name) {
                 continue;
             }
@@ -3373,7 +3329,7 @@ impl<'m> Lowerer<'m> {
     ///   kept value.
     ///
     /// The history of an instance is a ring of `LAG_CAPACITY` points; needing more (tau longer than
-    /// about `LAG_CAPACITY` calls) records `FailCode::IndexOutOfRange` with the capacity. Where NEURON
+    /// about `LAG_CAPACITY` calls) records `FailCode::LagHistoryFull` with the capacity. Where NEURON
     /// starts a separate history for a new value of tau, this one restarts. tau ≤ 0 (on which
     /// NEURON's `lag()` crashes) gives x itself.
     fn lag(
@@ -3384,7 +3340,7 @@ impl<'m> Lowerer<'m> {
         by: &ast::Ident,
         out: &mut Vec<ir::Stmt>,
     ) {
-        let name = lag_name(&var.name, &by.name);
+        let name = ast::lag_result_name(&var.name, &by.name);
         let Some(h) = self.lags.get(&name).cloned() else {
             return; // declare_lags reported why
         };
@@ -3441,7 +3397,7 @@ impl<'m> Lowerer<'m> {
             then: vec![ir::Stmt::Eval(Expr::Runtime(
                 RuntimeFn::Fail,
                 vec![
-                    c(FailCode::IndexOutOfRange as u32 as f64),
+                    c(FailCode::LagHistoryFull as u32 as f64),
                     c(LAG_CAPACITY as f64),
                 ],
             ))],
@@ -4294,33 +4250,6 @@ impl VDerivative {
 }
 
 /// Calls `f` for every statement of a block, nested ones too, in order.
-fn visit_stmts(b: &ast::Block, f: &mut dyn FnMut(&ast::Stmt)) {
-    for s in &b.stmts {
-        visit_stmt(s, f);
-    }
-}
-
-fn visit_stmt(s: &ast::Stmt, f: &mut dyn FnMut(&ast::Stmt)) {
-    f(s);
-    match &s.kind {
-        StmtKind::If {
-            then, otherwise, ..
-        } => {
-            visit_stmts(then, f);
-            if let Some(o) = otherwise {
-                visit_stmts(o, f);
-            }
-        }
-        StmtKind::Block(b)
-        | StmtKind::While { body: b, .. }
-        | StmtKind::From { body: b, .. }
-        | StmtKind::ForNetcons { body: b, .. }
-        | StmtKind::Initial(b) => visit_stmts(b, f),
-        StmtKind::Protect(inner) => visit_stmt(inner, f),
-        _ => {}
-    }
-}
-
 fn visit_reactions(b: &ast::Block, f: &mut dyn FnMut(&ast::ReactTerm)) {
     for s in &b.stmts {
         match &s.kind {

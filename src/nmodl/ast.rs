@@ -506,3 +506,232 @@ impl BinaryOp {
 
 /// Precedence of unary `-` and `!`: tighter than `*`, looser than `^` (so `-x^2` is `-(x^2)`).
 pub const UNARY_PRECEDENCE: u8 = 6;
+
+impl Item {
+    /// The statements of a block item (INITIAL, BREAKPOINT, the named blocks, FUNCTION, PROCEDURE,
+    /// NET_RECEIVE, BEFORE/AFTER, CONSTRUCTOR/DESTRUCTOR); `None` for declarations.
+    pub fn body(&self) -> Option<&Block> {
+        match &self.kind {
+            ItemKind::Initial(b)
+            | ItemKind::Breakpoint { body: b, .. }
+            | ItemKind::Before { body: b, .. }
+            | ItemKind::After { body: b, .. }
+            | ItemKind::Constructor(b)
+            | ItemKind::Destructor(b) => Some(b),
+            ItemKind::Derivative(nb)
+            | ItemKind::Kinetic(nb)
+            | ItemKind::Linear(nb)
+            | ItemKind::NonLinear(nb)
+            | ItemKind::Discrete(nb) => Some(&nb.body),
+            ItemKind::Function(f) | ItemKind::Procedure(f) => Some(&f.body),
+            ItemKind::NetReceive(n) => Some(&n.body),
+            _ => None,
+        }
+    }
+}
+
+/// Calls `f` on every statement of `b`, nested ones included (IF/ELSE, WHILE, FROM, `{ }`,
+/// FOR_NETCONS, NET_RECEIVE's INITIAL, PROTECT, a SOLVE's IFERROR block), in source order.
+pub fn visit_stmts<'a>(b: &'a Block, f: &mut dyn FnMut(&'a Stmt)) {
+    for s in &b.stmts {
+        visit_stmt(s, f);
+    }
+}
+
+fn visit_stmt<'a>(s: &'a Stmt, f: &mut dyn FnMut(&'a Stmt)) {
+    f(s);
+    match &s.kind {
+        StmtKind::If {
+            then, otherwise, ..
+        } => {
+            visit_stmts(then, f);
+            if let Some(o) = otherwise {
+                visit_stmts(o, f);
+            }
+        }
+        StmtKind::Block(b)
+        | StmtKind::While { body: b, .. }
+        | StmtKind::From { body: b, .. }
+        | StmtKind::ForNetcons { body: b, .. }
+        | StmtKind::Initial(b)
+        | StmtKind::Solve {
+            if_error: Some(b), ..
+        } => visit_stmts(b, f),
+        StmtKind::Protect(inner) => visit_stmt(inner, f),
+        _ => {}
+    }
+}
+
+/// One `LAG var BY by` statement of the file.
+#[derive(Clone, Copy, Debug)]
+pub struct LagStmt<'a> {
+    pub var: &'a Ident,
+    pub by: &'a Ident,
+    /// The whole statement.
+    pub span: Span,
+    /// Index of the item holding it in the item list given to [`lag_stmts`].
+    pub item: usize,
+}
+
+impl LagStmt<'_> {
+    /// NEURON's name for its result, `lag_<var>_<by>`.
+    pub fn result_name(&self) -> String {
+        lag_result_name(&self.var.name, &self.by.name)
+    }
+}
+
+/// NEURON's name for the result of `LAG var BY by`.
+pub fn lag_result_name(var: &str, by: &str) -> String {
+    format!("lag_{var}_{by}")
+}
+
+/// Every LAG statement in the block items, in source order. The checker and the lowering both
+/// find them here, so they agree on which blocks count.
+pub fn lag_stmts<'a>(items: &[&'a Item]) -> Vec<LagStmt<'a>> {
+    let mut out = vec![];
+    for (i, item) in items.iter().enumerate() {
+        let Some(body) = item.body() else { continue };
+        visit_stmts(body, &mut |s| {
+            if let StmtKind::Lag { var, by } = &s.kind {
+                out.push(LagStmt {
+                    var,
+                    by,
+                    span: s.span,
+                    item: i,
+                });
+            }
+        });
+    }
+    out
+}
+
+/// Calls `f` on the names a statement itself mentions (declares, reads, writes or calls), not those
+/// of the statements nested in it (see [`visit_stmts`] for those).
+pub fn visit_stmt_names<'a>(s: &'a Stmt, f: &mut dyn FnMut(&'a Ident)) {
+    fn terms<'a>(ts: &'a [ReactTerm], f: &mut dyn FnMut(&'a Ident)) {
+        for t in ts {
+            f(&t.name);
+            if let Some(i) = &t.index {
+                visit_expr_names(i, f);
+            }
+        }
+    }
+    let target = |t: &'a Target, f: &mut dyn FnMut(&'a Ident)| {
+        f(&t.name);
+        if let Some(i) = &t.index {
+            visit_expr_names(i, f);
+        }
+    };
+    match &s.kind {
+        StmtKind::Local(decls) => decls.iter().for_each(|d| f(&d.name)),
+        StmtKind::Assign { target: t, value }
+        | StmtKind::Derivative {
+            state: t, value, ..
+        } => {
+            target(t, f);
+            visit_expr_names(value, f);
+        }
+        StmtKind::Expr(e) | StmtKind::If { cond: e, .. } | StmtKind::While { cond: e, .. } => {
+            visit_expr_names(e, f)
+        }
+        StmtKind::Solve { block, .. } => f(block),
+        StmtKind::From {
+            var, lo, hi, by, ..
+        } => {
+            f(var);
+            visit_expr_names(lo, f);
+            visit_expr_names(hi, f);
+            if let Some(b) = by {
+                visit_expr_names(b, f);
+            }
+        }
+        StmtKind::Reaction {
+            lhs, rhs, rates, ..
+        } => {
+            terms(lhs, f);
+            terms(rhs, f);
+            rates.iter().for_each(|e| visit_expr_names(e, f));
+        }
+        StmtKind::Equation { lhs, rhs } => {
+            visit_expr_names(lhs, f);
+            visit_expr_names(rhs, f);
+        }
+        StmtKind::Conserve { lhs, rhs } => {
+            terms(lhs, f);
+            visit_expr_names(rhs, f);
+        }
+        StmtKind::Compartment {
+            index,
+            volume: e,
+            states,
+        }
+        | StmtKind::LongitudinalDiffusion {
+            index,
+            flux: e,
+            states,
+        } => {
+            if let Some(i) = index {
+                f(i);
+            }
+            visit_expr_names(e, f);
+            states.iter().for_each(&mut *f);
+        }
+        StmtKind::Table {
+            vars,
+            depend,
+            from,
+            to,
+            with,
+        } => {
+            vars.iter().chain(depend).for_each(&mut *f);
+            for e in [from, to, with] {
+                visit_expr_names(e, f);
+            }
+        }
+        StmtKind::Lag { var, by } => {
+            f(var);
+            f(by);
+        }
+        StmtKind::Watch(list) => {
+            for (c, flag) in list {
+                visit_expr_names(c, f);
+                visit_expr_names(flag, f);
+            }
+        }
+        StmtKind::ForNetcons { params, .. } => params.iter().for_each(|p| f(&p.name)),
+        StmtKind::Conductance { name, ion } => {
+            f(name);
+            if let Some(i) = ion {
+                f(i);
+            }
+        }
+        StmtKind::Initial(_)
+        | StmtKind::Protect(_)
+        | StmtKind::MutexLock
+        | StmtKind::MutexUnlock
+        | StmtKind::Verbatim(_)
+        | StmtKind::Comment(_)
+        | StmtKind::Block(_) => {}
+    }
+}
+
+/// Calls `f` on every name in an expression (variables, array names, called functions).
+pub fn visit_expr_names<'a>(e: &'a Expr, f: &mut dyn FnMut(&'a Ident)) {
+    match &e.kind {
+        ExprKind::Name(n) => f(n),
+        ExprKind::Index { name, index } => {
+            f(name);
+            visit_expr_names(index, f);
+        }
+        ExprKind::Call { name, args } => {
+            f(name);
+            args.iter().for_each(|a| visit_expr_names(a, f));
+        }
+        ExprKind::Unary { operand, .. } => visit_expr_names(operand, f),
+        ExprKind::Binary { lhs, rhs, .. } => {
+            visit_expr_names(lhs, f);
+            visit_expr_names(rhs, f);
+        }
+        ExprKind::Number { .. } | ExprKind::String(_) => {}
+    }
+}

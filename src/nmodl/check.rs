@@ -792,14 +792,6 @@ impl<'a> Checker<'a> {
                 _ => {}
             }
         }
-        // `LAG x BY tau` declares its result `lag_x_tau`: one value for the file, as a top-level
-        // LOCAL (nocmodl's `static double lag_x_tau`).
-        for (name, span) in lag_results(&items) {
-            if self.table.get(&name).is_none() {
-                self.table
-                    .insert(Self::new_symbol(&name, VarClass::ModuleLocal, span));
-            }
-        }
         for item in &items {
             match &item.kind {
                 ItemKind::Function(f) => self.declare_callable(f, CallableKind::Function),
@@ -840,6 +832,7 @@ impl<'a> Checker<'a> {
                 _ => {}
             }
         }
+        self.lag_results(&items);
         for item in &items {
             if let ItemKind::Neuron(stmts) = &item.kind {
                 self.neuron_block(stmts);
@@ -932,6 +925,54 @@ impl<'a> Checker<'a> {
                     self.declare_var(name, VarClass::UnitConstant, None, Some(unit), v);
                 }
             }
+        }
+    }
+
+    /// `LAG x BY tau` declares its result `lag_x_tau` (one name for the file, which any block after
+    /// the LAG may read; the lowering gives every instance its own value, where nocmodl's
+    /// `static double lag_x_tau` is overwritten by each instance's call). As in nocmodl, the name
+    /// must be new: declared nowhere, not mentioned before the LAG, and not the result of an
+    /// earlier LAG (nocmodl: "lag_x_tau already in use").
+    fn lag_results(&mut self, items: &[&Item]) {
+        let lags = lag_stmts(items);
+        for (k, lag) in lags.iter().enumerate() {
+            let name = lag.result_name();
+            let earlier = lags[..k]
+                .iter()
+                .find(|l| l.result_name() == name)
+                .map(|l| (l.span, "an earlier LAG declares it here"));
+            let declared = self
+                .table
+                .get(&name)
+                .map(|sym| (sym.span, "declared here"))
+                .or_else(|| neuron_block_mention(items, &name).map(|s| (s, "named here")));
+            let used =
+                || mention_before(items, lag, &name).map(|s| (s, "used here, before the LAG"));
+            if self.table.get(&name).is_none() {
+                self.table
+                    .insert(Self::new_symbol(&name, VarClass::ModuleLocal, lag.span));
+            }
+            let Some((prev, what)) = earlier.or(declared).or_else(used) else {
+                continue;
+            };
+            let help = if earlier.is_some() {
+                format!(
+                    "nocmodl refuses a second `LAG {} BY {}` too; each LAG keeps its own history \
+                     under its own name: lag another variable, or by another PARAMETER",
+                    lag.var.name, lag.by.name
+                )
+            } else {
+                format!(
+                    "nocmodl refuses it too (\"{name} already in use\"): LAG declares `{name}` \
+                     itself; do not declare it, and read it only after the LAG"
+                )
+            };
+            self.emit(
+                Diagnostic::error("lag-result", format!("`{name}` already in use"))
+                    .with_label(lag.span, format!("this LAG stores its result in `{name}`"))
+                    .with_label(prev, what)
+                    .with_help(help),
+            );
         }
     }
 
@@ -1439,51 +1480,56 @@ fn trim_span(sources: &SourceMap, span: Span) -> Span {
     }
 }
 
-/// `lag_<x>_<tau>` of every `LAG x BY tau` in the file's blocks, with the statement's span.
-fn lag_results(items: &[&Item]) -> Vec<(String, Span)> {
-    fn walk(stmts: &[Stmt], out: &mut Vec<(String, Span)>) {
+/// Where the NEURON block names `name` (RANGE, GLOBAL, USEION, POINTER, …), if it does.
+fn neuron_block_mention(items: &[&Item], name: &str) -> Option<Span> {
+    for item in items {
+        let ItemKind::Neuron(stmts) = &item.kind else {
+            continue;
+        };
         for s in stmts {
-            match &s.kind {
-                StmtKind::Lag { var, by } => {
-                    out.push((format!("lag_{}_{}", var.name, by.name), s.span))
-                }
-                StmtKind::If {
-                    then, otherwise, ..
-                } => {
-                    walk(&then.stmts, out);
-                    if let Some(o) = otherwise {
-                        walk(&o.stmts, out);
-                    }
-                }
-                StmtKind::Block(b)
-                | StmtKind::While { body: b, .. }
-                | StmtKind::From { body: b, .. }
-                | StmtKind::ForNetcons { body: b, .. }
-                | StmtKind::Initial(b) => walk(&b.stmts, out),
-                StmtKind::Protect(inner) => walk(std::slice::from_ref(&**inner), out),
-                _ => {}
+            let names: Vec<&Ident> = match &s.kind {
+                NeuronStmtKind::Mechanism { name, .. } => vec![name],
+                NeuronStmtKind::UseIon(u) => u.read.iter().chain(&u.write).collect(),
+                NeuronStmtKind::Range(l)
+                | NeuronStmtKind::Global(l)
+                | NeuronStmtKind::NonspecificCurrent(l)
+                | NeuronStmtKind::ElectrodeCurrent(l)
+                | NeuronStmtKind::Pointer(l)
+                | NeuronStmtKind::BbcorePointer(l)
+                | NeuronStmtKind::External(l)
+                | NeuronStmtKind::ThreadSafe(l)
+                | NeuronStmtKind::Random(l) => l.iter().collect(),
+                NeuronStmtKind::Represents(_) => vec![],
+            };
+            if let Some(id) = names.iter().find(|id| id.name == name) {
+                return Some(id.span);
             }
         }
     }
-    let mut out = vec![];
-    for item in items {
-        let body = match &item.kind {
-            ItemKind::Initial(b)
-            | ItemKind::Breakpoint { body: b, .. }
-            | ItemKind::Before { body: b, .. }
-            | ItemKind::After { body: b, .. } => b,
-            ItemKind::Derivative(nb)
-            | ItemKind::Kinetic(nb)
-            | ItemKind::Linear(nb)
-            | ItemKind::NonLinear(nb)
-            | ItemKind::Discrete(nb) => &nb.body,
-            ItemKind::Function(f) | ItemKind::Procedure(f) => &f.body,
-            ItemKind::NetReceive(n) => &n.body,
-            _ => continue,
-        };
-        walk(&body.stmts, &mut out);
+    None
+}
+
+/// The first mention of `name` in a statement before `lag` (in an earlier block, or earlier in
+/// the same block): nocmodl meets that name before the LAG and so cannot declare it there.
+fn mention_before(items: &[&Item], lag: &LagStmt, name: &str) -> Option<Span> {
+    for (i, item) in items.iter().enumerate().take(lag.item + 1) {
+        let Some(body) = item.body() else { continue };
+        let mut found = None;
+        visit_stmts(body, &mut |s| {
+            if found.is_some() || (i == lag.item && s.span.start >= lag.span.start) {
+                return;
+            }
+            visit_stmt_names(s, &mut |id| {
+                if found.is_none() && id.name == name {
+                    found = Some(id.span);
+                }
+            });
+        });
+        if found.is_some() {
+            return found;
+        }
     }
-    out
+    None
 }
 
 fn array_size(v: f64) -> usize {

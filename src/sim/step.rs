@@ -248,6 +248,11 @@ fn run_kernel(
             c if c == FailCode::LoopLimit as u32 => {
                 "a while loop exceeded the iteration limit".to_string()
             }
+            c if c == FailCode::LagHistoryFull as u32 => format!(
+                "LAG history full: a `LAG x BY tau` of this mechanism needs more than {value} \
+                 points (tau longer than about {value} time steps); use a shorter tau or a \
+                 larger dt"
+            ),
             _ => format!("failure code {code} (value {value})"),
         };
         let label = set

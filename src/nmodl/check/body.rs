@@ -407,9 +407,27 @@ impl<'c, 'a> BodyWalker<'c, 'a> {
                 self.expr(with);
             }
             StmtKind::Lag { var, by } => {
-                self.var(var, false, false);
-                self.var(by, false, false);
-                self.mark(&format!("lag_{}_{}", var.name, by.name), true);
+                // nocmodl: "x not a STATE or DEPENDENT variable", "tau not a CONSTANT or
+                // PARAMETER" (DEPENDENT is ASSIGNED's old name); a LOCAL or an argument is refused.
+                let lagged = [VarClass::State, VarClass::Assigned];
+                if self.lag_operand(
+                    var,
+                    &lagged,
+                    "a STATE or ASSIGNED variable",
+                    "not a STATE or DEPENDENT variable",
+                ) {
+                    self.var(var, false, false);
+                }
+                let delay = [VarClass::Parameter, VarClass::Constant];
+                if self.lag_operand(
+                    by,
+                    &delay,
+                    "a PARAMETER or CONSTANT",
+                    "not a CONSTANT or PARAMETER",
+                ) {
+                    self.var(by, false, false);
+                }
+                self.mark(&lag_result_name(&var.name, &by.name), true);
             }
             StmtKind::Watch(list) => {
                 if !matches!(self.ctx, Ctx::NetReceive | Ctx::NetReceiveInitial) {
@@ -693,6 +711,33 @@ impl<'c, 'a> BodyWalker<'c, 'a> {
                 );
             }
         }
+    }
+
+    /// Whether an operand of LAG is declared in one of the blocks `classes` (not a LOCAL, an
+    /// argument or a special variable); reports it otherwise, in nocmodl's words.
+    fn lag_operand(&mut self, id: &Ident, classes: &[VarClass], what: &str, nocmodl: &str) -> bool {
+        let name = id.name.as_str();
+        let class = match self.local(name) {
+            Some(_) => None,
+            None => self.cx.table.get(name).map(|s| s.class),
+        };
+        if class.is_some_and(|c| classes.contains(&c)) {
+            return true;
+        }
+        let found = match class {
+            None if self.local(name).is_some() => "a LOCAL or an argument here".to_string(),
+            None => "declared in no variable block".to_string(),
+            Some(c) => format!("declared as {}", describe_class(c)),
+        };
+        self.cx.emit(
+            Diagnostic::error("lag-operand", format!("`{name}` is not {what}"))
+                .with_label(id.span, found)
+                .with_help(format!(
+                    "nocmodl refuses it too (\"{name} {nocmodl}\"); LAG needs \
+                     `LAG x BY tau` with x a STATE or ASSIGNED and tau a PARAMETER or CONSTANT"
+                )),
+        );
+        false
     }
 
     fn mark(&mut self, name: &str, write: bool) {
@@ -1135,3 +1180,19 @@ fn looks_like_ion_var(name: &str) -> Option<&'static str> {
 }
 
 use super::super::diag::Severity;
+
+/// A variable class in words, for diagnostics.
+fn describe_class(c: VarClass) -> &'static str {
+    match c {
+        VarClass::Parameter => "a PARAMETER",
+        VarClass::Assigned => "an ASSIGNED",
+        VarClass::State => "a STATE",
+        VarClass::Constant => "a CONSTANT",
+        VarClass::UnitConstant => "a UNITS constant",
+        VarClass::ModuleLocal => "a top-level LOCAL",
+        VarClass::NeuronOnly => "a name of the NEURON block only",
+        VarClass::Special => "a special variable",
+        VarClass::Function | VarClass::Procedure | VarClass::FunctionTable => "a function",
+        VarClass::Block(_) => "a block",
+    }
+}
