@@ -21,7 +21,10 @@
 //! checks every index once per pair and, when all are in range, reads each element once with plain
 //! loads; a pair with any index out of range runs the usual lane-by-lane checked code. libm calls other than `exp` run
 //! per lane and `exp` uses [`super::math::vector_exp`], so everything but `exp` is bit-identical to
-//! the scalar path.
+//! the scalar path. Kernels that accumulate into no node or ion place (state updates) run two
+//! pairs per step, their statements interleaved ([`Vector::stmts_interleaved`]), so the core
+//! overlaps the two pairs' long dependency chains; a remaining pair, then single instances, follow.
+//! (Out-of-range reports of such a step come statement by statement, pair A's then pair B's.)
 
 use super::JitError;
 use super::codegen::{Bases, Op, Shared, mem, rezero_locals, ro, zeroed_locals};
@@ -86,6 +89,10 @@ pub struct Plan {
     /// Globals the kernel writes (hh's `minf`, …): each lane keeps its own copy during the pair and
     /// the second lane's value is written back, as if the two instances had run one after the other.
     pub private: Vec<u32>,
+    /// Whether the loop runs two pairs per step, interleaved: for kernels that accumulate into
+    /// no node or ion place (state updates, whose long dependency chains the interleaving
+    /// overlaps); a `current` kernel's lane-by-lane accumulations measured slower with it.
+    pub two_pairs: bool,
 }
 
 /// Why a kernel cannot take the f64x2 path, or `Ok` when it can.
@@ -150,6 +157,7 @@ pub fn plan(mech: &Mechanism, kind: KernelKind, k: &Kernel) -> Result<Plan, Stri
     }
     let mut plan = check.plan;
     plan.private = st.written.into_iter().collect();
+    plan.two_pairs = check.accumulated.is_empty();
     Ok(plan)
 }
 
@@ -617,9 +625,20 @@ struct Vector<'s, 'a, 'b> {
     proven_at: Vec<(Value, Value)>,
 }
 
-/// Emits one step of the kernel loop for instance `i`: when a pair fits and the plan's guards hold,
-/// instances i and i+1 run as f64x2 and the loop continues at i+2; otherwise control goes to
-/// `scalar_body`, which runs instance i alone.
+/// One pair's share of the emitter state: what differs between the two pairs of a quad step.
+struct PairState {
+    i: Value,
+    locals: Vec<Variable>,
+    private: HashMap<u32, Variable>,
+    proven: Vec<(Expr, u32, [Value; 2])>,
+    table_loads: Vec<(u32, Expr, Value)>,
+    proven_at: Vec<(Value, Value)>,
+}
+
+/// Emits one step of the kernel loop for instance `i`: when four instances fit and the plan's
+/// guards hold, instances i..i+4 run as two interleaved f64x2 pairs ([`Vector::stmts_interleaved`])
+/// and the loop continues at i+4; otherwise, when a pair fits, instances i and i+1 run as f64x2 and
+/// the loop continues at i+2; otherwise control goes to `scalar_body`, which runs instance i alone.
 #[allow(clippy::too_many_arguments)]
 pub fn build_pair_step(
     sh: &mut Shared,
@@ -638,9 +657,6 @@ pub fn build_pair_step(
     guards_hold: Option<Variable>,
 ) -> Result<(), JitError> {
     let locals = zeroed_locals(b, n_locals, types::F64X2);
-    let i2 = b.ins().iadd_imm_s(i, 2);
-    let mut ok = b.ins().icmp(IntCC::SignedLessThanOrEqual, i2, count);
-    let body = b.create_block();
     let mut v = Vector {
         sh,
         b,
@@ -657,46 +673,147 @@ pub fn build_pair_step(
         in_run: false,
         proven_at: Vec::new(),
     };
-    if let Some(var) = guards_hold {
-        // The plan's guards, evaluated by the caller where their inputs may have changed.
-        let holds = v.b.use_var(var);
-        ok = v.b.ins().band(ok, holds);
-    }
-    for (cond, want) in plan.guards.iter().filter(|_| guards_hold.is_none()) {
-        let c = v.expr(cond, None)?;
-        let c = v.val(c);
-        let c0 = v.b.ins().extractlane(c, 0);
-        let zero = v.b.ins().f64const(0.0);
-        let cc = if *want {
-            FloatCC::NotEqual
-        } else {
-            FloatCC::Equal
+    // Two pairs per step: each pair runs exactly the code of the single-pair step below (so the
+    // lanes' results are the same bit for bit), but the statements of the two pairs alternate, so
+    // that the out-of-order core overlaps their long dependency chains (interpolation, 1/tau,
+    // exp, division) instead of waiting on one pair's chain at a time.
+    if plan.two_pairs {
+        let locals_b = zeroed_locals(v.b, n_locals, types::F64X2);
+        let i4 = v.b.ins().iadd_imm_s(i, 4);
+        let fits = v.b.ins().icmp(IntCC::SignedLessThanOrEqual, i4, count);
+        let (quad, pair_step) = (v.b.create_block(), v.b.create_block());
+        let ok = v.pair_guards(fits, guards_hold)?;
+        v.b.ins().brif(ok, quad, &[], pair_step, &[]);
+        v.b.switch_to_block(quad);
+        let i_b = v.b.ins().iadd_imm_s(i, 2);
+        let mut other = PairState {
+            i: i_b,
+            locals: locals_b,
+            private: HashMap::new(),
+            proven: Vec::new(),
+            table_loads: Vec::new(),
+            proven_at: Vec::new(),
         };
-        let holds = v.b.ins().fcmp(cc, c0, zero);
-        ok = v.b.ins().band(ok, holds);
+        rezero_locals(v.b, &v.locals, types::F64X2);
+        rezero_locals(v.b, &other.locals, types::F64X2);
+        v.load_private();
+        v.swap_pair(&mut other);
+        v.load_private();
+        v.swap_pair(&mut other);
+        v.stmts_interleaved(&k.body, &mut other)?;
+        // The second pair ran last: its private values are what the globals hold afterwards.
+        v.swap_pair(&mut other);
+        v.store_private();
+        v.swap_pair(&mut other);
+        v.b.ins().jump(header, &[BlockArg::Value(i4)]);
+
+        v.b.switch_to_block(pair_step);
+        v.private.clear();
     }
+    // One pair.
+    let i2 = v.b.ins().iadd_imm_s(i, 2);
+    let fits = v.b.ins().icmp(IntCC::SignedLessThanOrEqual, i2, count);
+    let body = v.b.create_block();
+    let ok = v.pair_guards(fits, guards_hold)?;
     v.b.ins().brif(ok, body, &[], scalar_body, &[]);
     v.b.switch_to_block(body);
     rezero_locals(v.b, &v.locals, types::F64X2);
-    let globals = v.bases.globals;
-    for &g in &plan.private {
-        let var = v.b.declare_var(types::F64X2);
-        let x = v.load_scalar_splat(globals.unwrap(), g as i32 * 8);
-        v.b.def_var(var, x);
-        v.private.insert(g, var);
-    }
+    v.load_private();
     v.stmts(&k.body, None)?;
     // The second instance ran last: its private values are what the globals hold afterwards.
-    for &g in &plan.private {
-        let x = v.b.use_var(v.private[&g]);
-        let x1 = v.b.ins().extractlane(x, 1);
-        v.b.ins().store(mem(), x1, globals.unwrap(), g as i32 * 8);
-    }
+    v.store_private();
     v.b.ins().jump(header, &[BlockArg::Value(i2)]);
     Ok(())
 }
 
 impl Vector<'_, '_, '_> {
+    /// `fits` and the plan's guards: whether the next pair (or pairs) may run as f64x2.
+    fn pair_guards(
+        &mut self,
+        fits: Value,
+        guards_hold: Option<Variable>,
+    ) -> Result<Value, JitError> {
+        let mut ok = fits;
+        if let Some(var) = guards_hold {
+            // The plan's guards, evaluated by the caller where their inputs may have changed.
+            let holds = self.b.use_var(var);
+            ok = self.b.ins().band(ok, holds);
+            return Ok(ok);
+        }
+        let plan = self.plan;
+        for (cond, want) in &plan.guards {
+            let c = self.expr(cond, None)?;
+            let c = self.val(c);
+            let c0 = self.b.ins().extractlane(c, 0);
+            let zero = self.b.ins().f64const(0.0);
+            let cc = if *want {
+                FloatCC::NotEqual
+            } else {
+                FloatCC::Equal
+            };
+            let holds = self.b.ins().fcmp(cc, c0, zero);
+            ok = self.b.ins().band(ok, holds);
+        }
+        Ok(ok)
+    }
+
+    /// The current pair's copies of the private globals, from the globals.
+    fn load_private(&mut self) {
+        let globals = self.bases.globals;
+        for &g in &self.plan.private {
+            let var = self.b.declare_var(types::F64X2);
+            let x = self.load_scalar_splat(globals.unwrap(), g as i32 * 8);
+            self.b.def_var(var, x);
+            self.private.insert(g, var);
+        }
+    }
+
+    /// The current pair's second lane's private values, back into the globals.
+    fn store_private(&mut self) {
+        let globals = self.bases.globals;
+        for &g in &self.plan.private {
+            let x = self.b.use_var(self.private[&g]);
+            let x1 = self.b.ins().extractlane(x, 1);
+            self.b
+                .ins()
+                .store(mem(), x1, globals.unwrap(), g as i32 * 8);
+        }
+    }
+
+    /// Makes `other` the pair being emitted (and the current one `other`).
+    fn swap_pair(&mut self, other: &mut PairState) {
+        std::mem::swap(&mut self.i, &mut other.i);
+        std::mem::swap(&mut self.locals, &mut other.locals);
+        std::mem::swap(&mut self.private, &mut other.private);
+        std::mem::swap(&mut self.proven, &mut other.proven);
+        std::mem::swap(&mut self.table_loads, &mut other.table_loads);
+        std::mem::swap(&mut self.proven_at, &mut other.proven_at);
+    }
+
+    /// The kernel body for two pairs, the current one (A, instances i, i+1) and `other` (B,
+    /// i+2, i+3): each top-level statement (or table run) is emitted for A, then for B. Each pair
+    /// runs the single-pair code, so its lanes compute what they would alone; the pairs' locals
+    /// and private globals are their own. (Only kernels without node or ion accumulations take
+    /// this path, [`Plan::two_pairs`]; with them, doing each accumulation for A's instances and
+    /// then B's would still keep every place's writes in sequential order, as a place is
+    /// accumulated into once and read nowhere else.)
+    fn stmts_interleaved(&mut self, body: &[Stmt], other: &mut PairState) -> Result<(), JitError> {
+        let mut at = 0;
+        while at < body.len() {
+            let (n, groups) = table_run(&body[at..]);
+            for _pair in 0..2 {
+                if n > 0 {
+                    self.emit_table_run(&body[at..at + n], &groups)?;
+                } else {
+                    self.stmt(&body[at], None)?;
+                }
+                self.swap_pair(other);
+            }
+            at += n.max(1);
+        }
+        Ok(())
+    }
+
     fn splat(&mut self, k: f64) -> Value {
         super::math::splat(self.b, k)
     }
@@ -785,105 +902,110 @@ impl Vector<'_, '_, '_> {
                     continue;
                 }
             }
-            let s = &body[at];
+            self.stmt(&body[at], mask)?;
             at += 1;
-            match s {
-                Stmt::Assign(p, e) => {
-                    if let (Some(added), Expr::Binary(op, _, _)) = (accumulation(p, e), e) {
-                        let v = self.expr(added, mask)?;
-                        let v = self.val(v);
-                        self.accumulate(p, *op, v)?;
-                        continue;
-                    }
-                    let v = self.expr(e, mask)?;
+        }
+        Ok(())
+    }
+
+    /// One statement (no table run starts at it).
+    fn stmt(&mut self, s: &Stmt, mask: Option<Value>) -> Result<(), JitError> {
+        match s {
+            Stmt::Assign(p, e) => {
+                if let (Some(added), Expr::Binary(op, _, _)) = (accumulation(p, e), e) {
+                    let v = self.expr(added, mask)?;
                     let v = self.val(v);
-                    self.store(p, v, mask)?;
+                    self.accumulate(p, *op, v)?;
+                    return Ok(());
                 }
-                Stmt::Eval(e) => {
-                    self.expr(e, mask)?;
-                }
-                Stmt::If {
-                    cond,
-                    then,
-                    otherwise,
-                } => {
-                    match self.plan.decisions.get(&(s as *const Stmt as usize)) {
-                        Some(Decision::Assume(take_then)) => {
-                            // The guard checked before the pair: the other branch cannot run.
-                            self.stmts(if *take_then { then } else { otherwise }, mask)?;
-                            continue;
-                        }
-                        Some(Decision::Branch) => {
-                            // Both lanes have the same condition: lane 0 decides.
-                            let m = self.condition(cond, mask)?;
-                            let m0 = self.b.ins().extractlane(m, 0);
-                            let t = self.b.ins().icmp_imm_s(IntCC::NotEqual, m0, 0);
-                            let (tb, eb, merge) = (
-                                self.b.create_block(),
-                                self.b.create_block(),
-                                self.b.create_block(),
-                            );
-                            self.b.ins().brif(t, tb, &[], eb, &[]);
-                            self.b.switch_to_block(tb);
-                            self.stmts(then, mask)?;
-                            self.b.ins().jump(merge, &[]);
-                            self.b.switch_to_block(eb);
-                            self.stmts(otherwise, mask)?;
-                            self.b.ins().jump(merge, &[]);
-                            self.b.switch_to_block(merge);
-                            continue;
-                        }
-                        None => {}
+                let v = self.expr(e, mask)?;
+                let v = self.val(v);
+                self.store(p, v, mask)?;
+            }
+            Stmt::Eval(e) => {
+                self.expr(e, mask)?;
+            }
+            Stmt::If {
+                cond,
+                then,
+                otherwise,
+            } => {
+                match self.plan.decisions.get(&(s as *const Stmt as usize)) {
+                    Some(Decision::Assume(take_then)) => {
+                        // The guard checked before the pair: the other branch cannot run.
+                        self.stmts(if *take_then { then } else { otherwise }, mask)?;
+                        return Ok(());
                     }
-                    if let Some(k) = const_eval(cond) {
-                        self.stmts(if k != 0.0 { then } else { otherwise }, mask)?;
-                        continue;
-                    }
-                    let t = self.condition(cond, mask)?;
-                    let merge = match mask {
-                        Some(_) => None,
-                        None => {
-                            // Both lanes usually agree: then only the taken side runs, unmasked
-                            // (what the scalar code does); the if-converted form below is for
-                            // pairs that disagree.
-                            let (all_then, check_else, all_else, mixed, merge) = (
-                                self.b.create_block(),
-                                self.b.create_block(),
-                                self.b.create_block(),
-                                self.b.create_block(),
-                                self.b.create_block(),
-                            );
-                            let all = self.b.ins().vall_true(t);
-                            self.b.ins().brif(all, all_then, &[], check_else, &[]);
-                            self.b.switch_to_block(all_then);
-                            self.stmts(then, None)?;
-                            self.b.ins().jump(merge, &[]);
-                            self.b.switch_to_block(check_else);
-                            let any = self.b.ins().vany_true(t);
-                            self.b.ins().brif(any, mixed, &[], all_else, &[]);
-                            self.b.switch_to_block(all_else);
-                            self.stmts(otherwise, None)?;
-                            self.b.ins().jump(merge, &[]);
-                            self.b.switch_to_block(mixed);
-                            self.b.set_cold_block(mixed);
-                            Some(merge)
-                        }
-                    };
-                    let m_then = self.and_mask(mask, t);
-                    let not_t = self.b.ins().bnot(t);
-                    let m_else = self.and_mask(mask, not_t);
-                    self.stmts(then, Some(m_then))?;
-                    self.stmts(otherwise, Some(m_else))?;
-                    if let Some(merge) = merge {
+                    Some(Decision::Branch) => {
+                        // Both lanes have the same condition: lane 0 decides.
+                        let m = self.condition(cond, mask)?;
+                        let m0 = self.b.ins().extractlane(m, 0);
+                        let t = self.b.ins().icmp_imm_s(IntCC::NotEqual, m0, 0);
+                        let (tb, eb, merge) = (
+                            self.b.create_block(),
+                            self.b.create_block(),
+                            self.b.create_block(),
+                        );
+                        self.b.ins().brif(t, tb, &[], eb, &[]);
+                        self.b.switch_to_block(tb);
+                        self.stmts(then, mask)?;
+                        self.b.ins().jump(merge, &[]);
+                        self.b.switch_to_block(eb);
+                        self.stmts(otherwise, mask)?;
                         self.b.ins().jump(merge, &[]);
                         self.b.switch_to_block(merge);
+                        return Ok(());
                     }
+                    None => {}
                 }
-                // The last statement of an inlined function (eligibility refused every other).
-                Stmt::Return => {}
-                Stmt::While { .. } | Stmt::SolveDense { .. } => {
-                    return Err(self.sh.err("a loop or solve reached the f64x2 path"));
+                if let Some(k) = const_eval(cond) {
+                    self.stmts(if k != 0.0 { then } else { otherwise }, mask)?;
+                    return Ok(());
                 }
+                let t = self.condition(cond, mask)?;
+                let merge = match mask {
+                    Some(_) => None,
+                    None => {
+                        // Both lanes usually agree: then only the taken side runs, unmasked
+                        // (what the scalar code does); the if-converted form below is for
+                        // pairs that disagree.
+                        let (all_then, check_else, all_else, mixed, merge) = (
+                            self.b.create_block(),
+                            self.b.create_block(),
+                            self.b.create_block(),
+                            self.b.create_block(),
+                            self.b.create_block(),
+                        );
+                        let all = self.b.ins().vall_true(t);
+                        self.b.ins().brif(all, all_then, &[], check_else, &[]);
+                        self.b.switch_to_block(all_then);
+                        self.stmts(then, None)?;
+                        self.b.ins().jump(merge, &[]);
+                        self.b.switch_to_block(check_else);
+                        let any = self.b.ins().vany_true(t);
+                        self.b.ins().brif(any, mixed, &[], all_else, &[]);
+                        self.b.switch_to_block(all_else);
+                        self.stmts(otherwise, None)?;
+                        self.b.ins().jump(merge, &[]);
+                        self.b.switch_to_block(mixed);
+                        self.b.set_cold_block(mixed);
+                        Some(merge)
+                    }
+                };
+                let m_then = self.and_mask(mask, t);
+                let not_t = self.b.ins().bnot(t);
+                let m_else = self.and_mask(mask, not_t);
+                self.stmts(then, Some(m_then))?;
+                self.stmts(otherwise, Some(m_else))?;
+                if let Some(merge) = merge {
+                    self.b.ins().jump(merge, &[]);
+                    self.b.switch_to_block(merge);
+                }
+            }
+            // The last statement of an inlined function (eligibility refused every other).
+            Stmt::Return => {}
+            Stmt::While { .. } | Stmt::SolveDense { .. } => {
+                return Err(self.sh.err("a loop or solve reached the f64x2 path"));
             }
         }
         Ok(())
