@@ -2557,12 +2557,8 @@ impl<'m> Lowerer<'m> {
         // Each f written out through the block's assignments (solve::derivimplicit), so that the
         // symbolic Jacobian sees what NEURON's central difference over the whole block sees.
         let f_locals: Vec<LocalId> = f.iter().flatten().copied().collect();
-        let written = solve::derivimplicit::block_values(
-            &body,
-            &f_locals,
-            &states,
-            &self.mech.functions,
-        );
+        let written =
+            solve::derivimplicit::block_values(&body, &f_locals, &states, &self.mech.functions);
         let mut jacobian = vec![c(0.0); n * n];
         let mut jacobian_body = vec![];
         let mut fd_columns = vec![];

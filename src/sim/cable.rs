@@ -513,8 +513,8 @@ mod tests {
         }
         let (mut d, mut rhs) = (c.d.clone(), c.rhs.clone());
         let cj = 40.0;
-        for i in 0..n {
-            d[i] += c.cm[i] * 0.001 * cj;
+        for (di, cm) in d.iter_mut().zip(&c.cm) {
+            *di += cm * 0.001 * cj;
         }
         for i in c.roots..n {
             let p = c.parent[i] as usize;
