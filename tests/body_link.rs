@@ -16,6 +16,10 @@ struct Fake {
     tstop: f64,
     seen_l1: Vec<f64>,
     sets_of_l1: u64,
+    /// `step` fails when it would make this step.
+    fail_at: Option<u64>,
+    /// Steps that take 2 ms (a thread that lost its CPU).
+    slow_steps: std::ops::Range<u64>,
 }
 
 impl Fake {
@@ -34,6 +38,8 @@ impl Fake {
             tstop,
             seen_l1: Vec::new(),
             sets_of_l1: 0,
+            fail_at: None,
+            slow_steps: 0..0,
         }
     }
     fn force(step: u64) -> f64 {
@@ -69,6 +75,12 @@ unsafe impl NeuralSide for Fake {
         Ok(())
     }
     fn step(&mut self) -> Result<(), String> {
+        if self.fail_at == Some(self.steps + 1) {
+            return Err("the fake gave up".into());
+        }
+        if self.slow_steps.contains(&self.steps) {
+            std::thread::sleep(std::time::Duration::from_millis(2));
+        }
         self.seen_l1.push(self.values[2]);
         self.steps += 1;
         self.values[0] = Fake::force(self.steps);
@@ -335,4 +347,199 @@ fn run_linked_with_writes_the_outputs() {
         header,
         "t,hip,extensor_length,flexor_length,extensor_m_ctrl"
     );
+}
+
+/// The multi-rate link of `multi_rate_holds_forces_and_lengths_over_the_interval`, in `dir`.
+fn multi_rate_link(dir: &Path, every: usize) -> sinew::body::link::ParsedLink {
+    let xml = std::fs::read_to_string("models/rat_hindlimb/rat_hindlimb_closedloop.xml")
+        .unwrap()
+        .replace(
+            r#"timestep="2.5e-5""#,
+            &format!(r#"timestep="{:e}""#, every as f64 * 2.5e-5),
+        );
+    std::fs::write(dir.join("leg.xml"), xml).unwrap();
+    let text = format!(
+        r#"
+mjcf = "leg.xml"
+[coupling]
+mujoco_every = {every}
+[[drive]]
+from = "ext.F"
+actuator = "extensor_m"
+[[drive]]
+from = "flx.F"
+actuator = "flexor_m"
+[[sense]]
+tendon = "extensor"
+to = ["ext(0.5).yt.L", "ext(0.5).sr.L"]
+scale = 1000
+[[sense]]
+tendon = "flexor"
+to = "flx(0.5).yt.L"
+"#
+    );
+    let path = dir.join("link.toml");
+    LinkFile::parse(&text, &path).unwrap()
+}
+
+#[test]
+fn one_and_two_threads_give_the_same_run_bit_for_bit() {
+    let dir = tempfile::tempdir().unwrap();
+    // lockstep, multi-rate, and multi-rate with a final incomplete interval (10.01 ms = 400.4 steps
+    // -> 400 steps; with k = 3 the last interval has 1 step and does not step MuJoCo)
+    for (every, tstop) in [(1usize, 20.0), (4, 10.0), (3, 10.01)] {
+        let parsed = multi_rate_link(dir.path(), every);
+        let mut runs = Vec::new();
+        for threads in [1usize, 2] {
+            let mut body = body_for(&parsed);
+            let mut fake = Fake::new(0.025, tstop);
+            let link = parsed.resolve(&mut body, &fake).unwrap();
+            let res = cosim::cosimulate(
+                &mut fake,
+                &mut body,
+                &link,
+                &RunOptions {
+                    quiet: true,
+                    threads: Some(threads),
+                    ..Default::default()
+                },
+            )
+            .unwrap();
+            assert_eq!(res.summary.time_split.threads, threads);
+            runs.push((res, fake.seen_l1, fake.sets_of_l1));
+        }
+        let ((one, seen_one, sets_one), (two, seen_two, sets_two)) = (&runs[0], &runs[1]);
+        assert_eq!(one.summary.steps, two.summary.steps, "k = {every}");
+        assert_eq!(one.summary.mujoco_steps, two.summary.mujoco_steps);
+        assert_eq!(sets_one, sets_two, "k = {every}: sense writes");
+        let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(seen_one), bits(seen_two), "k = {every}: lengths seen");
+        assert_eq!(one.traces.names, two.traces.names);
+        for name in &one.traces.names {
+            let (a, b) = (one.traces.column(name), two.traces.column(name));
+            assert_eq!(
+                bits(a.unwrap()),
+                bits(b.unwrap()),
+                "k = {every}: column {name}"
+            );
+        }
+        assert!(
+            one.traces.column("hip").unwrap().iter().any(|x| *x != 0.0),
+            "the body moved"
+        );
+    }
+}
+
+#[test]
+fn a_neural_failure_on_either_thread_count_stops_the_run_and_says_when() {
+    let dir = tempfile::tempdir().unwrap();
+    for (every, threads) in [(1usize, 1usize), (1, 2), (4, 2)] {
+        let parsed = multi_rate_link(dir.path(), every);
+        let mut body = body_for(&parsed);
+        let mut fake = Fake::new(0.025, 10.0);
+        fake.fail_at = Some(123);
+        let link = parsed.resolve(&mut body, &fake).unwrap();
+        let err = cosim::cosimulate(
+            &mut fake,
+            &mut body,
+            &link,
+            &RunOptions {
+                quiet: true,
+                threads: Some(threads),
+                ..Default::default()
+            },
+        )
+        .expect_err("the run must fail");
+        // the fake fails making step 123, i.e. at t = 122 dt
+        assert_eq!(
+            err.to_string(),
+            format!("at t = {} ms: the fake gave up", 122.0 * 0.025),
+            "k = {every}, {threads} threads"
+        );
+    }
+}
+
+#[test]
+fn threads_other_than_one_or_two_are_refused_with_their_place() {
+    let text = "mjcf = \"leg.xml\"\n[coupling]\nthreads = 3\n";
+    let err = LinkFile::parse(text, Path::new("x/link.toml"))
+        .expect_err("threads = 3 must be refused")
+        .to_string();
+    assert!(
+        err.starts_with("x/link.toml:3:11: [coupling] threads must be 1"),
+        "{err}"
+    );
+}
+
+#[test]
+fn the_closed_loop_model_is_the_same_on_one_and_two_threads() {
+    let model = Path::new("models/closedloop_cpg");
+    let mut columns = Vec::new();
+    for threads in [1usize, 2] {
+        let mut sim = sinew::sim::Simulation::from_model_file(&model.join("model.toml")).unwrap();
+        let res = cosim::run_linked_with(
+            &mut sim,
+            model,
+            None,
+            &RunOptions {
+                quiet: true,
+                tstop: Some(1500.0),
+                threads: Some(threads),
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(res.summary.steps, 60_000);
+        columns.push(res.traces);
+    }
+    assert_eq!(columns[0].names, columns[1].names);
+    for name in &columns[0].names {
+        let a = columns[0].column(name).unwrap();
+        let b = columns[1].column(name).unwrap();
+        assert!(
+            a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits()),
+            "column {name} differs between one and two threads"
+        );
+    }
+}
+
+#[test]
+fn stalled_threads_go_on_with_one_thread_and_the_same_numbers() {
+    let dir = tempfile::tempdir().unwrap();
+    let parsed = multi_rate_link(dir.path(), 1);
+    let mut runs = Vec::new();
+    for (threads, slow) in [(1usize, 0..0), (2, 100..120)] {
+        let mut body = body_for(&parsed);
+        let mut fake = Fake::new(0.025, 10.0);
+        fake.slow_steps = slow;
+        let link = parsed.resolve(&mut body, &fake).unwrap();
+        let res = cosim::cosimulate(
+            &mut fake,
+            &mut body,
+            &link,
+            &RunOptions {
+                quiet: true,
+                threads: Some(threads),
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        runs.push(res);
+    }
+    let split = &runs[1].summary.time_split;
+    assert_eq!(split.threads, 2);
+    // 20 waits of 2 ms: past the limit of stalls, so the run went on with one thread (earlier, if
+    // the machine is busy enough for stalls of its own)
+    assert!(split.steps_on_two_threads < 120, "{split:?}");
+    assert!(
+        runs[1]
+            .summary
+            .time_split_line()
+            .contains("ran on one thread")
+    );
+    let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    for name in &runs[0].traces.names {
+        let (a, b) = (runs[0].traces.column(name), runs[1].traces.column(name));
+        assert_eq!(bits(a.unwrap()), bits(b.unwrap()), "column {name}");
+    }
 }

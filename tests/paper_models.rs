@@ -572,10 +572,22 @@ fn summary_and_figure_of_the_closed_loop() {
     for k in ["min_rad", "max_rad", "min_time_ms", "max_time_ms"] {
         assert!(s["joint"]["hip"][k].is_number(), "joint.hip.{k}");
     }
+    // the main thread's parts add up to the wall time: MuJoCo, coupling, the wait for the neural
+    // thread and the neural steps it ran itself (all of them on one thread); the neural thread's
+    // own time runs alongside (two threads, the default here) and is no longer than the loop
     let split = &s["time_split"];
-    let parts = num(&split["mujoco_s"]) + num(&split["neural_s"]) + num(&split["coupling_s"]);
+    let wall = num(&s["wall_s"]);
+    let neural_thread = num(&split["neural_thread_s"]);
     assert!(
-        parts > 0.0 && parts <= num(&s["wall_s"]) * 1.01 + 1e-3,
+        neural_thread >= 0.0 && neural_thread <= wall * 1.01 + 1e-3,
+        "{split}"
+    );
+    let main_thread = num(&split["mujoco_s"])
+        + num(&split["coupling_s"])
+        + num(&split["wait_s"])
+        + (num(&split["neural_s"]) - neural_thread);
+    assert!(
+        main_thread > 0.0 && (main_thread - wall).abs() <= wall * 0.01 + 1e-3,
         "{split}"
     );
     let png = std::fs::read(r.out.join("figure.png")).unwrap();

@@ -1,13 +1,15 @@
 //! Neuromechanics: the closed-loop model models/closedloop_cpg (CPG half-centre, muscles, stretch
-//! receptors and the rat hind limb) for 10 000 ms = 400 000 steps of 0.025 ms, four ways, interleaved:
+//! receptors and the rat hind limb) for 10 000 ms = 400 000 steps of 0.025 ms, five ways, interleaved:
 //!
-//! 1. sinew in lockstep (one `mj_step` per neural step);
-//! 2. sinew multi-rate: MuJoCo every 10 neural steps with a 0.25 ms timestep (the same MJCF with its
-//!    timestep changed, `[coupling] mujoco_every = 10`);
-//! 3. MuJoCo alone: the same MJCF stepped 400 000 times with nothing else (the floor for 1.);
-//! 4. the Python re-creation of the paper's loop, bench/peer/run_peer.py (NEURON 9.0.2 + MuJoCo 3.17.0).
+//! 1. sinew in lockstep (one `mj_step` per neural step), the neural side on its own thread (the
+//!    default on a machine with more than one CPU);
+//! 2. sinew in lockstep on one thread (`[coupling] threads = 1`: the same numbers, for comparison);
+//! 3. sinew multi-rate: MuJoCo every 10 neural steps with a 0.25 ms timestep (the same MJCF with its
+//!    timestep changed, `[coupling] mujoco_every = 10`), two threads;
+//! 4. MuJoCo alone: the same MJCF stepped 400 000 times with nothing else (the floor for 1.);
+//! 5. the Python re-creation of the paper's loop, bench/peer/run_peer.py (NEURON 9.0.2 + MuJoCo 3.17.0).
 //!
-//! All four report loop time only (no start-up, no file output). The multi-rate run's hip angle is
+//! All five report loop time only (no start-up, no file output). The multi-rate run's hip angle is
 //! compared with the lockstep run's: RMS difference as a fraction of the lockstep peak-to-peak range.
 
 use super::timing::{interleave_many, time};
@@ -90,13 +92,31 @@ fn hip_column(traces: &Traces) -> Result<&[f64], String> {
     }
 }
 
-/// "MuJoCo 0.9 s, neural 1.2 s, coupling 0.2 s" from the loop's own clock.
-fn split_text(s: &TimeSplit) -> String {
+/// "MuJoCo 0.9 s, neural 1.2 s, coupling 0.2 s" from the loop's own clock (on two threads also the
+/// wait for the neural thread, and whether the run fell back to one thread).
+fn split_text(s: &TimeSplit, steps: u64) -> String {
+    if s.threads < 2 {
+        return format!(
+            "MuJoCo {}, neural {}, coupling {}",
+            seconds(s.mujoco_s),
+            seconds(s.neural_s),
+            seconds(s.coupling_s)
+        );
+    }
+    let fallback = if s.steps_on_two_threads < steps {
+        format!(
+            ", STALLED: the last {} steps ran on one thread",
+            steps - s.steps_on_two_threads
+        )
+    } else {
+        String::new()
+    };
     format!(
-        "MuJoCo {}, neural {}, coupling {}",
+        "MuJoCo {}, coupling {}, waiting for the neural thread {}; neural {} alongside{fallback}",
         seconds(s.mujoco_s),
-        seconds(s.neural_s),
-        seconds(s.coupling_s)
+        seconds(s.coupling_s),
+        seconds(s.wait_s),
+        seconds(s.neural_s)
     )
 }
 
@@ -105,10 +125,11 @@ struct Coupled<N: NeuralSide> {
     neural: N,
     body: Body,
     link: crate::body::Link<N::Var>,
+    threads: usize,
 }
 
 impl<N: NeuralSide> Coupled<N> {
-    fn new(model: &Path, neural: N, every: usize) -> Result<Coupled<N>, String> {
+    fn new(model: &Path, neural: N, every: usize, threads: usize) -> Result<Coupled<N>, String> {
         let mut parsed = LinkFile::load(&model.join("link.toml")).map_err(|e| e.to_string())?;
         let mjcf = parsed.mjcf_path();
         let mut body = if every == 1 {
@@ -124,13 +145,19 @@ impl<N: NeuralSide> Coupled<N> {
         let link = parsed
             .resolve(&mut body, &neural)
             .map_err(|e| e.to_string())?;
-        Ok(Coupled { neural, body, link })
+        Ok(Coupled {
+            neural,
+            body,
+            link,
+            threads,
+        })
     }
 
     fn run(&mut self, tstop: f64) -> Result<(f64, Traces, TimeSplit), String> {
         let opts = RunOptions {
             quiet: true,
             tstop: Some(tstop),
+            threads: Some(self.threads),
             ..Default::default()
         };
         let r = cosimulate(&mut self.neural, &mut self.body, &self.link, &opts)
@@ -191,17 +218,25 @@ pub fn closed_loop<N: NeuralSide>(
     // run_peer.py analyses the cycle after 640 ms, so even a quick run must pass that
     let tstop = if opts.quick { 700.0 } else { 10_000.0 };
     let reps = opts.reps(3, 1);
-    let mut lockstep = Coupled::new(&model, make(&model)?, 1)?;
-    let mut multirate = Coupled::new(&model, make(&model)?, EVERY)?;
+    let mut lockstep = Coupled::new(&model, make(&model)?, 1, 2)?;
+    let mut one_thread = Coupled::new(&model, make(&model)?, 1, 1)?;
+    let mut multirate = Coupled::new(&model, make(&model)?, EVERY, 2)?;
     let steps = (tstop / lockstep.neural.dt()).round() as u64;
     let mut alone = Body::load(&lockstep.link.mjcf).map_err(|e| e.to_string())?;
 
     let (mut lock_traces, mut lock_split) = (Traces::default(), TimeSplit::default());
+    let (mut one_traces, mut one_split) = (Traces::default(), TimeSplit::default());
     let (mut multi_traces, mut multi_split) = (Traces::default(), TimeSplit::default());
     let mut run_lock = || {
         let (s, tr, split) = lockstep.run(tstop)?;
         lock_traces = tr;
         lock_split = split;
+        Ok(s)
+    };
+    let mut run_one = || {
+        let (s, tr, split) = one_thread.run(tstop)?;
+        one_traces = tr;
+        one_split = split;
         Ok(s)
     };
     let mut run_multi = || {
@@ -212,22 +247,39 @@ pub fn closed_loop<N: NeuralSide>(
     };
     let mut run_alone = || Ok(mujoco_alone(&mut alone, steps));
     let mut run_python = || python_loop(opts, tstop);
-    opts.note(format!("body: {steps} steps, {reps} repetitions of 4 sides (the Python loop takes a few seconds each)"));
+    opts.note(format!("body: {steps} steps, {reps} repetitions of 5 sides (the Python loop takes a few seconds each)"));
     let t = interleave_many(
         reps,
         0,
         &mut [
             &mut run_lock,
+            &mut run_one,
             &mut run_multi,
             &mut run_alone,
             &mut run_python,
         ],
     )?;
-    let (lock, multi, mj, py) = (median(&t[0]), median(&t[1]), median(&t[2]), median(&t[3]));
-    let rms = rms_fraction_of_range(hip_column(&lock_traces)?, hip_column(&multi_traces)?);
+    let (lock, one, multi, mj, py) = (
+        median(&t[0]),
+        median(&t[1]),
+        median(&t[2]),
+        median(&t[3]),
+        median(&t[4]),
+    );
+    let hip = hip_column(&lock_traces)?;
+    if hip != hip_column(&one_traces)? {
+        return Err("the lockstep run on one thread gave another hip angle than on two".into());
+    }
+    let rms = rms_fraction_of_range(hip, hip_column(&multi_traces)?);
     let what = |s: &str| format!("closedloop_cpg {tstop} ms ({steps} steps): {s}");
     let per_step = |x: f64| seconds(x / steps as f64);
     let note = format!("loop time only, median of {reps}");
+    let inside = |split: &TimeSplit| {
+        format!(
+            "inside sinew's loop (its own clock, last repetition): {}",
+            split_text(split, steps)
+        )
+    };
     Ok(vec![
         Row::new("body-closedloop", what("lockstep vs MuJoCo alone"))
             .sinew(format!("{} ({}/step)", seconds(lock), per_step(lock)))
@@ -239,10 +291,21 @@ pub fn closed_loop<N: NeuralSide>(
             .ratio(lock / mj, "sinew/MuJoCo")
             .target(Target::AtMost(1.25))
             .note(format!(
-                "{note}; inside sinew's loop (its own clock, last repetition): {}; MuJoCo inside the loop {:.2}× mj_step alone",
-                split_text(&lock_split),
+                "{note}; the neural side on its own thread; {}; MuJoCo inside the loop {:.2}× mj_step alone",
+                inside(&lock_split),
                 lock_split.mujoco_s / mj
             )),
+        Row::new(
+            "body-closedloop",
+            what("lockstep on one thread vs MuJoCo alone"),
+        )
+        .sinew(format!("{} ({}/step)", seconds(one), per_step(one)))
+        .peer(format!("mj_step alone {}", seconds(mj)))
+        .ratio(one / mj, "sinew/MuJoCo")
+        .note(format!(
+            "{note}; `[coupling] threads = 1`, the same numbers bit for bit (checked); {}",
+            inside(&one_split)
+        )),
         Row::new("body-closedloop", what("lockstep vs Python loop"))
             .sinew(seconds(lock))
             .peer(format!("NEURON+MuJoCo in Python {}", seconds(py)))
@@ -265,10 +328,7 @@ pub fn closed_loop<N: NeuralSide>(
         ))
         .ratio(py / multi, "Python/sinew")
         .target(Target::AtLeast(50.0))
-        .note(format!(
-            "{note}; inside sinew's loop (its own clock, last repetition): {}",
-            split_text(&multi_split)
-        )),
+        .note(format!("{note}; {}", inside(&multi_split))),
         Row::new("body-closedloop", what("hip angle, multi-rate vs lockstep"))
             .sinew(format!(
                 "RMS difference {:.3} % of the peak-to-peak range",

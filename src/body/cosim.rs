@@ -7,16 +7,19 @@
 //! the controls and the sensed values are held over the interval. `mj_forward` runs once before the
 //! loop so tendon lengths are valid at the first step.
 
+use std::cell::UnsafeCell;
 use std::collections::BTreeMap;
 use std::fmt;
 use std::path::Path;
 use std::ptr::NonNull;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Instant;
 
 use super::clock::{self, Ticks};
 use super::link::{Link, LinkError, LinkFile, Mapped, Record};
 use super::mujoco::{Body, BodyError, ObjectKind};
-use super::plan::Plan;
+use super::plan::{BodyOps, NeuralOps, Plan};
 use crate::out::{self, FigureSpec, Spike, Traces};
 
 /// What the loop needs from the neural simulator. `crate::sim::Simulation` implements it; tests use
@@ -28,9 +31,9 @@ use crate::out::{self, FigureSpec, Spike, Traces};
 /// stay valid, fixed and unaliased by Rust references for as long as the implementor lives, and
 /// `get`/`set` of that variable must be plain loads and stores there. The loop writes through it.
 /// Implementors that keep the default `address` (always `None`) have nothing to uphold.
-pub unsafe trait NeuralSide {
+pub unsafe trait NeuralSide: Send {
     /// A resolved variable reference.
-    type Var: Copy;
+    type Var: Copy + Send;
     /// Resolves a variable reference such as `extensor_force.F`; the error says what exists.
     fn resolve(&self, name: &str) -> Result<Self::Var, String>;
     /// Names to suggest from when `resolve` fails (optional).
@@ -73,6 +76,8 @@ pub struct RunOptions {
     pub tstop: Option<f64>,
     /// Which traces go into which figure panel (default: one panel per trace).
     pub figure: FigureSpec,
+    /// Overrides the linking file's `[coupling] threads` (1 or 2).
+    pub threads: Option<usize>,
 }
 
 #[derive(Debug)]
@@ -124,6 +129,11 @@ impl From<std::io::Error> for CosimError {
 }
 
 /// Seconds of wall time spent in each part of the loop.
+///
+/// On one thread the three parts add up to the loop's wall time. On two threads the neural side
+/// steps alongside MuJoCo: `neural_thread_s` of `neural_s` ran on the neural thread, overlapping
+/// the rest, and `mujoco_s + coupling_s + wait_s + (neural_s - neural_thread_s)` is the wall time
+/// (the last term is non-zero only if the run fell back to one thread).
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
 pub struct TimeSplit {
     pub mujoco_s: f64,
@@ -131,6 +141,16 @@ pub struct TimeSplit {
     /// The rest of the loop: reading and writing the coupled values, recording the body, the
     /// progress bar.
     pub coupling_s: f64,
+    /// Two threads: the time MuJoCo's thread waited for the neural side to finish its steps (0 on
+    /// one thread).
+    pub wait_s: f64,
+    /// The part of `neural_s` spent on the neural thread (0 on one thread).
+    pub neural_thread_s: f64,
+    /// 1 or 2.
+    pub threads: usize,
+    /// Two threads: the neural steps run on the neural thread (all of them unless the threads
+    /// stalled on a busy machine and the run went on with one thread).
+    pub steps_on_two_threads: u64,
 }
 
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
@@ -161,9 +181,24 @@ impl Summary {
         v
     }
 
-    /// One line for the terminal: "MuJoCo 0.41 s (38 %), neural 0.52 s (48 %), coupling 0.15 s (14 %)".
+    /// One line for the terminal: "MuJoCo 0.41 s (38 %), neural 0.52 s (48 %), coupling 0.15 s (14 %)",
+    /// or on two threads "MuJoCo 0.47 s, coupling 0.02 s, waiting 0.03 s; neural 0.38 s alongside".
     pub fn time_split_line(&self) -> String {
         let s = &self.time_split;
+        if s.threads > 1 {
+            let fallback = if s.steps_on_two_threads < self.steps {
+                format!(
+                    " (the threads stalled, so the last {} steps ran on one thread)",
+                    self.steps - s.steps_on_two_threads
+                )
+            } else {
+                String::new()
+            };
+            return format!(
+                "{} steps in {:.3} s, the neural side on its own thread{fallback}: MuJoCo {:.3} s, coupling {:.3} s, waiting for the neural side {:.3} s; neural {:.3} s alongside MuJoCo",
+                self.steps, self.wall_s, s.mujoco_s, s.coupling_s, s.wait_s, s.neural_s
+            );
+        }
         let total = (s.mujoco_s + s.neural_s + s.coupling_s).max(f64::MIN_POSITIVE);
         let pc = |x: f64| 100.0 * x / total;
         format!(
@@ -257,76 +292,23 @@ pub fn cosimulate<N: NeuralSide>(
     plan.sense(neural);
     neural.initialize().map_err(CosimError::Neural)?;
 
-    let mut body_cols: Vec<Vec<f64>> =
-        vec![Vec::with_capacity(nsteps as usize + 1); plan.columns()];
-    // one body reading, pushed `times` times
-    let mut row = vec![0.0; plan.columns()];
-    let push = |cols: &mut [Vec<f64>], row: &[f64], times: u64| {
-        for (c, &x) in cols.iter_mut().zip(row) {
-            c.extend(std::iter::repeat_n(x, times as usize));
-        }
-    };
-    plan.sample(&mut row);
-    push(&mut body_cols, &row, 1);
-
-    let progress = out::progress::Progress::new(nsteps, opts.quiet);
-    let clock = Ticks::new();
-    let (mut neural_ticks, mut mujoco_ticks) = (0u64, 0u64);
-    let mut mujoco_steps = 0u64;
-    let mut done = 0u64;
+    let threads = opts.threads.unwrap_or(link.threads);
+    let mut run = Loop::new(plan.columns(), k, nsteps, opts.quiet);
+    plan.sample(&mut run.samples.row);
+    run.samples.push(1);
     let start = Instant::now();
-    let start_tick = clock.now();
-    // Three clock reads per interval (the TSC where it can be trusted, see `clock`): neural and
-    // MuJoCo time are measured, the coupling is the rest of the loop.
-    while done < nsteps {
-        // a final incomplete interval does not step MuJoCo
-        let len = k.min(nsteps - done);
-        let stepped = len == k;
-        plan.drive(neural);
-        plan.sense(neural);
-        if len > 1 || !stepped {
-            // the body as the neural steps before the last one leave it: with the new controls
-            plan.sample(&mut row);
-        }
-        let t1 = clock.now();
-        for _ in 0..len {
-            neural
-                .step()
-                .map_err(|e| CosimError::Neural(format!("at t = {} ms: {e}", neural.t())))?;
-        }
-        let t2 = clock.now();
-        neural_ticks += t2.saturating_sub(t1);
-        if stepped {
-            body.step();
-            mujoco_steps += 1;
-            mujoco_ticks += clock.now().saturating_sub(t2);
-            push(&mut body_cols, &row, len - 1);
-            plan.sample(&mut row);
-            push(&mut body_cols, &row, 1);
-        } else {
-            push(&mut body_cols, &row, len);
-        }
-        done += len;
-        // the bar moves in whole blocks of its update period; Ctrl-C is checked every 256 steps
-        // (or every interval, if longer)
-        if done % out::progress::UPDATE_EVERY < len {
-            progress.update(done - done % out::progress::UPDATE_EVERY);
-        }
-        if done % 256 < len && out::interrupt::requested() {
-            progress.finish();
-            return Err(CosimError::Interrupted { t: neural.t() });
-        }
-    }
-    let loop_ticks = clock.now().saturating_sub(start_tick);
-    let wall_s = start.elapsed().as_secs_f64();
-    let per_tick = clock::seconds_per_tick(loop_ticks, wall_s);
-    let mut split = TimeSplit {
-        neural_s: neural_ticks as f64 * per_tick,
-        mujoco_s: mujoco_ticks as f64 * per_tick,
-        coupling_s: 0.0,
+    let start_tick = run.clock.now();
+    let outcome = if threads > 1 {
+        run.parallel(neural, body, &plan)
+    } else {
+        run.sequential(neural, body, &plan)
     };
-    split.coupling_s = (wall_s - split.neural_s - split.mujoco_s).max(0.0);
-    progress.finish();
+    let loop_ticks = run.clock.now().saturating_sub(start_tick);
+    let wall_s = start.elapsed().as_secs_f64();
+    run.progress.finish();
+    outcome?;
+    let split = run.split(loop_ticks, wall_s, threads);
+    let (body_cols, mujoco_steps) = (run.samples.cols, run.mujoco_steps);
 
     // join: the neural traces' times pick the body samples (one per neural step)
     let mut traces = neural.traces();
@@ -380,6 +362,399 @@ pub fn cosimulate<N: NeuralSide>(
         spikes,
     })
 }
+
+/// The body recordings, one column each, and the reading that is pushed next.
+struct BodySamples {
+    cols: Vec<Vec<f64>>,
+    row: Vec<f64>,
+}
+
+impl BodySamples {
+    /// The last reading, `times` times.
+    fn push(&mut self, times: u64) {
+        for (c, &x) in self.cols.iter_mut().zip(&self.row) {
+            c.extend(std::iter::repeat_n(x, times as usize));
+        }
+    }
+}
+
+/// The loop's running state, shared by its one- and two-thread forms: a two-thread run whose
+/// threads stall (a busy machine) goes on with one thread from where it is.
+struct Loop {
+    k: u64,
+    nsteps: u64,
+    /// Neural steps done.
+    done: u64,
+    mujoco_steps: u64,
+    samples: BodySamples,
+    progress: out::progress::Progress,
+    clock: Ticks,
+    /// Neural steps on this thread.
+    neural_ticks: u64,
+    /// Neural steps on the neural thread (its own clock).
+    neural_thread_ticks: u64,
+    mujoco_ticks: u64,
+    wait_ticks: u64,
+    /// Neural steps run on the neural thread.
+    parallel_steps: u64,
+}
+
+impl Loop {
+    fn new(columns: usize, k: u64, nsteps: u64, quiet: bool) -> Loop {
+        Loop {
+            k,
+            nsteps,
+            done: 0,
+            mujoco_steps: 0,
+            samples: BodySamples {
+                cols: vec![Vec::with_capacity(nsteps as usize + 1); columns],
+                row: vec![0.0; columns],
+            },
+            progress: out::progress::Progress::new(nsteps, quiet),
+            clock: Ticks::new(),
+            neural_ticks: 0,
+            neural_thread_ticks: 0,
+            mujoco_ticks: 0,
+            wait_ticks: 0,
+            parallel_steps: 0,
+        }
+    }
+
+    /// The next interval's neural steps, and whether MuJoCo steps after them (a final incomplete
+    /// interval does not step MuJoCo).
+    fn interval(&self) -> (u64, bool) {
+        let len = self.k.min(self.nsteps - self.done);
+        (len, len == self.k)
+    }
+
+    /// After an interval of `len` steps: the count, the progress bar (in whole blocks of its update
+    /// period) and Ctrl-C (every 256 steps, or every interval if longer). True: stop, interrupted.
+    fn finish_interval(&mut self, len: u64) -> bool {
+        self.done += len;
+        let done = self.done;
+        if done % out::progress::UPDATE_EVERY < len {
+            self.progress
+                .update(done - done % out::progress::UPDATE_EVERY);
+        }
+        done % 256 < len && out::interrupt::requested()
+    }
+
+    /// `mj_step` and the body samples of an interval of `len` steps, the first `len - 1` of which
+    /// are the reading in `samples.row` taken before it.
+    fn step_body(&mut self, body: &mut Body, plan_body: &BodyOps, len: u64) {
+        let t = self.clock.now();
+        body.step();
+        self.mujoco_ticks += self.clock.now().saturating_sub(t);
+        self.mujoco_steps += 1;
+        self.samples.push(len - 1);
+        plan_body.sample(&mut self.samples.row);
+        self.samples.push(1);
+    }
+
+    /// MuJoCo and the neural side on one thread, one after the other, to the end of the run.
+    fn sequential<N: NeuralSide>(
+        &mut self,
+        neural: &mut N,
+        body: &mut Body,
+        plan: &Plan<N::Var>,
+    ) -> Result<(), CosimError> {
+        while self.done < self.nsteps {
+            let (len, stepped) = self.interval();
+            plan.drive(neural);
+            plan.sense(neural);
+            if len > 1 || !stepped {
+                // the body as the neural steps before the last one leave it: with the new controls
+                plan.sample(&mut self.samples.row);
+            }
+            let t = self.clock.now();
+            for _ in 0..len {
+                neural
+                    .step()
+                    .map_err(|e| CosimError::Neural(format!("at t = {} ms: {e}", neural.t())))?;
+            }
+            self.neural_ticks += self.clock.now().saturating_sub(t);
+            if stepped {
+                self.step_body(body, &plan.body, len);
+            } else {
+                self.samples.push(len);
+            }
+            if self.finish_interval(len) {
+                return Err(CosimError::Interrupted { t: neural.t() });
+            }
+        }
+        Ok(())
+    }
+
+    /// MuJoCo on this thread, the neural side on a thread of its own, stepping at the same time.
+    ///
+    /// Within an interval neither simulator needs the other's new state: the neural steps use the
+    /// sensed values of the interval's start and `mj_step` the controls of its start. So each
+    /// interval the two threads swap those numbers (the drives' values one way, the senses' the
+    /// other) and then step side by side. Every number is the one [`Loop::sequential`] computes:
+    /// the same operations in the same order on each side. If the threads stall (the machine is
+    /// busy and one of them waited more than a millisecond several times), the run goes on with one
+    /// thread.
+    fn parallel<N: NeuralSide>(
+        &mut self,
+        neural: &mut N,
+        body: &mut Body,
+        plan: &Plan<N::Var>,
+    ) -> Result<(), CosimError> {
+        let to_neural = Handoff::new(plan.neural.senses());
+        let to_body = Handoff::new(plan.neural.drives());
+        // SAFETY: the neural thread has not started, nothing else reads the handoff
+        plan.neural.read_drives(neural, unsafe { to_body.values() });
+        let start_done = self.done;
+        let (outcome, neural_ticks) = std::thread::scope(|scope| {
+            let ops = NeuralOpsRef(&plan.neural);
+            let (to_neural, to_body, side) = (&to_neural, &to_body, &mut *neural);
+            let worker = scope.spawn(move || neural_thread(side, ops, to_neural, to_body));
+            let outcome = self.body_thread(body, &plan.body, to_neural, to_body);
+            // the neural thread stops at a round of 0 steps (it has already returned on a failure)
+            if to_body.failure().is_none() {
+                to_neural.publish(to_body.round() + 1, 0);
+            }
+            // a panic has already been reported through `to_body` (`FailOnUnwind`)
+            (outcome, worker.join().unwrap_or(0))
+        });
+        self.neural_thread_ticks += neural_ticks;
+        self.parallel_steps += self.done - start_done;
+        match outcome {
+            Ok(true) => self.sequential(neural, body, plan),
+            Ok(false) => Ok(()),
+            Err(CosimError::Interrupted { .. }) => Err(CosimError::Interrupted { t: neural.t() }),
+            Err(e) => Err(e),
+        }
+    }
+
+    /// The body thread's part of [`Loop::parallel`]. Ok(true): the threads stalled, go on with one.
+    fn body_thread(
+        &mut self,
+        body: &mut Body,
+        plan_body: &BodyOps,
+        to_neural: &Handoff,
+        to_body: &Handoff,
+    ) -> Result<bool, CosimError> {
+        let mut round = 0u64;
+        let mut stalls = 0u64;
+        while self.done < self.nsteps {
+            let (len, stepped) = self.interval();
+            // SAFETY (both `values`): the neural thread is waiting for round + 1 and touches neither
+            // handoff's values until it sees it
+            unsafe {
+                plan_body.apply_drives(to_body.values());
+                plan_body.read_senses(to_neural.values());
+            }
+            if len > 1 || !stepped {
+                plan_body.sample(&mut self.samples.row);
+            }
+            round += 1;
+            to_neural.publish(round, len);
+            if stepped {
+                self.step_body(body, plan_body, len);
+            } else {
+                self.samples.push(len);
+            }
+            let t = self.clock.now();
+            let (neural_stalls, stalled) = to_body.wait(round);
+            self.wait_ticks += self.clock.now().saturating_sub(t);
+            if let Some(e) = to_body.failure() {
+                return Err(CosimError::Neural(e));
+            }
+            stalls += u64::from(stalled);
+            if self.finish_interval(len) {
+                return Err(CosimError::Interrupted { t: f64::NAN });
+            }
+            if stalls + neural_stalls > MAX_STALLS + round / ROUNDS_PER_EXTRA_STALL {
+                return Ok(true);
+            }
+        }
+        Ok(false)
+    }
+
+    /// The time split, from the tick counts and the loop's wall time (see [`clock`]).
+    fn split(&self, loop_ticks: u64, wall_s: f64, threads: usize) -> TimeSplit {
+        let per_tick = clock::seconds_per_tick(loop_ticks, wall_s);
+        let [here_s, there_s, mujoco_s, wait_s] = [
+            self.neural_ticks,
+            self.neural_thread_ticks,
+            self.mujoco_ticks,
+            self.wait_ticks,
+        ]
+        .map(|t| t as f64 * per_tick);
+        // this thread's view: the neural thread's steps overlap MuJoCo's
+        let coupling_s = wall_s - mujoco_s - wait_s - here_s;
+        TimeSplit {
+            mujoco_s,
+            neural_s: here_s + there_s,
+            coupling_s: coupling_s.max(0.0),
+            wait_s,
+            neural_thread_s: there_s,
+            threads,
+            steps_on_two_threads: self.parallel_steps,
+        }
+    }
+}
+
+/// Stalls (waits of more than a millisecond, on either thread) after which a two-thread run goes on
+/// with one thread: more than `MAX_STALLS`, plus one per `ROUNDS_PER_EXTRA_STALL` rounds so far. A
+/// healthy round takes microseconds; a stall means a thread lost its CPU to another process, and
+/// costs a millisecond or more. At one stall per 10 000 lockstep rounds (≈ 13 ms) stalls would
+/// cost about a tenth of the run.
+const MAX_STALLS: u64 = 8;
+const ROUNDS_PER_EXTRA_STALL: u64 = 10_000;
+
+/// `&NeuralOps` for the neural thread.
+struct NeuralOpsRef<'a, V>(&'a NeuralOps<V>);
+
+// SAFETY: while the neural thread runs, only it uses the plan's neural half (the body thread uses
+// only the body half), and `NeuralOps` itself may move to that thread (it is `Send`).
+unsafe impl<V: Send> Send for NeuralOpsRef<'_, V> {}
+
+/// The neural thread of [`Loop::parallel`]: round after round, writes the sensed values, runs the
+/// round's steps and hands back the drives' values (and its stall count), until a round of 0 steps
+/// or a failure. Returns its ticks in the steps.
+fn neural_thread<N: NeuralSide>(
+    neural: &mut N,
+    ops: NeuralOpsRef<'_, N::Var>,
+    to_neural: &Handoff,
+    to_body: &Handoff,
+) -> u64 {
+    // a panic below (none is expected) must not leave the body thread waiting
+    let guard = FailOnUnwind(to_body);
+    let clock = Ticks::new();
+    let mut ticks = 0u64;
+    let mut stalls = 0u64;
+    let mut round = 0u64;
+    loop {
+        round += 1;
+        let (steps, stalled) = to_neural.wait(round);
+        stalls += u64::from(stalled);
+        if steps == 0 {
+            break;
+        }
+        // SAFETY: the body thread wrote these values before publishing this round and does not
+        // touch either handoff's values again until this thread publishes the round back
+        unsafe { ops.0.write_senses(neural, to_neural.values()) };
+        let t = clock.now();
+        for _ in 0..steps {
+            if let Err(e) = neural.step() {
+                to_body.fail(format!("at t = {} ms: {e}", neural.t()));
+                std::mem::forget(guard);
+                return ticks;
+            }
+        }
+        ticks += clock.now().saturating_sub(t);
+        // SAFETY: as above
+        unsafe { ops.0.read_drives(neural, to_body.values()) };
+        to_body.publish(round, stalls);
+    }
+    std::mem::forget(guard);
+    ticks
+}
+
+/// Publishes a failure if the neural thread unwinds.
+struct FailOnUnwind<'a>(&'a Handoff);
+
+impl Drop for FailOnUnwind<'_> {
+    fn drop(&mut self) {
+        self.0.fail("the neural side panicked".into());
+    }
+}
+
+/// One direction of the two-thread loop's swap: a round number, a count and some numbers.
+///
+/// The writer fills `values`, then publishes the round (a release store); the reader waits until it
+/// sees the round (an acquire load), then reads. The two threads take turns strictly (each waits
+/// for the other's round before writing again), so the values are never written and read at once.
+/// Aligned to its own cache lines so the waiting thread's polling does not slow the other's work.
+#[repr(align(128))]
+struct Handoff {
+    round: AtomicU64,
+    count: AtomicU64,
+    values: UnsafeCell<Vec<f64>>,
+    failed: AtomicBool,
+    failure: Mutex<Option<String>>,
+}
+
+// SAFETY: `values` is reached only through `values()`, whose callers keep to the turn-taking above;
+// everything else is atomic or behind a mutex.
+unsafe impl Sync for Handoff {}
+
+impl Handoff {
+    fn new(len: usize) -> Handoff {
+        Handoff {
+            round: AtomicU64::new(0),
+            count: AtomicU64::new(0),
+            values: UnsafeCell::new(vec![0.0; len]),
+            failed: AtomicBool::new(false),
+            failure: Mutex::new(None),
+        }
+    }
+
+    /// The numbers.
+    ///
+    /// # Safety
+    /// Only the thread whose turn it is may call this (see the type's comment), and it must not
+    /// keep the slice past publishing.
+    #[allow(clippy::mut_from_ref)]
+    unsafe fn values(&self) -> &mut [f64] {
+        // SAFETY: the caller has the turn, so no other reference to the vector exists now
+        unsafe { &mut *self.values.get() }
+    }
+
+    fn round(&self) -> u64 {
+        self.round.load(Ordering::Acquire)
+    }
+
+    fn publish(&self, round: u64, count: u64) {
+        self.count.store(count, Ordering::Relaxed);
+        self.round.store(round, Ordering::Release);
+    }
+
+    /// Marks a failure and publishes a round no one waits beyond, so the other thread stops waiting.
+    fn fail(&self, message: String) {
+        if let Ok(mut f) = self.failure.lock() {
+            f.get_or_insert(message);
+        }
+        self.failed.store(true, Ordering::Release);
+        self.round.store(u64::MAX, Ordering::Release);
+    }
+
+    fn failure(&self) -> Option<String> {
+        if !self.failed.load(Ordering::Acquire) {
+            return None;
+        }
+        let message = self.failure.lock().ok().and_then(|f| f.clone());
+        Some(message.unwrap_or_else(|| "the neural side failed".into()))
+    }
+
+    /// Waits until `round` (or a later one, or a failure) is published; returns its count and
+    /// whether the wait stalled (took more than a millisecond).
+    ///
+    /// Spins: a round takes microseconds, and waking a sleeping thread would cost more than that.
+    /// The clock is read only every 1024 polls; past a millisecond the thread yields between polls.
+    fn wait(&self, round: u64) -> (u64, bool) {
+        let mut polls = 0u32;
+        let mut since: Option<Instant> = None;
+        let mut stalled = false;
+        while self.round.load(Ordering::Acquire) < round {
+            polls = polls.wrapping_add(1);
+            if stalled {
+                std::thread::yield_now();
+            } else if polls.is_multiple_of(1024) {
+                let t0 = *since.get_or_insert_with(Instant::now);
+                stalled = t0.elapsed() > STALL;
+            } else {
+                std::hint::spin_loop();
+            }
+        }
+        (self.count.load(Ordering::Relaxed), stalled)
+    }
+}
+
+/// A wait longer than this is a stall.
+const STALL: std::time::Duration = std::time::Duration::from_millis(1);
 
 /// Loads `model_dir/link.toml` and its MJCF, resolves the links against `neural`, runs the loop and,
 /// when `out` is given, writes the run's files there (all or nothing).

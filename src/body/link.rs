@@ -66,11 +66,26 @@ pub struct CouplingSpec {
     /// MuJoCo steps once every this many neural steps (1 = lockstep); its timestep must be k·dt.
     #[serde(default = "default_every")]
     pub mujoco_every: usize,
+    /// 2: the neural side steps on a thread of its own while MuJoCo steps (same numbers); 1: both
+    /// on one thread. Default: 2 when the machine has more than one CPU.
+    #[serde(default)]
+    pub threads: Option<Spanned<usize>>,
 }
 
 impl Default for CouplingSpec {
     fn default() -> Self {
-        CouplingSpec { mujoco_every: 1 }
+        CouplingSpec {
+            mujoco_every: 1,
+            threads: None,
+        }
+    }
+}
+
+/// The default of `[coupling] threads`: 2 when the machine has more than one CPU, else 1.
+pub fn default_threads() -> usize {
+    match std::thread::available_parallelism() {
+        Ok(n) if n.get() > 1 => 2,
+        _ => 1,
     }
 }
 
@@ -210,6 +225,8 @@ pub struct Link<V> {
     pub file: PathBuf,
     pub mjcf: PathBuf,
     pub mujoco_every: usize,
+    /// 1 or 2 (`[coupling] threads`, resolved).
+    pub threads: usize,
     pub drives: Vec<Drive<V>>,
     pub senses: Vec<Sense<V>>,
     pub records: Vec<Record>,
@@ -300,6 +317,16 @@ impl ParsedLink {
         let f = &self.file;
         if f.coupling.mujoco_every == 0 {
             return self.err("[coupling] mujoco_every must be at least 1 (1 = lockstep)".into());
+        }
+        if let Some(t) = &f.coupling.threads
+            && *t.get_ref() != 1
+            && *t.get_ref() != 2
+        {
+            let message = format!(
+                "[coupling] threads must be 1 (MuJoCo and the neural side on one thread) or 2 (the neural side on a thread of its own), not {}",
+                t.get_ref()
+            );
+            return self.err_at(t.span(), message);
         }
         for (i, d) in f.drives.iter().enumerate() {
             if d.sign != 1.0 && d.sign != -1.0 {
@@ -594,6 +621,11 @@ impl ParsedLink {
             file: self.path.clone(),
             mjcf: self.mjcf_path(),
             mujoco_every: k,
+            threads: f
+                .coupling
+                .threads
+                .as_ref()
+                .map_or_else(default_threads, |t| *t.get_ref()),
             drives,
             senses,
             records,

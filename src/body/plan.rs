@@ -101,13 +101,6 @@ impl DriveMap {
     }
 }
 
-#[derive(Debug, Clone, Copy)]
-struct DriveOp<V> {
-    from: NeuralSlot<V>,
-    ctrl: Slot,
-    map: DriveMap,
-}
-
 /// A body quantity mapped as `scale · (value − reference) + offset` ([`Mapped::value`]).
 #[derive(Debug, Clone, Copy)]
 struct MappedOp {
@@ -124,112 +117,78 @@ impl MappedOp {
     }
 }
 
-/// `[[sense]]`: one body quantity written into `targets` (a range of [`Plan::targets`]).
-#[derive(Debug, Clone)]
-struct SenseOp {
-    source: MappedOp,
-    targets: Range<usize>,
-}
-
-/// The resolved coupling path of one run.
-pub struct Plan<V> {
-    drives: Vec<DriveOp<V>>,
-    senses: Vec<SenseOp>,
+/// The neural half of the coupling path: the variables the drives read and the senses write.
+///
+/// The two halves exist so the parallel loop can keep each on the thread of its own simulator:
+/// values cross between them as plain numbers (one per drive, one per sense).
+pub struct NeuralOps<V> {
+    /// The variable each drive reads, drive after drive.
+    drive_from: Vec<NeuralSlot<V>>,
     /// Every sense's target variables, sense after sense, in the linking file's order.
     targets: Vec<NeuralSlot<V>>,
+    /// Which `targets` each sense writes.
+    sense_targets: Vec<Range<usize>>,
+}
+
+// SAFETY: the addresses of a NeuralOps are slots of one neural side's arrays (see `Slot`). The loop
+// moves a NeuralOps only to the thread that then holds that neural side (`&mut N`, with N: Send) and
+// uses it only there, so its reads and writes are that thread's own accesses to the neural side.
+unsafe impl<V: Send> Send for NeuralOps<V> {}
+
+impl<V: Copy> NeuralOps<V> {
+    /// Step 1, neural half: each drive's value, into `out` (one per drive).
+    #[inline]
+    pub fn read_drives<N: NeuralSide<Var = V>>(&self, neural: &N, out: &mut [f64]) {
+        for (x, from) in out.iter_mut().zip(&self.drive_from) {
+            *x = from.get(neural);
+        }
+    }
+
+    /// Step 2, neural half: each sense's value (one per sense) into its target variables.
+    #[inline]
+    pub fn write_senses<N: NeuralSide<Var = V>>(&self, neural: &mut N, values: &[f64]) {
+        for (&v, range) in values.iter().zip(&self.sense_targets) {
+            for t in &self.targets[range.clone()] {
+                t.set(neural, v);
+            }
+        }
+    }
+
+    pub fn drives(&self) -> usize {
+        self.drive_from.len()
+    }
+
+    pub fn senses(&self) -> usize {
+        self.sense_targets.len()
+    }
+}
+
+/// The body half of the coupling path: the controls the drives write, the quantities the senses
+/// read, and the body recordings.
+pub struct BodyOps {
+    /// Each drive's control and its arithmetic, drive after drive.
+    drive_ctrl: Vec<(Slot, DriveMap)>,
+    /// Each sense's body quantity, sense after sense.
+    sense_source: Vec<MappedOp>,
     /// The body recordings, in column order: the mapped records, then the raw actuator controls.
     records: Vec<MappedOp>,
     ctrls: Vec<Slot>,
 }
 
-fn no_address(what: &str) -> CosimError {
-    CosimError::Body(BodyError::Unsupported(format!(
-        "{what}: the index is outside the MuJoCo model's arrays"
-    )))
-}
-
-fn mapped(body: &Body, m: &Mapped, what: &str) -> Result<MappedOp, CosimError> {
-    Ok(MappedOp {
-        at: Slot(body.address(m.probe).ok_or_else(|| no_address(what))?),
-        scale: m.scale,
-        reference: m.reference,
-        offset: m.offset,
-    })
-}
-
-fn drive<N: NeuralSide>(
-    neural: &mut N,
-    body: &mut Body,
-    d: &Drive<N::Var>,
-) -> Result<DriveOp<N::Var>, CosimError> {
-    let ctrl = body
-        .ctrl_address(d.actuator)
-        .ok_or_else(|| no_address(&d.actuator_name))?;
-    Ok(DriveOp {
-        from: NeuralSlot::new(neural, d.var),
-        ctrl: Slot(ctrl),
-        map: DriveMap::new(d),
-    })
-}
-
-impl<V: Copy> Plan<V> {
-    /// Resolves the link's drives and senses and the body recordings (`records`, then the raw
-    /// controls of the actuators `ctrls`).
-    pub fn new<N: NeuralSide<Var = V>>(
-        neural: &mut N,
-        body: &mut Body,
-        link: &Link<V>,
-        records: &[Record],
-        ctrls: &[usize],
-    ) -> Result<Plan<V>, CosimError> {
-        let mut plan = Plan {
-            drives: Vec::with_capacity(link.drives.len()),
-            senses: Vec::with_capacity(link.senses.len()),
-            targets: Vec::new(),
-            records: Vec::with_capacity(records.len()),
-            ctrls: Vec::with_capacity(ctrls.len()),
-        };
-        for d in &link.drives {
-            plan.drives.push(drive(neural, body, d)?);
-        }
-        for s in &link.senses {
-            let start = plan.targets.len();
-            for &var in &s.targets {
-                plan.targets.push(NeuralSlot::new(neural, var));
-            }
-            plan.senses.push(SenseOp {
-                source: mapped(body, &s.source, &s.label)?,
-                targets: start..plan.targets.len(),
-            });
-        }
-        for r in records {
-            plan.records.push(mapped(body, &r.source, &r.name)?);
-        }
-        for &a in ctrls {
-            let at = body
-                .ctrl_address(a)
-                .ok_or_else(|| no_address(&format!("actuator #{a}")))?;
-            plan.ctrls.push(Slot(at));
-        }
-        Ok(plan)
-    }
-
-    /// Step 1 of docs/link-format.md: the neural forces become the actuator controls.
+impl BodyOps {
+    /// Step 1, body half: the drives' values (one per drive) become the actuator controls.
     #[inline]
-    pub fn drive<N: NeuralSide<Var = V>>(&self, neural: &N) {
-        for d in &self.drives {
-            d.ctrl.set(d.map.ctrl(d.from.get(neural)));
+    pub fn apply_drives(&self, values: &[f64]) {
+        for (&v, (ctrl, map)) in values.iter().zip(&self.drive_ctrl) {
+            ctrl.set(map.ctrl(v));
         }
     }
 
-    /// Step 2: the body quantities are written into the neural variables.
+    /// Step 2, body half: each sensed body quantity, mapped, into `out` (one per sense).
     #[inline]
-    pub fn sense<N: NeuralSide<Var = V>>(&self, neural: &mut N) {
-        for s in &self.senses {
-            let v = s.source.value();
-            for t in &self.targets[s.targets.clone()] {
-                t.set(neural, v);
-            }
+    pub fn read_senses(&self, out: &mut [f64]) {
+        for (x, s) in out.iter_mut().zip(&self.sense_source) {
+            *x = s.value();
         }
     }
 
@@ -248,6 +207,116 @@ impl<V: Copy> Plan<V> {
         for (x, c) in raw.iter_mut().zip(&self.ctrls) {
             *x = c.get();
         }
+    }
+}
+
+/// The resolved coupling path of one run, in its neural and its body half.
+pub struct Plan<V> {
+    pub neural: NeuralOps<V>,
+    pub body: BodyOps,
+}
+
+fn no_address(what: &str) -> CosimError {
+    CosimError::Body(BodyError::Unsupported(format!(
+        "{what}: the index is outside the MuJoCo model's arrays"
+    )))
+}
+
+fn mapped(body: &Body, m: &Mapped, what: &str) -> Result<MappedOp, CosimError> {
+    Ok(MappedOp {
+        at: Slot(body.address(m.probe).ok_or_else(|| no_address(what))?),
+        scale: m.scale,
+        reference: m.reference,
+        offset: m.offset,
+    })
+}
+
+fn drive_ctrl<V>(body: &mut Body, d: &Drive<V>) -> Result<(Slot, DriveMap), CosimError> {
+    let ctrl = body
+        .ctrl_address(d.actuator)
+        .ok_or_else(|| no_address(&d.actuator_name))?;
+    Ok((Slot(ctrl), DriveMap::new(d)))
+}
+
+impl<V: Copy> Plan<V> {
+    /// Resolves the link's drives and senses and the body recordings (`records`, then the raw
+    /// controls of the actuators `ctrls`).
+    pub fn new<N: NeuralSide<Var = V>>(
+        neural: &mut N,
+        body: &mut Body,
+        link: &Link<V>,
+        records: &[Record],
+        ctrls: &[usize],
+    ) -> Result<Plan<V>, CosimError> {
+        let mut n = NeuralOps {
+            drive_from: Vec::with_capacity(link.drives.len()),
+            targets: Vec::new(),
+            sense_targets: Vec::with_capacity(link.senses.len()),
+        };
+        let mut b = BodyOps {
+            drive_ctrl: Vec::with_capacity(link.drives.len()),
+            sense_source: Vec::with_capacity(link.senses.len()),
+            records: Vec::with_capacity(records.len()),
+            ctrls: Vec::with_capacity(ctrls.len()),
+        };
+        for d in &link.drives {
+            n.drive_from.push(NeuralSlot::new(neural, d.var));
+            b.drive_ctrl.push(drive_ctrl(body, d)?);
+        }
+        for s in &link.senses {
+            let start = n.targets.len();
+            for &var in &s.targets {
+                n.targets.push(NeuralSlot::new(neural, var));
+            }
+            n.sense_targets.push(start..n.targets.len());
+            b.sense_source.push(mapped(body, &s.source, &s.label)?);
+        }
+        for r in records {
+            b.records.push(mapped(body, &r.source, &r.name)?);
+        }
+        for &a in ctrls {
+            let at = body
+                .ctrl_address(a)
+                .ok_or_else(|| no_address(&format!("actuator #{a}")))?;
+            b.ctrls.push(Slot(at));
+        }
+        Ok(Plan { neural: n, body: b })
+    }
+
+    /// Step 1 of docs/link-format.md: the neural forces become the actuator controls.
+    #[inline]
+    pub fn drive<N: NeuralSide<Var = V>>(&self, neural: &N) {
+        for (from, (ctrl, map)) in self.neural.drive_from.iter().zip(&self.body.drive_ctrl) {
+            ctrl.set(map.ctrl(from.get(neural)));
+        }
+    }
+
+    /// Step 2: the body quantities are written into the neural variables.
+    #[inline]
+    pub fn sense<N: NeuralSide<Var = V>>(&self, neural: &mut N) {
+        let targets = &self.neural.targets;
+        for (source, range) in self
+            .body
+            .sense_source
+            .iter()
+            .zip(&self.neural.sense_targets)
+        {
+            let v = source.value();
+            for t in &targets[range.clone()] {
+                t.set(neural, v);
+            }
+        }
+    }
+
+    /// The number of recorded body columns.
+    pub fn columns(&self) -> usize {
+        self.body.columns()
+    }
+
+    /// The body recordings now, one value per column, into `row`.
+    #[inline]
+    pub fn sample(&self, row: &mut [f64]) {
+        self.body.sample(row)
     }
 }
 

@@ -23,6 +23,11 @@ pub struct RunArgs {
     /// No progress bar or timing line.
     #[arg(long, short)]
     pub quiet: bool,
+    /// With a MuJoCo body: 2 runs the neural side on a thread of its own while MuJoCo steps, 1 keeps
+    /// both on one thread; the numbers are the same. Overrides link.toml's `[coupling] threads`
+    /// (default: 2 when the machine has more than one CPU).
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=2))]
+    pub threads: Option<u8>,
 }
 
 pub fn run(args: RunArgs) -> ExitCode {
@@ -69,6 +74,7 @@ fn run_model(args: &RunArgs) -> Result<(), String> {
             quiet: args.quiet,
             tstop: args.tstop,
             figure: sim.figure_spec(),
+            threads: args.threads.map(usize::from),
         };
         crate::body::cosim::run_linked_with(&mut sim, &dir, Some(&args.out), &opts)
             .map_err(|e| e.to_string())?;

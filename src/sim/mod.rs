@@ -441,6 +441,13 @@ pub(crate) fn read_var(
     }
 }
 
+// SAFETY: a Simulation owns everything it points to: the raw pointers in its mechanism sets
+// (POINTER bindings, the kernels' argument tables) point into its own arrays, its JIT modules' code
+// and data belong to it alone, and it holds no reference-counted or thread-local state. Moving it to
+// another thread moves all of that together; it is never used from two threads at once (it is not
+// `Sync`). The co-simulation loop runs it on a thread of its own (`crate::body::cosim`).
+unsafe impl Send for Simulation {}
+
 /// The neural side of the MuJoCo co-simulation (`crate::body::cosim`).
 // SAFETY: `address` returns slots of the simulator's arrays, which are allocated once when the
 // model is built and never resized (the POINTER wiring relies on the same), and `get`/`set` of
