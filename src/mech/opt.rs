@@ -227,9 +227,9 @@ fn small_solve(
 /// Which FUNCTIONs are pure, and the non-local places each one reads (including through callees).
 pub struct Purity {
     reads: Vec<Option<Vec<PlaceKey>>>,
-    /// Whether a function calls libm (not `fabs`/`floor`/`ceil`) every time it runs: in its own
-    /// top-level statements, outside `Select` branches.
-    always_calls_libm: Vec<bool>,
+    /// Whether a function may call libm (not `fabs`/`floor`/`ceil`) when it runs: anywhere in its
+    /// body or its callees' (a Yu-Thomas muscle's `drive` calls `exp` above a threshold only).
+    may_call_libm: Vec<bool>,
 }
 
 impl Purity {
@@ -284,19 +284,28 @@ impl Purity {
                 break;
             }
         }
-        let always_calls_libm = mech
+        // A function may call libm when its body does anywhere (any branch), directly or through a
+        // callee: repeat until nothing changes.
+        let mut may_call_libm: Vec<bool> = mech
             .functions
             .iter()
-            .map(|f| {
-                f.body.iter().any(|s| match s {
-                    Stmt::Assign(_, e) | Stmt::Eval(e) => calls_libm(e, &[]),
-                    _ => false,
-                })
-            })
+            .map(|f| stmts_call_libm(&f.body, &[]))
             .collect();
+        loop {
+            let mut changed = false;
+            for (id, f) in mech.functions.iter().enumerate() {
+                if !may_call_libm[id] && stmts_call_libm(&f.body, &may_call_libm) {
+                    may_call_libm[id] = true;
+                    changed = true;
+                }
+            }
+            if !changed {
+                break;
+            }
+        }
         Purity {
             reads,
-            always_calls_libm,
+            may_call_libm,
         }
     }
 
@@ -1171,7 +1180,11 @@ fn guard_pointer_values(body: &[Stmt], locals: &mut Vec<String>, purity: &Purity
                 let inner = if impure {
                     inner
                 } else {
-                    inner.iter().map(|s| loop_guard.stmt(s)).collect()
+                    // Saved values are made for the loop's own statements (they run every
+                    // iteration); then nested statements (a Newton Jacobian rebuild) use the saved
+                    // values already made, which cost nothing more before the loop.
+                    let own: Vec<Stmt> = inner.iter().map(|s| loop_guard.stmt(s)).collect();
+                    own.iter().map(|s| loop_guard.nested_stmt(s)).collect()
                 };
                 out.append(&mut loop_guard.preheader);
                 out.push(Stmt::While {
@@ -1318,7 +1331,7 @@ impl LoopGuard<'_, '_> {
     /// replaced by guarded saved values.
     fn expr(&mut self, e: &Expr) -> Expr {
         if self.class(e) == LoopClass::InvariantButPointers
-            && calls_libm(e, &self.purity.always_calls_libm)
+            && calls_libm(e, &self.purity.may_call_libm)
         {
             return self.guarded(e);
         }
@@ -1332,6 +1345,81 @@ impl LoopGuard<'_, '_> {
                 Expr::Call(*id, args.iter().map(|a| self.expr(a)).collect())
             }
             // Select branches may not run; runtime and impure calls are left as they are.
+            other => other.clone(),
+        }
+    }
+
+    /// In the statements nested in `s` (not `s` itself when it is one of the loop's own), every
+    /// expression that already has a saved value replaced by its guarded select.
+    fn nested_stmt(&self, s: &Stmt) -> Stmt {
+        match s {
+            Stmt::If {
+                cond,
+                then,
+                otherwise,
+            } => Stmt::If {
+                cond: cond.clone(),
+                then: then.iter().map(|s| self.reuse_stmt(s)).collect(),
+                otherwise: otherwise.iter().map(|s| self.reuse_stmt(s)).collect(),
+            },
+            Stmt::While { cond, body } => Stmt::While {
+                cond: cond.clone(),
+                body: body.iter().map(|s| self.reuse_stmt(s)).collect(),
+            },
+            other => other.clone(),
+        }
+    }
+
+    /// `s` with saved values used wherever they exist. The guard checks the pointers' values where
+    /// the select is evaluated, so this is right anywhere in the loop (the saved locals are assigned
+    /// before it and never written again).
+    fn reuse_stmt(&self, s: &Stmt) -> Stmt {
+        match s {
+            Stmt::Assign(p, e) => Stmt::Assign(p.clone(), self.reuse(e)),
+            Stmt::Eval(e) => Stmt::Eval(self.reuse(e)),
+            Stmt::SolveDense { n, a, b, out } => Stmt::SolveDense {
+                n: *n,
+                a: a.iter().map(|e| self.reuse(e)).collect(),
+                b: b.iter().map(|e| self.reuse(e)).collect(),
+                out: out.clone(),
+            },
+            Stmt::If {
+                cond,
+                then,
+                otherwise,
+            } => Stmt::If {
+                cond: self.reuse(cond),
+                then: then.iter().map(|s| self.reuse_stmt(s)).collect(),
+                otherwise: otherwise.iter().map(|s| self.reuse_stmt(s)).collect(),
+            },
+            Stmt::While { cond, body } => Stmt::While {
+                cond: self.reuse(cond),
+                body: body.iter().map(|s| self.reuse_stmt(s)).collect(),
+            },
+            Stmt::Return => Stmt::Return,
+        }
+    }
+
+    /// `e` with every part that already has a saved value replaced by its guarded select (runtime
+    /// and impure calls are left as they are).
+    fn reuse(&self, e: &Expr) -> Expr {
+        if let Some((_, select)) = self.done.iter().find(|(x, _)| x == e) {
+            return select.clone();
+        }
+        match e {
+            Expr::Unary(op, a) => Expr::Unary(*op, Box::new(self.reuse(a))),
+            Expr::Binary(op, a, b) => {
+                Expr::Binary(*op, Box::new(self.reuse(a)), Box::new(self.reuse(b)))
+            }
+            Expr::Math(f, args) => Expr::Math(*f, args.iter().map(|a| self.reuse(a)).collect()),
+            Expr::Call(id, args) if self.purity.is_pure(*id) => {
+                Expr::Call(*id, args.iter().map(|a| self.reuse(a)).collect())
+            }
+            Expr::Select(a, b, c) => Expr::Select(
+                Box::new(self.reuse(a)),
+                Box::new(self.reuse(b)),
+                Box::new(self.reuse(c)),
+            ),
             other => other.clone(),
         }
     }
@@ -1397,8 +1485,8 @@ impl LoopGuard<'_, '_> {
     }
 }
 
-/// Whether evaluating `e` always calls libm (not the cheap `fabs`/`floor`/`ceil`), directly or in a
-/// FUNCTION marked in `functions` (so a saved value is worth its check).
+/// Whether evaluating `e` always calls libm (not the cheap `fabs`/`floor`/`ceil`) directly, or calls a
+/// FUNCTION marked in `functions` (one that may call libm), so a saved value is worth its check.
 fn calls_libm(e: &Expr, functions: &[bool]) -> bool {
     match e {
         Expr::Const(_) | Expr::Load(_) => false,
@@ -1414,6 +1502,61 @@ fn calls_libm(e: &Expr, functions: &[bool]) -> bool {
         Expr::Binary(_, a, b) => calls_libm(a, functions) || calls_libm(b, functions),
         Expr::Select(a, ..) => calls_libm(a, functions),
         Expr::Runtime(_, args) => args.iter().any(|a| calls_libm(a, functions)),
+    }
+}
+
+/// Whether any statement of `body`, in any branch, may call libm (as [`expr_may_call_libm`]).
+fn stmts_call_libm(body: &[Stmt], functions: &[bool]) -> bool {
+    body.iter().any(|s| match s {
+        Stmt::Assign(p, e) => {
+            expr_may_call_libm(e, functions)
+                || matches!(p, Place::ColumnIndexed { index, .. } | Place::GlobalIndexed { index, .. }
+                    if expr_may_call_libm(index, functions))
+        }
+        Stmt::Eval(e) => expr_may_call_libm(e, functions),
+        Stmt::If {
+            cond,
+            then,
+            otherwise,
+        } => {
+            expr_may_call_libm(cond, functions)
+                || stmts_call_libm(then, functions)
+                || stmts_call_libm(otherwise, functions)
+        }
+        Stmt::While { cond, body } => {
+            expr_may_call_libm(cond, functions) || stmts_call_libm(body, functions)
+        }
+        Stmt::SolveDense { a, b, .. } => a
+            .iter()
+            .chain(b)
+            .any(|e| expr_may_call_libm(e, functions)),
+        Stmt::Return => false,
+    })
+}
+
+/// Whether evaluating `e` may call libm (not `fabs`/`floor`/`ceil`): anywhere in it, `Select`
+/// branches included, or through a FUNCTION marked in `functions`.
+fn expr_may_call_libm(e: &Expr, functions: &[bool]) -> bool {
+    let any = |args: &[Expr]| args.iter().any(|a| expr_may_call_libm(a, functions));
+    match e {
+        Expr::Const(_) => false,
+        Expr::Load(Place::ColumnIndexed { index, .. } | Place::GlobalIndexed { index, .. }) => {
+            expr_may_call_libm(index, functions)
+        }
+        Expr::Load(_) => false,
+        Expr::Math(MathFn::Fabs | MathFn::Floor | MathFn::Ceil, args) => any(args),
+        Expr::Math(..) => true,
+        Expr::Call(id, args) => functions.get(*id as usize).copied().unwrap_or(false) || any(args),
+        Expr::Runtime(_, args) => any(args),
+        Expr::Unary(_, a) => expr_may_call_libm(a, functions),
+        Expr::Binary(_, a, b) => {
+            expr_may_call_libm(a, functions) || expr_may_call_libm(b, functions)
+        }
+        Expr::Select(a, b, c) => {
+            expr_may_call_libm(a, functions)
+                || expr_may_call_libm(b, functions)
+                || expr_may_call_libm(c, functions)
+        }
     }
 }
 
