@@ -142,3 +142,62 @@ fn sensors_are_read_by_name() {
         "{err}"
     );
 }
+
+/// The hip angle after every step of a pull-release-pull protocol on both muscles.
+fn hip_trajectory(b: &mut Body, steps: usize) -> Vec<u64> {
+    let (ext, flx) = (
+        b.id(ObjectKind::Actuator, "extensor_m").unwrap(),
+        b.id(ObjectKind::Actuator, "flexor_m").unwrap(),
+    );
+    b.reset();
+    b.forward();
+    let hip = b.joint_position_probe("hip").unwrap();
+    (0..steps)
+        .map(|i| {
+            let phase = (i / 20_000) % 2 == 0;
+            b.set_ctrl(ext, if phase { 0.4 } else { 0.0 });
+            b.set_ctrl(flx, if phase { 0.0 } else { 1.0 });
+            b.step();
+            b.read(hip).to_bits()
+        })
+        .collect()
+}
+
+#[test]
+fn collision_detection_is_skipped_only_where_nothing_can_collide_and_changes_nothing() {
+    // the leg's geoms are visual only (contype = conaffinity = 0): skipped, and the motion is the
+    // same bit for bit as with MuJoCo's collision detection on, up to the joint limit (-1.07 rad)
+    let closed = Path::new("models/rat_hindlimb/rat_hindlimb_closedloop.xml");
+    let mut fast = Body::load(closed).unwrap();
+    let mut plain = Body::load_as_compiled(closed).unwrap();
+    assert!(fast.collisions_skipped());
+    assert!(!plain.collisions_skipped());
+    let a = hip_trajectory(&mut fast, 80_000);
+    assert_eq!(a, hip_trajectory(&mut plain, 80_000));
+    let widest = a
+        .iter()
+        .map(|&x| f64::from_bits(x).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        widest > 1.0,
+        "the leg moved only {widest} rad, short of its limit"
+    );
+    // a geom that can touch another (the default contype = conaffinity = 1): left on
+    let xml = r#"<mujoco><worldbody><geom type="plane" size="1 1 0.1"/>
+      <body pos="0 0 0.2"><freejoint/><geom type="sphere" size="0.05"/></body></worldbody></mujoco>"#;
+    assert!(
+        !Body::from_xml_string(xml, "ball.xml")
+            .unwrap()
+            .collisions_skipped()
+    );
+    // an explicit <pair> collides whatever the filters say: left on
+    let xml = r#"<mujoco><worldbody>
+      <geom name="floor" type="plane" size="1 1 0.1" contype="0" conaffinity="0"/>
+      <body pos="0 0 0.2"><freejoint/><geom name="ball" type="sphere" size="0.05" contype="0" conaffinity="0"/></body>
+      </worldbody><contact><pair geom1="floor" geom2="ball"/></contact></mujoco>"#;
+    assert!(
+        !Body::from_xml_string(xml, "pair.xml")
+            .unwrap()
+            .collisions_skipped()
+    );
+}

@@ -6,10 +6,13 @@
 //! 2. sinew in lockstep on one thread (`[coupling] threads = 1`: the same numbers, for comparison);
 //! 3. sinew multi-rate: MuJoCo every 10 neural steps with a 0.25 ms timestep (the same MJCF with its
 //!    timestep changed, `[coupling] mujoco_every = 10`), two threads;
-//! 4. MuJoCo alone: the same MJCF stepped 400 000 times with nothing else (the floor for 1.);
-//! 5. the Python re-creation of the paper's loop, bench/peer/run_peer.py (NEURON 9.0.2 + MuJoCo 3.17.0).
+//! 4. MuJoCo alone: the same MJCF as MuJoCo compiles it, stepped 400 000 times with nothing else
+//!    (the baseline of the target for 1.);
+//! 5. MuJoCo alone as sinew loads it: the same, with collision detection skipped because the leg's
+//!    geoms cannot collide (`Body::load`; the same numbers, see tests/body_mujoco.rs);
+//! 6. the Python re-creation of the paper's loop, bench/peer/run_peer.py (NEURON 9.0.2 + MuJoCo 3.17.0).
 //!
-//! All five report loop time only (no start-up, no file output). The multi-rate run's hip angle is
+//! All six report loop time only (no start-up, no file output). The multi-rate run's hip angle is
 //! compared with the lockstep run's: RMS difference as a fraction of the lockstep peak-to-peak range.
 
 use super::timing::{interleave_many, time};
@@ -222,7 +225,8 @@ pub fn closed_loop<N: NeuralSide>(
     let mut one_thread = Coupled::new(&model, make(&model)?, 1, 1)?;
     let mut multirate = Coupled::new(&model, make(&model)?, EVERY, 2)?;
     let steps = (tstop / lockstep.neural.dt()).round() as u64;
-    let mut alone = Body::load(&lockstep.link.mjcf).map_err(|e| e.to_string())?;
+    let mut alone = Body::load_as_compiled(&lockstep.link.mjcf).map_err(|e| e.to_string())?;
+    let mut alone_skip = Body::load(&lockstep.link.mjcf).map_err(|e| e.to_string())?;
 
     let (mut lock_traces, mut lock_split) = (Traces::default(), TimeSplit::default());
     let (mut one_traces, mut one_split) = (Traces::default(), TimeSplit::default());
@@ -246,8 +250,9 @@ pub fn closed_loop<N: NeuralSide>(
         Ok(s)
     };
     let mut run_alone = || Ok(mujoco_alone(&mut alone, steps));
+    let mut run_alone_skip = || Ok(mujoco_alone(&mut alone_skip, steps));
     let mut run_python = || python_loop(opts, tstop);
-    opts.note(format!("body: {steps} steps, {reps} repetitions of 5 sides (the Python loop takes a few seconds each)"));
+    opts.note(format!("body: {steps} steps, {reps} repetitions of 6 sides (the Python loop takes a few seconds each)"));
     let t = interleave_many(
         reps,
         0,
@@ -256,16 +261,23 @@ pub fn closed_loop<N: NeuralSide>(
             &mut run_one,
             &mut run_multi,
             &mut run_alone,
+            &mut run_alone_skip,
             &mut run_python,
         ],
     )?;
-    let (lock, one, multi, mj, py) = (
+    let (lock, one, multi, mj, mj_skip, py) = (
         median(&t[0]),
         median(&t[1]),
         median(&t[2]),
         median(&t[3]),
         median(&t[4]),
+        median(&t[5]),
     );
+    let skipped = if alone_skip.collisions_skipped() {
+        "sinew skips MuJoCo's collision detection here (no geom can collide; same numbers)"
+    } else {
+        "collision detection on"
+    };
     let hip = hip_column(&lock_traces)?;
     if hip != hip_column(&one_traces)? {
         return Err("the lockstep run on one thread gave another hip angle than on two".into());
@@ -291,10 +303,18 @@ pub fn closed_loop<N: NeuralSide>(
             .ratio(lock / mj, "sinew/MuJoCo")
             .target(Target::AtMost(1.25))
             .note(format!(
-                "{note}; the neural side on its own thread; {}; MuJoCo inside the loop {:.2}× mj_step alone",
+                "{note}; the neural side on its own thread; {skipped}; {}; MuJoCo inside the loop {:.2}× mj_step alone as sinew loads it",
                 inside(&lock_split),
-                lock_split.mujoco_s / mj
+                lock_split.mujoco_s / mj_skip
             )),
+        Row::new(
+            "body-closedloop",
+            what("mj_step alone, as sinew loads the MJCF vs as MuJoCo compiles it"),
+        )
+        .sinew(format!("{} ({}/step)", seconds(mj_skip), per_step(mj_skip)))
+        .peer(format!("{} ({}/step)", seconds(mj), per_step(mj)))
+        .ratio(mj_skip / mj, "sinew's/plain")
+        .note(format!("{note}; {skipped}")),
         Row::new(
             "body-closedloop",
             what("lockstep on one thread vs MuJoCo alone"),

@@ -91,6 +91,8 @@ pub enum Probe {
 pub struct Body {
     data: MjData<Box<MjModel>>,
     path: PathBuf,
+    /// Whether `mj_step` skips collision detection (see [`Body::skip_impossible_collisions`]).
+    collisions_skipped: bool,
 }
 
 impl Body {
@@ -104,6 +106,18 @@ impl Body {
             return Err(err("no such file".into()));
         }
         let model = MjModel::from_xml(path).map_err(|e| err(e.to_string().trim().to_string()))?;
+        let mut body = Body::from_model(model, path)?;
+        body.skip_impossible_collisions();
+        Ok(body)
+    }
+
+    /// Loads an MJCF file exactly as MuJoCo compiles it, without
+    /// [`Body::skip_impossible_collisions`] (the benchmark's plain `mj_step` baseline).
+    pub fn load_as_compiled(path: &Path) -> Result<Body, BodyError> {
+        let model = MjModel::from_xml(path).map_err(|e| BodyError::Load {
+            path: path.to_path_buf(),
+            message: e.to_string().trim().to_string(),
+        })?;
         Body::from_model(model, path)
     }
 
@@ -113,7 +127,9 @@ impl Body {
             path: label.into(),
             message: e.to_string().trim().to_string(),
         })?;
-        Body::from_model(model, Path::new(label))
+        let mut body = Body::from_model(model, Path::new(label))?;
+        body.skip_impossible_collisions();
+        Ok(body)
     }
 
     fn from_model(model: MjModel, path: &Path) -> Result<Body, BodyError> {
@@ -124,7 +140,43 @@ impl Body {
         Ok(Body {
             data,
             path: path.to_path_buf(),
+            collisions_skipped: false,
         })
+    }
+
+    /// Turns MuJoCo's collision detection off (`mjDSBL_CONTACT`) when the model cannot make a
+    /// contact: no explicit `<pair>`, no flex, and no geom whose `contype` meets any geom's
+    /// `conaffinity` (MuJoCo's filter for a pair is `contype1 & conaffinity2 || contype2 &
+    /// conaffinity1`, so with `OR(contype) & OR(conaffinity) == 0` no pair passes). MuJoCo would
+    /// still run its broad phase every step to find no contact (a fifth of `mj_step` for the rat
+    /// leg, whose geoms are visual only); without it every number is the same. A model that can
+    /// collide, or that disables contacts itself, is left as it is.
+    fn skip_impossible_collisions(&mut self) {
+        let m = self.model().ffi();
+        let ngeom = m.ngeom.max(0) as usize;
+        if m.npair != 0 || m.nflex != 0 || m.geom_contype.is_null() || m.geom_conaffinity.is_null()
+        {
+            return;
+        }
+        // SAFETY: mjModel's geom_contype and geom_conaffinity hold ngeom ints each
+        let (contype, conaffinity) = unsafe {
+            (
+                std::slice::from_raw_parts(m.geom_contype, ngeom),
+                std::slice::from_raw_parts(m.geom_conaffinity, ngeom),
+            )
+        };
+        let any = |bits: &[i32]| bits.iter().fold(0, |acc, b| acc | b);
+        let contact = MjtDisableBit::mjDSBL_CONTACT as i32;
+        let opt = self.data.model_opt_mut();
+        if any(contype) & any(conaffinity) == 0 && opt.disableflags & contact == 0 {
+            opt.disableflags |= contact;
+            self.collisions_skipped = true;
+        }
+    }
+
+    /// Whether collision detection is skipped because no contact is possible.
+    pub fn collisions_skipped(&self) -> bool {
+        self.collisions_skipped
     }
 
     pub fn path(&self) -> &Path {
