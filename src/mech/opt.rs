@@ -29,6 +29,12 @@
 //!
 //! Statements that contain an impure call are left as they are (the call may write what the rest of
 //! the statement reads).
+//!
+//! Two rewrites check at run time that a value may be reused, so they keep the bits too: libm calls
+//! and FUNCTIONs of a POINTER inside a `while` loop use a value saved before the loop while the
+//! pointers still hold the same values ([`guard_pointer_values`]), and a libm call whose argument
+//! equals an earlier call's (same function, same bits) takes that call's result
+//! ([`share_equal_libm_arguments`]).
 
 use super::ir::*;
 use std::collections::HashMap;
@@ -57,6 +63,7 @@ fn optimize_body(body: &[Stmt], locals: &mut Vec<String>, purity: &Purity) -> Ve
     let mut rewriting = Walker::new(purity, Mode::Rewrite(counts), locals.len() as u32);
     let out = rewriting.block(body);
     locals.extend(rewriting.new_locals);
+    let out = share_equal_libm_arguments(&out, locals);
     inline_small_solves(&out, locals)
 }
 
@@ -1129,6 +1136,278 @@ impl<'a> Walker<'a> {
             .max()
             .unwrap_or(0)
     }
+}
+
+/// A libm call whose argument may equal an earlier call's at run time reuses that call's result when
+/// it does: Morris-Lecar's `minf(V)` and `winf(V)` are `tanh((V - E1)/E2)` and `tanh((V - E3)/E4)`,
+/// the same value whenever E1 = E3 and E2 = E4 (as in the shipped parameters), which the IR cannot
+/// know. Both calls must be statements `%l = f(x)` of a local assigned nowhere else, the earlier one
+/// dominating the later (earlier in the same statement list, or in a list around it); the arguments
+/// must have the same shape (same operators, after putting back the single definitions of locals)
+/// and differ only in loaded places, not in constants or not at all (those are equal rarely or were
+/// already shared). Then
+///
+/// ```text
+/// %_arg<a> = x; %l = f(%_arg<a>)  …  %_arg<b> = y;
+/// %m = ((%_arg<b> == %_arg<a>) && (%_arg<a> != 0)) ? %l : f(%_arg<b>)
+/// ```
+/// Equal, not zero (so not ±0 of different signs) and not NaN means the same bits, so `f` gives the
+/// same result; the check costs a compare where it fails.
+fn share_equal_libm_arguments(body: &[Stmt], locals: &mut Vec<String>) -> Vec<Stmt> {
+    let mut counts = HashMap::new();
+    count_local_writes(body, &mut counts);
+    let mut defs = HashMap::new();
+    collect_single_defs(body, &counts, &mut defs);
+    let mut finder = EqualArgs {
+        counts: &counts,
+        defs: &defs,
+        pairs: HashMap::new(),
+        firsts: Vec::new(),
+    };
+    finder.find(body, &mut Vec::new());
+    if finder.pairs.is_empty() {
+        return body.to_vec();
+    }
+    let (pairs, firsts) = (finder.pairs, finder.firsts);
+    let mut args = HashMap::new();
+    rewrite_equal_args(body, &pairs, &firsts, &mut args, locals)
+}
+
+fn count_local_writes(body: &[Stmt], counts: &mut HashMap<LocalId, u32>) {
+    for s in body {
+        match s {
+            Stmt::Assign(Place::Local(l), _) => *counts.entry(*l).or_insert(0) += 1,
+            Stmt::Assign(..) | Stmt::Eval(_) | Stmt::Return => {}
+            Stmt::If {
+                then, otherwise, ..
+            } => {
+                count_local_writes(then, counts);
+                count_local_writes(otherwise, counts);
+            }
+            Stmt::While { body, .. } => count_local_writes(body, counts),
+            Stmt::SolveDense { out, .. } => {
+                for l in out {
+                    *counts.entry(*l).or_insert(0) += 2;
+                }
+            }
+        }
+    }
+}
+
+fn collect_single_defs<'a>(
+    body: &'a [Stmt],
+    counts: &HashMap<LocalId, u32>,
+    defs: &mut HashMap<LocalId, &'a Expr>,
+) {
+    for s in body {
+        match s {
+            Stmt::Assign(Place::Local(l), e) if counts.get(l) == Some(&1) => {
+                defs.insert(*l, e);
+            }
+            Stmt::If {
+                then, otherwise, ..
+            } => {
+                collect_single_defs(then, counts, defs);
+                collect_single_defs(otherwise, counts, defs);
+            }
+            Stmt::While { body, .. } => collect_single_defs(body, counts, defs),
+            _ => {}
+        }
+    }
+}
+
+/// A statement `%l = f(x)` with `%l` assigned only there and `f` a one-argument libm function.
+fn single_libm_call<'a>(
+    s: &'a Stmt,
+    counts: &HashMap<LocalId, u32>,
+) -> Option<(LocalId, MathFn, &'a Expr)> {
+    match s {
+        Stmt::Assign(Place::Local(l), Expr::Math(f, args))
+            if counts.get(l) == Some(&1) && args.len() == 1 && math_is_libm_unary(*f) =>
+        {
+            Some((*l, *f, &args[0]))
+        }
+        _ => None,
+    }
+}
+
+fn math_is_libm_unary(f: MathFn) -> bool {
+    !matches!(
+        f,
+        MathFn::Sqrt
+            | MathFn::Fabs
+            | MathFn::Floor
+            | MathFn::Ceil
+            | MathFn::Pow
+            | MathFn::Atan2
+            | MathFn::Fmod
+    )
+}
+
+struct EqualArgs<'a> {
+    counts: &'a HashMap<LocalId, u32>,
+    defs: &'a HashMap<LocalId, &'a Expr>,
+    /// Later call's result local → earlier call's result local.
+    pairs: HashMap<LocalId, LocalId>,
+    /// Result locals of earlier calls some later call compares with.
+    firsts: Vec<LocalId>,
+}
+
+/// How two argument expressions compare in shape.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Shape {
+    Identical,
+    /// Same operators; some loaded places differ.
+    DifferentLoads,
+    Unlike,
+}
+
+impl EqualArgs<'_> {
+    /// `available`: (function, argument, result local) of the calls dominating the list.
+    fn find<'e>(&mut self, body: &'e [Stmt], available: &mut Vec<(MathFn, &'e Expr, LocalId)>) {
+        let depth = available.len();
+        for s in body {
+            match s {
+                Stmt::If {
+                    then, otherwise, ..
+                } => {
+                    self.find(then, available);
+                    self.find(otherwise, available);
+                }
+                Stmt::While { body, .. } => self.find(body, available),
+                _ => {
+                    if let Some((l, f, x)) = single_libm_call(s, self.counts) {
+                        let earlier = available.iter().find(|(g, y, _)| {
+                            *g == f && self.shape(x, y, 0) == Shape::DifferentLoads
+                        });
+                        if let Some(&(_, _, first)) = earlier {
+                            self.pairs.insert(l, first);
+                            if !self.firsts.contains(&first) {
+                                self.firsts.push(first);
+                            }
+                        }
+                        available.push((f, x, l));
+                    }
+                }
+            }
+        }
+        available.truncate(depth);
+    }
+
+    fn shape(&self, a: &Expr, b: &Expr, depth: u32) -> Shape {
+        // Deep or endless (a local defined from itself in a loop) chains are just unlike.
+        if depth > 16 {
+            return Shape::Unlike;
+        }
+        let defined = |e: &Expr| match e {
+            Expr::Load(Place::Local(l)) => self.defs.get(l).copied(),
+            _ => None,
+        };
+        if a == b {
+            return Shape::Identical;
+        }
+        if let Some(d) = defined(a) {
+            return self.shape(d, b, depth + 1);
+        }
+        if let Some(d) = defined(b) {
+            return self.shape(a, d, depth + 1);
+        }
+        let both = |x: Shape, y: Shape| match (x, y) {
+            (Shape::Unlike, _) | (_, Shape::Unlike) => Shape::Unlike,
+            (Shape::Identical, Shape::Identical) => Shape::Identical,
+            _ => Shape::DifferentLoads,
+        };
+        match (a, b) {
+            (Expr::Load(p), Expr::Load(q)) => {
+                let plain = |p: &Place| {
+                    !matches!(p, Place::ColumnIndexed { .. } | Place::GlobalIndexed { .. })
+                };
+                if p == q {
+                    Shape::Identical
+                } else if plain(p) && plain(q) {
+                    Shape::DifferentLoads
+                } else {
+                    Shape::Unlike
+                }
+            }
+            (Expr::Unary(o, x), Expr::Unary(p, y)) if o == p => self.shape(x, y, depth + 1),
+            (Expr::Binary(o, x1, x2), Expr::Binary(p, y1, y2)) if o == p => {
+                both(self.shape(x1, y1, depth + 1), self.shape(x2, y2, depth + 1))
+            }
+            (Expr::Math(f, xs), Expr::Math(g, ys)) if f == g && xs.len() == ys.len() => {
+                xs.iter().zip(ys).fold(Shape::Identical, |s, (x, y)| {
+                    both(s, self.shape(x, y, depth + 1))
+                })
+            }
+            _ => Shape::Unlike,
+        }
+    }
+}
+
+fn rewrite_equal_args(
+    body: &[Stmt],
+    pairs: &HashMap<LocalId, LocalId>,
+    firsts: &[LocalId],
+    args: &mut HashMap<LocalId, LocalId>,
+    locals: &mut Vec<String>,
+) -> Vec<Stmt> {
+    let mut out = Vec::with_capacity(body.len());
+    for s in body {
+        match s {
+            Stmt::If {
+                cond,
+                then,
+                otherwise,
+            } => out.push(Stmt::If {
+                cond: cond.clone(),
+                then: rewrite_equal_args(then, pairs, firsts, args, locals),
+                otherwise: rewrite_equal_args(otherwise, pairs, firsts, args, locals),
+            }),
+            Stmt::While { cond, body } => out.push(Stmt::While {
+                cond: cond.clone(),
+                body: rewrite_equal_args(body, pairs, firsts, args, locals),
+            }),
+            Stmt::Assign(Place::Local(l), Expr::Math(f, x))
+                if x.len() == 1 && (firsts.contains(l) || pairs.contains_key(l)) =>
+            {
+                locals.push(format!("_arg{}", locals.len()));
+                let a = (locals.len() - 1) as LocalId;
+                out.push(Stmt::Assign(Place::Local(a), x[0].clone()));
+                let call = Expr::Math(*f, vec![Expr::Load(Place::Local(a))]);
+                let value = match pairs
+                    .get(l)
+                    .and_then(|first| Some((*first, *args.get(first)?)))
+                {
+                    Some((first, first_arg)) => {
+                        let bin = |op, x, y| Expr::Binary(op, Box::new(x), Box::new(y));
+                        let same = bin(
+                            BinaryOp::And,
+                            bin(
+                                BinaryOp::Eq,
+                                Expr::Load(Place::Local(a)),
+                                Expr::Load(Place::Local(first_arg)),
+                            ),
+                            bin(
+                                BinaryOp::Ne,
+                                Expr::Load(Place::Local(first_arg)),
+                                Expr::Const(0.0),
+                            ),
+                        );
+                        Expr::Select(
+                            Box::new(same),
+                            Box::new(Expr::Load(Place::Local(first))),
+                            Box::new(call),
+                        )
+                    }
+                    None => call,
+                };
+                out.push(Stmt::Assign(Place::Local(*l), value));
+                args.insert(*l, a);
+            }
+            other => out.push(other.clone()),
+        }
+    }
+    out
 }
 
 /// How a loop sees an expression.
