@@ -667,18 +667,25 @@ impl Drop for FailOnUnwind<'_> {
 /// The writer fills `values`, then publishes the round (a release store); the reader waits until it
 /// sees the round (an acquire load), then reads. The two threads take turns strictly (each waits
 /// for the other's round before writing again), so the values are never written and read at once.
-/// Aligned to its own cache lines so the waiting thread's polling does not slow the other's work.
-#[repr(align(128))]
+/// Round, count and up to [`INLINE_VALUES`] numbers share one cache line (the struct is aligned to
+/// its own lines), so a handoff moves one line between the cores: the reader gets the numbers with
+/// the round it was polling for. More numbers go to a vector on other lines.
+#[repr(C, align(128))]
 struct Handoff {
     round: AtomicU64,
     count: AtomicU64,
-    values: UnsafeCell<Vec<f64>>,
+    inline: UnsafeCell<[f64; INLINE_VALUES]>,
+    len: usize,
+    spill: UnsafeCell<Vec<f64>>,
     failed: AtomicBool,
     failure: Mutex<Option<String>>,
 }
 
-// SAFETY: `values` is reached only through `values()`, whose callers keep to the turn-taking above;
-// everything else is atomic or behind a mutex.
+/// Numbers a [`Handoff`] keeps in its first cache line (with the round and count: 8 × 8 bytes).
+const INLINE_VALUES: usize = 6;
+
+// SAFETY: `inline` and `spill` are reached only through `values()`, whose callers keep to the
+// turn-taking above; everything else is atomic or behind a mutex.
 unsafe impl Sync for Handoff {}
 
 impl Handoff {
@@ -686,7 +693,13 @@ impl Handoff {
         Handoff {
             round: AtomicU64::new(0),
             count: AtomicU64::new(0),
-            values: UnsafeCell::new(vec![0.0; len]),
+            inline: UnsafeCell::new([0.0; INLINE_VALUES]),
+            len,
+            spill: UnsafeCell::new(if len > INLINE_VALUES {
+                vec![0.0; len]
+            } else {
+                Vec::new()
+            }),
             failed: AtomicBool::new(false),
             failure: Mutex::new(None),
         }
@@ -699,8 +712,14 @@ impl Handoff {
     /// keep the slice past publishing.
     #[allow(clippy::mut_from_ref)]
     unsafe fn values(&self) -> &mut [f64] {
-        // SAFETY: the caller has the turn, so no other reference to the vector exists now
-        unsafe { &mut *self.values.get() }
+        // SAFETY: the caller has the turn, so no other reference to the numbers exists now
+        unsafe {
+            if self.len <= INLINE_VALUES {
+                &mut (&mut *self.inline.get())[..self.len]
+            } else {
+                &mut *self.spill.get()
+            }
+        }
     }
 
     fn round(&self) -> u64 {
@@ -832,4 +851,61 @@ pub fn run_linked(
     let mut sim = crate::sim::Simulation::from_model_file(&model_dir.join("model.toml"))
         .map_err(|e| CosimError::Neural(e.to_string()))?;
     Ok(run_linked_with(&mut sim, model_dir, Some(out_dir), opts)?.summary)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Round trips of `len` numbers between two threads: each side adds one to what it got.
+    fn ping_pong(len: usize, rounds: u64) -> Vec<f64> {
+        let (there, back) = (Handoff::new(len), Handoff::new(len));
+        std::thread::scope(|scope| {
+            scope.spawn(|| {
+                for round in 1..=rounds {
+                    let (count, _) = there.wait(round);
+                    assert_eq!(count, round);
+                    // SAFETY: this thread's turn on both handoffs until it publishes `back`
+                    unsafe {
+                        let got = there.values().to_vec();
+                        for (x, g) in back.values().iter_mut().zip(got) {
+                            *x = g + 1.0;
+                        }
+                    }
+                    back.publish(round, 0);
+                }
+            });
+            for round in 1..=rounds {
+                // SAFETY: this thread's turn until it publishes `there`
+                unsafe {
+                    let got = back.values().to_vec();
+                    for (x, g) in there.values().iter_mut().zip(got) {
+                        *x = g + 1.0;
+                    }
+                }
+                there.publish(round, round);
+                back.wait(round);
+            }
+        });
+        // SAFETY: both threads are done
+        unsafe { back.values().to_vec() }
+    }
+
+    #[test]
+    fn handoffs_carry_their_numbers_inline_or_spilled() {
+        for len in [0, 1, INLINE_VALUES, INLINE_VALUES + 1, 20] {
+            let got = ping_pong(len, 100);
+            assert_eq!(got, vec![200.0; len], "{len} numbers");
+        }
+    }
+
+    #[test]
+    fn a_failure_wakes_the_waiting_side_with_its_message() {
+        let h = Handoff::new(2);
+        std::thread::scope(|scope| {
+            scope.spawn(|| h.fail("broke".into()));
+            h.wait(7);
+        });
+        assert_eq!(h.failure().as_deref(), Some("broke"));
+    }
 }
