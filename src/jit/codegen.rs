@@ -411,6 +411,10 @@ pub struct Scalar<'s, 'a, 'b> {
     inlined_size: usize,
     /// Depth of `while` loops around the code being emitted.
     loops: u32,
+    /// The i8 condition behind each 0.0/1.0 value made by `bool_to_f64`, so that testing such a
+    /// value (`&&`, `||`, `if`, `select`) uses the condition instead of comparing it with 0.0 again.
+    /// The condition is defined right before the value, so it dominates every use of the value.
+    conditions: HashMap<Value, Value>,
 }
 
 /// A memory place of the current instance whose value the scalar emitter keeps in an SSA variable
@@ -535,6 +539,7 @@ impl<'s, 'a, 'b> Scalar<'s, 'a, 'b> {
             inlining: Vec::new(),
             inlined_size: 0,
             loops: 0,
+            conditions: HashMap::new(),
         }
     }
 }
@@ -634,6 +639,9 @@ impl Scalar<'_, '_, '_> {
     }
 
     fn truth(&mut self, v: Value) -> Value {
+        if let Some(&c) = self.conditions.get(&v) {
+            return c;
+        }
         let zero = self.b.ins().f64const(0.0);
         self.b.ins().fcmp(FloatCC::NotEqual, v, zero)
     }
@@ -641,7 +649,9 @@ impl Scalar<'_, '_, '_> {
     fn bool_to_f64(&mut self, c: Value) -> Value {
         let one = self.b.ins().f64const(1.0);
         let zero = self.b.ins().f64const(0.0);
-        self.b.ins().select(c, one, zero)
+        let v = self.b.ins().select(c, one, zero);
+        self.conditions.insert(v, c);
+        v
     }
 
     fn local(&self, l: u32) -> Result<Variable, JitError> {
