@@ -7,6 +7,7 @@
 pub mod bench;
 pub mod body;
 pub mod cli;
+pub mod clock;
 pub mod jit;
 pub mod mech;
 pub mod names;

@@ -3,7 +3,7 @@
 //! See docs/link-format.md.
 
 pub mod analysis;
-pub mod clock;
+pub use crate::clock;
 pub mod cosim;
 pub mod link;
 pub mod mujoco;

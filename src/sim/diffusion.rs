@@ -29,7 +29,6 @@ use super::cable::{Cable, NO_PARENT};
 use super::step::Call;
 use super::{MechSet, SimError, Simulation};
 use crate::mech::ir::{IonField, KernelKind, MechanismKind};
-use std::time::Instant;
 
 /// One diffusing STATE (all its elements) of one mechanism.
 #[derive(Debug, Clone)]
@@ -254,7 +253,7 @@ impl Simulation {
     /// The LongitudinalDiffusion kernels (coefficients and volumes), then one diffusion step of
     /// every diffusing STATE. Called after the State kernels at the new t.
     pub(super) fn longitudinal_diffusion(&mut self, t: f64) -> Result<(), SimError> {
-        let start = Instant::now();
+        let start = self.counters.start();
         let mut trees = std::mem::take(&mut self.diffusion.trees);
         let mut result = Ok(());
         for tree in &mut trees {
@@ -270,7 +269,7 @@ impl Simulation {
         }
         self.diffusion.trees = trees;
         self.counters
-            .add_kernel_time(KernelKind::LongitudinalDiffusion, start.elapsed());
+            .add_kernel_time(KernelKind::LongitudinalDiffusion, start);
         result
     }
 }

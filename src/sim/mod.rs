@@ -18,6 +18,7 @@ pub mod model;
 pub mod record;
 pub mod step;
 
+use crate::clock::Ticks;
 use crate::mech::Executable;
 use crate::mech::ir::{IonField, KernelKind, MechanismKind};
 use std::collections::BTreeMap;
@@ -154,36 +155,48 @@ impl MechSet {
 /// Time spent in kernels, by kind, and step counts: the `time_in_kernels` counters.
 ///
 /// Kernel time is measured once per phase of a step (all mechanisms' kernels of one kind, or all
-/// events delivered at one point), not per kernel call: a clock read costs about as much as one of
-/// the small kernels of a co-simulation model.
+/// events delivered at one point), not per kernel call, and with [`Ticks`] (the time-stamp counter
+/// where it can be trusted): a `clock_gettime` call costs about as much as one of the small kernels
+/// of a co-simulation model, and four per step were a tenth of its neural step.
 #[derive(Clone, Debug, Default)]
 pub struct Counters {
     pub steps: u64,
     pub kernel_calls: u64,
     /// Indexed by `KernelKind as usize` (grown on first use of a kind).
-    kernel_time: Vec<Duration>,
+    kernel_ticks: Vec<u64>,
     pub events_delivered: u64,
+    pub(crate) clock: Ticks,
 }
 
 impl Counters {
     pub fn time_in_kernels(&self) -> Duration {
-        self.kernel_time.iter().sum()
+        self.duration(self.kernel_ticks.iter().sum())
     }
 
     /// Time spent in kernels of one kind.
     pub fn kernel_time(&self, kind: KernelKind) -> Duration {
-        self.kernel_time
-            .get(kind as usize)
-            .copied()
-            .unwrap_or_default()
+        self.duration(self.kernel_ticks.get(kind as usize).copied().unwrap_or(0))
     }
 
-    pub(crate) fn add_kernel_time(&mut self, kind: KernelKind, spent: Duration) {
+    fn duration(&self, ticks: u64) -> Duration {
+        Duration::from_secs_f64(self.clock.seconds(ticks).max(0.0))
+    }
+
+    /// The clock's reading now, to pass back to [`Counters::add_kernel_time`].
+    #[inline(always)]
+    pub(crate) fn start(&self) -> u64 {
+        self.clock.now()
+    }
+
+    /// Adds the time since `start` (a [`Counters::start`] reading) to `kind`.
+    #[inline]
+    pub(crate) fn add_kernel_time(&mut self, kind: KernelKind, start: u64) {
+        let spent = self.clock.now().saturating_sub(start);
         let k = kind as usize;
-        if k >= self.kernel_time.len() {
-            self.kernel_time.resize(k + 1, Duration::ZERO);
+        if k >= self.kernel_ticks.len() {
+            self.kernel_ticks.resize(k + 1, 0);
         }
-        self.kernel_time[k] += spent;
+        self.kernel_ticks[k] += spent;
     }
 }
 

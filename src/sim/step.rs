@@ -8,7 +8,6 @@ use crate::mech::ir::{FailCode, KernelKind, MechanismKind, VarClass};
 use crate::mech::runtime::RuntimeRef;
 use crate::mech::{KernelData, Runtime};
 use std::collections::HashMap;
-use std::time::Instant;
 
 /// How much later than the step's t a threshold crossing is dated (ms), as in NEURON.
 pub const THRESHOLD_EPS: f64 = 1e-10;
@@ -356,9 +355,9 @@ impl Simulation {
         if !self.plan.has(m, call.kind) {
             return Ok(());
         }
-        let start = Instant::now();
+        let start = self.counters.start();
         let result = self.kernel(m, call);
-        self.counters.add_kernel_time(call.kind, start.elapsed());
+        self.counters.add_kernel_time(call.kind, start);
         result
     }
 
@@ -369,7 +368,7 @@ impl Simulation {
         if count == 0 {
             return Ok(());
         }
-        let start = Instant::now();
+        let start = self.counters.start();
         let mut result = Ok(());
         for j in 0..count {
             let m = self.plan.mechs(kind)[j] as usize;
@@ -383,7 +382,7 @@ impl Simulation {
                 break;
             }
         }
-        self.counters.add_kernel_time(kind, start.elapsed());
+        self.counters.add_kernel_time(kind, start);
         result
     }
 
@@ -451,7 +450,7 @@ impl Simulation {
         if !self.events.queue.has_due(until) {
             return Ok(());
         }
-        let start = Instant::now();
+        let start = self.counters.start();
         let mut result = Ok(());
         while let Some(e) = self.events.queue.pop_due(until) {
             self.counters.events_delivered += 1;
@@ -471,8 +470,7 @@ impl Simulation {
                 break;
             }
         }
-        self.counters
-            .add_kernel_time(KernelKind::NetReceive, start.elapsed());
+        self.counters.add_kernel_time(KernelKind::NetReceive, start);
         result
     }
 

@@ -1,6 +1,8 @@
-//! A cheap clock for the loop's time split (summary.json `time_split`).
+//! A cheap clock for the co-simulation loop's time split (summary.json `time_split`) and the
+//! simulator's time in kernels.
 //!
-//! The split needs three clock reads per coupling interval. `Instant::now()` costs ~25 ns here (a
+//! The loop's split needs three clock reads per coupling interval, the kernel counters two per
+//! kernel kind per step. `Instant::now()` costs ~25 ns here (a
 //! vDSO call), as much as a third of the coupling itself, so on x86-64 with an invariant time-stamp
 //! counter (constant rate, not stopped in sleep states: CPUID 0x8000_0007 EDX bit 8) the loop reads
 //! the TSC instead (~8 ns, no call). Ticks are turned into seconds with the loop's own wall time: the
@@ -11,17 +13,29 @@ use std::time::Instant;
 
 /// A tick counter. The TSC is not serialising and need not agree across cores or after a VM
 /// migration, so a later reading may be smaller: differences are taken with `saturating_sub`.
+#[derive(Debug, Clone)]
 pub struct Ticks {
     epoch: Instant,
+    epoch_tick: u64,
     tsc: bool,
 }
 
 impl Ticks {
     pub fn new() -> Ticks {
-        Ticks {
+        let mut ticks = Ticks {
             epoch: Instant::now(),
+            epoch_tick: 0,
             tsc: invariant_tsc(),
-        }
+        };
+        ticks.epoch_tick = ticks.now();
+        ticks
+    }
+
+    /// `ticks` in seconds, at the rate measured since this clock was made (its wall time over its
+    /// tick count; exact when the ticks are nanoseconds from `Instant`).
+    pub fn seconds(&self, ticks: u64) -> f64 {
+        let since = self.now().saturating_sub(self.epoch_tick);
+        ticks as f64 * seconds_per_tick(since, self.epoch.elapsed().as_secs_f64())
     }
 
     /// Whether the ticks come from the time-stamp counter (else from `Instant`, in ns).
