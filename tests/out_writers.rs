@@ -264,3 +264,158 @@ fn envelope_keeps_extremes_of_long_series() {
     assert_eq!(env.first(), pts.first());
     assert_eq!(env.last(), pts.last());
 }
+
+/// The text traces.csv had before its formatter was made faster: std's `Display` for moderate
+/// magnitudes, `LowerExp` otherwise. `out::format_f64` must give exactly this for every f64.
+fn std_text(x: f64) -> String {
+    let a = x.abs();
+    if x == 0.0 || (1e-5..1e15).contains(&a) {
+        format!("{x}")
+    } else if x.is_nan() {
+        "nan".into()
+    } else if x.is_infinite() {
+        if x > 0.0 { "inf" } else { "-inf" }.into()
+    } else {
+        format!("{x:e}")
+    }
+}
+
+fn assert_std_text(x: f64) {
+    assert_eq!(
+        out::format_f64(x),
+        std_text(x),
+        "bits {:#018x}",
+        x.to_bits()
+    );
+}
+
+/// A small deterministic generator (splitmix64), so failures can be replayed.
+struct Mix(u64);
+impl Mix {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+}
+
+/// x, its neighbours up to `k` ulps away on both sides, and their negatives.
+fn around(x: f64, k: usize, mut f: impl FnMut(f64)) {
+    let (mut up, mut down) = (x, x);
+    f(x);
+    f(-x);
+    for _ in 0..k {
+        up = up.next_up();
+        down = down.next_down();
+        for v in [up, down] {
+            f(v);
+            f(-v);
+        }
+    }
+}
+
+#[test]
+#[allow(clippy::excessive_precision)] // the literals stand for their nearest f64
+fn format_f64_is_std_text_at_edge_cases() {
+    let specials = [
+        0.0,
+        -0.0,
+        f64::NAN,
+        -f64::NAN,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::MIN_POSITIVE,
+        f64::MAX,
+        f64::MIN,
+        f64::EPSILON,
+        f64::from_bits(1),                     // smallest subnormal
+        f64::from_bits(0x000f_ffff_ffff_ffff), // largest subnormal
+        0.1 + 0.2,
+        1.234_567_890_123_456_7e-300,
+        -6.02e23,
+        9007199254740992.0,
+        9007199254740993.0,
+        123456789012345.6,
+        999999999999999.9,
+        5e-324,
+        679832252654164.25, // ties: std rounds these up, zmij to an even digit
+        257060266427844.125,
+        123456789012345.625,
+        0.5,
+        2.5,
+        9.5,
+        1e15 + 0.5,
+    ];
+    for x in specials {
+        around(x, 3, assert_std_text);
+    }
+    // the layout boundaries (1e-5, 1e15) and every power of ten, with neighbours
+    for p in -324..=308 {
+        let x: f64 = format!("1e{p}").parse().unwrap();
+        around(x, 4, assert_std_text);
+        for m in [2.5, 5.0, 9.999_999_999_999_999] {
+            let y: f64 = format!("{m}e{p}").parse().unwrap();
+            around(y, 1, assert_std_text);
+        }
+    }
+    // powers of two (exact binary values, often long decimals), subnormal ones included
+    for e in -1074..=1023 {
+        around(2f64.powi(e), 2, assert_std_text);
+    }
+    // integers, and sums of the time step as a run makes them
+    for i in 0..100_000 {
+        assert_std_text(i as f64);
+        assert_std_text(i as f64 * 0.025);
+    }
+    let mut t = 0.0;
+    for _ in 0..100_000 {
+        t += 0.025;
+        assert_std_text(t);
+    }
+    for k in 0..2000u64 {
+        around((1u64 << 53) as f64 - k as f64, 0, assert_std_text);
+        around(1e15 + k as f64 * 0.125, 0, assert_std_text);
+    }
+}
+
+#[test]
+fn format_f64_is_std_text_for_random_values() {
+    let mut rng = Mix(0x5eed_f64f_0a7a);
+    for _ in 0..2_000_000 {
+        // every bit pattern is equally likely: all exponents, NaNs, subnormals
+        assert_std_text(f64::from_bits(rng.next()));
+    }
+    for _ in 0..1_000_000 {
+        // short decimals (1 to 17 digits) at any exponent, and their neighbours, where the
+        // shortest text is shorter than 17 digits and rounding ties are possible
+        let digits = 1 + rng.next() % 17;
+        let m = rng.next() % 10u64.pow(digits as u32);
+        let e = (rng.next() % 660) as i32 - 340;
+        let x: f64 = format!("{m}e{e}").parse().unwrap();
+        around(x, 1, assert_std_text);
+    }
+    for _ in 0..1_000_000 {
+        // m · 2^q with few significant bits: exact short decimals, among them the ties (x exactly
+        // halfway between two shortest candidates, e.g. 679832252654164.25) that std rounds up
+        let bits = 1 + rng.next() % 53;
+        let m = (rng.next() >> (64 - bits)) | 1;
+        let q = (rng.next() % 80) as i32 - 40;
+        assert_std_text(m as f64 * 2f64.powi(q));
+    }
+    for _ in 0..1_000_000 {
+        // moderate magnitudes, as in traces: uniform in [-1000, 1000) and in [0, 1e-3)
+        let u = (rng.next() >> 11) as f64 / (1u64 << 53) as f64;
+        assert_std_text(2000.0 * u - 1000.0);
+        assert_std_text(1e-3 * u);
+    }
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(20_000))]
+    #[test]
+    fn format_f64_is_std_text(x in proptest::num::f64::ANY) {
+        proptest::prop_assert_eq!(out::format_f64(x), std_text(x));
+    }
+}

@@ -47,6 +47,31 @@ pub struct Figure {
     pub panel_height: usize,
 }
 
+/// A figure's content borrowed rather than owned: what the drawing reads. A run's figure is drawn
+/// from one of these made straight from its traces ([`View::from_traces`]), without copying the
+/// series the way [`Figure::from_traces`] does.
+pub(crate) struct View<'a> {
+    title: &'a str,
+    x_label: &'a str,
+    panels: Vec<PanelView<'a>>,
+    width: usize,
+    panel_height: usize,
+}
+
+struct PanelView<'a> {
+    y_label: &'a str,
+    series: Vec<SeriesView<'a>>,
+}
+
+struct SeriesView<'a> {
+    name: &'a str,
+    x: &'a [f64],
+    y: &'a [f64],
+}
+
+const DEFAULT_WIDTH: usize = 1000;
+const DEFAULT_PANEL_HEIGHT: usize = 170;
+
 /// Horizontal placement of a text relative to its anchor point.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Anchor {
@@ -119,8 +144,8 @@ impl Figure {
             title: title.into(),
             x_label: x_label.into(),
             panels: Vec::new(),
-            width: 1000,
-            panel_height: 170,
+            width: DEFAULT_WIDTH,
+            panel_height: DEFAULT_PANEL_HEIGHT,
         }
     }
 
@@ -158,12 +183,103 @@ impl Figure {
 
     /// Total height in pixels.
     pub fn height(&self) -> usize {
-        let n = self.panels.len().max(1) as f64;
-        (MARGIN_TOP + MARGIN_BOTTOM + n * self.panel_height as f64 + (n - 1.0) * PANEL_GAP) as usize
+        figure_height(self.panels.len(), self.panel_height)
+    }
+
+    /// The figure borrowed, for drawing.
+    fn view(&self) -> View<'_> {
+        View {
+            title: &self.title,
+            x_label: &self.x_label,
+            panels: self
+                .panels
+                .iter()
+                .map(|p| PanelView {
+                    y_label: &p.y_label,
+                    series: p
+                        .series
+                        .iter()
+                        .map(|s| SeriesView {
+                            name: &s.name,
+                            x: &s.x,
+                            y: &s.y,
+                        })
+                        .collect(),
+                })
+                .collect(),
+            width: self.width,
+            panel_height: self.panel_height,
+        }
     }
 
     /// The picture as primitives in pixel coordinates.
     pub fn shapes(&self) -> Vec<Shape> {
+        self.view().shapes()
+    }
+
+    /// The figure as an SVG document.
+    pub fn to_svg(&self) -> String {
+        let view = self.view();
+        view.svg_of(&view.shapes())
+    }
+
+    /// The figure rasterised with sinew's own line drawing and bitmap font, as PNG bytes.
+    pub fn to_png(&self) -> std::io::Result<Vec<u8>> {
+        let view = self.view();
+        view.png_of(&view.shapes())
+    }
+}
+
+/// Total height in pixels of a figure with `panels` panels.
+fn figure_height(panels: usize, panel_height: usize) -> usize {
+    let n = panels.max(1) as f64;
+    (MARGIN_TOP + MARGIN_BOTTOM + n * panel_height as f64 + (n - 1.0) * PANEL_GAP) as usize
+}
+
+impl<'a> View<'a> {
+    /// [`Figure::from_traces`] without the copies: the same panels and series, borrowed.
+    pub(crate) fn from_traces(traces: &'a Traces, spec: &'a FigureSpec) -> View<'a> {
+        let series = |name: &'a str| {
+            traces.column(name).map(|y| SeriesView {
+                name,
+                x: &traces.t,
+                y,
+            })
+        };
+        let mut panels = Vec::new();
+        if spec.panels.is_empty() {
+            for name in &traces.names {
+                panels.push(PanelView {
+                    y_label: name,
+                    series: series(name).into_iter().collect(),
+                });
+            }
+        } else {
+            for p in &spec.panels {
+                let s: Vec<SeriesView> = p.columns.iter().filter_map(|n| series(n)).collect();
+                if !s.is_empty() {
+                    panels.push(PanelView {
+                        y_label: &p.y_label,
+                        series: s,
+                    });
+                }
+            }
+        }
+        View {
+            title: &spec.title,
+            x_label: "t (ms)",
+            panels,
+            width: DEFAULT_WIDTH,
+            panel_height: DEFAULT_PANEL_HEIGHT,
+        }
+    }
+
+    fn height(&self) -> usize {
+        figure_height(self.panels.len(), self.panel_height)
+    }
+
+    /// The picture as primitives in pixel coordinates.
+    pub(crate) fn shapes(&self) -> Vec<Shape> {
         let (w, h) = (self.width as f64, self.height() as f64);
         let mut out = vec![Shape::Rect {
             x: 0.0,
@@ -178,23 +294,20 @@ impl Figure {
             .panels
             .iter()
             .flat_map(|p| &p.series)
-            .map(|s| super::font::text_width(&s.name) * LABEL_SCALE)
+            .map(|s| super::font::text_width(s.name) * LABEL_SCALE)
             .max()
             .unwrap_or(0) as f64;
         let plot_x1 = w - MARGIN_RIGHT.max(longest_name + 56.0);
         out.push(text(
             w / 2.0,
             MARGIN_TOP / 2.0,
-            &self.title,
+            self.title,
             TITLE_SCALE,
             Anchor::Middle,
         ));
 
         let (xlo, xhi) = padded_range(
-            self.panels
-                .iter()
-                .flat_map(|p| &p.series)
-                .flat_map(|s| &s.x),
+            self.panels.iter().flat_map(|p| &p.series).flat_map(|s| s.x),
             0.0,
         );
         let xticks = nice_ticks(xlo, xhi, 8);
@@ -204,7 +317,7 @@ impl Figure {
         for (k, panel) in self.panels.iter().enumerate() {
             let y0 = MARGIN_TOP + k as f64 * (self.panel_height as f64 + PANEL_GAP);
             let y1 = y0 + self.panel_height as f64;
-            let (ylo, yhi) = padded_range(panel.series.iter().flat_map(|s| &s.y), 0.05);
+            let (ylo, yhi) = padded_range(panel.series.iter().flat_map(|s| s.y), 0.05);
             let yticks = nice_ticks(ylo, yhi, 5);
             let to_py = |y: f64| y1 - (y - ylo) / (yhi - ylo) * (y1 - y0);
             // grid and ticks
@@ -239,13 +352,9 @@ impl Figure {
             for (j, s) in panel.series.iter().enumerate() {
                 let color = PALETTE[colour % PALETTE.len()];
                 colour += 1;
-                let pts: Vec<(f64, f64)> =
-                    s.x.iter()
-                        .zip(&s.y)
-                        .map(|(&x, &y)| (to_px(x), to_py(y)))
-                        .collect();
+                let n = s.x.len().min(s.y.len());
                 out.push(Shape::Polyline {
-                    points: envelope(&pts),
+                    points: envelope_by(n, |i| (to_px(s.x[i]), to_py(s.y[i]))),
                     width: 1.6,
                     color,
                     clip,
@@ -253,13 +362,7 @@ impl Figure {
                 // legend entry to the right of the panel
                 let ly = y0 + 12.0 + j as f64 * 20.0;
                 out.push(line(plot_x1 + 12.0, ly, plot_x1 + 36.0, ly, 2.5, color));
-                out.push(text(
-                    plot_x1 + 42.0,
-                    ly,
-                    &s.name,
-                    LABEL_SCALE,
-                    Anchor::Start,
-                ));
+                out.push(text(plot_x1 + 42.0, ly, s.name, LABEL_SCALE, Anchor::Start));
             }
             // frame
             for (a, b, c, d) in [
@@ -273,7 +376,7 @@ impl Figure {
             out.push(Shape::Text {
                 x: 14.0,
                 y: (y0 + y1) / 2.0,
-                text: panel.y_label.clone(),
+                text: panel.y_label.to_string(),
                 scale: LABEL_SCALE,
                 anchor: Anchor::Middle,
                 vertical: true,
@@ -285,15 +388,15 @@ impl Figure {
         out.push(text(
             (plot_x0 + plot_x1) / 2.0,
             bottom + 46.0,
-            &self.x_label,
+            self.x_label,
             LABEL_SCALE,
             Anchor::Middle,
         ));
         out
     }
 
-    /// The figure as an SVG document.
-    pub fn to_svg(&self) -> String {
+    /// The SVG document of `shapes`, this figure's [`View::shapes`].
+    pub(crate) fn svg_of(&self, shapes: &[Shape]) -> String {
         let (w, h) = (self.width, self.height());
         let mut s = String::new();
         let _ = writeln!(
@@ -301,7 +404,7 @@ impl Figure {
             r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif">"#
         );
         let mut clip_ids: Vec<(f64, f64, f64, f64)> = Vec::new();
-        for shape in self.shapes() {
+        for shape in shapes.iter().cloned() {
             match shape {
                 Shape::Rect { x, y, w, h, fill } => {
                     let _ = writeln!(
@@ -396,10 +499,11 @@ impl Figure {
         s
     }
 
-    /// The figure rasterised with sinew's own line drawing and bitmap font, as PNG bytes.
-    pub fn to_png(&self) -> std::io::Result<Vec<u8>> {
+    /// `shapes`, this figure's [`View::shapes`], rasterised with sinew's own line drawing and bitmap
+    /// font, as PNG bytes.
+    pub(crate) fn png_of(&self, shapes: &[Shape]) -> std::io::Result<Vec<u8>> {
         let mut canvas = Canvas::new(self.width, self.height(), WHITE);
-        for shape in self.shapes() {
+        for shape in shapes.iter().cloned() {
             match shape {
                 Shape::Rect { x, y, w, h, fill } => canvas.fill_rect(
                     x.round() as i64,
@@ -579,32 +683,55 @@ pub fn tick_label(v: f64, ticks: &[f64]) -> String {
 /// Reduces a polyline to at most four points per pixel column (first, min, max, last, in that
 /// order of occurrence) once it has more points than the figure has columns to show them.
 pub fn envelope(points: &[(f64, f64)]) -> Vec<(f64, f64)> {
-    if points.len() < 2000 {
-        return points.to_vec();
+    envelope_by(points.len(), |i| points[i])
+}
+
+/// [`envelope`] of the `n` points `point(0)`, ..., `point(n - 1)`, each computed once and only the
+/// kept ones stored. A run of points is the points in one pixel column (the same `x.floor()`) whose
+/// `y` are all finite or all not; a point whose `x` is NaN is a run of its own.
+fn envelope_by(n: usize, point: impl Fn(usize) -> (f64, f64)) -> Vec<(f64, f64)> {
+    if n < 2000 {
+        return (0..n).map(point).collect();
     }
     let mut out = Vec::new();
     let mut i = 0;
-    while i < points.len() {
-        let col = points[i].0.floor();
-        let mut j = i;
-        let (mut imin, mut imax) = (i, i);
-        while j < points.len()
-            && points[j].0.floor() == col
-            && points[j].1.is_finite() == points[i].1.is_finite()
-        {
-            if points[j].1 < points[imin].1 {
-                imin = j;
+    let mut first = point(0);
+    while i < n {
+        let col = first.0.floor();
+        let finite = first.1.is_finite();
+        // (index, point) of the run's minimum, maximum and last point
+        let (mut min, mut max, mut last) = ((i, first), (i, first), (i, first));
+        let mut next = None;
+        let mut j = i + 1;
+        while j < n {
+            let p = point(j);
+            if !(p.0.floor() == col && p.1.is_finite() == finite) {
+                next = Some(p);
+                break;
             }
-            if points[j].1 > points[imax].1 {
-                imax = j;
+            if p.1 < min.1.1 {
+                min = (j, p);
             }
+            if p.1 > max.1.1 {
+                max = (j, p);
+            }
+            last = (j, p);
             j += 1;
         }
-        let mut keep = vec![i, imin, imax, j - 1];
-        keep.sort_unstable();
-        keep.dedup();
-        out.extend(keep.into_iter().map(|k| points[k]));
+        let mut keep = [(i, first), min, max, last];
+        keep.sort_unstable_by_key(|k| k.0);
+        let mut prev = None;
+        for (k, p) in keep {
+            if prev != Some(k) {
+                out.push(p);
+                prev = Some(k);
+            }
+        }
         i = j;
+        match next {
+            Some(p) => first = p,
+            None => break,
+        }
     }
     out
 }
