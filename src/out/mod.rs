@@ -423,7 +423,10 @@ fn traces_csv_bytes(traces: &Traces, threads: usize) -> io::Result<Vec<u8>> {
         }
     };
     std::thread::scope(|s| {
-        let helpers: Vec<_> = (1..threads).map(|_| s.spawn(work)).collect();
+        // a thread that cannot be started leaves its share to the others
+        let helpers: Vec<_> = (1..threads)
+            .filter_map(|_| std::thread::Builder::new().spawn_scoped(s, work).ok())
+            .collect();
         work();
         for h in helpers {
             finished(h);
@@ -477,22 +480,28 @@ pub fn write_run(
     let threads = worker_threads();
     // The figure and the .npy are made on threads of their own while traces.csv is formatted (on
     // all threads); the files are then written one after the other, in the same order as always.
+    // (Either is made on this thread instead if no thread can be started.)
+    let make_figure = || {
+        let fig = figure::View::from_traces(traces, figure);
+        let shapes = fig.shapes();
+        (fig.svg_of(&shapes), fig.png_of(&shapes))
+    };
+    let make_npy = || npy::encode_traces(traces);
     std::thread::scope(|s| {
-        let figure_job = s.spawn(|| {
-            let fig = figure::View::from_traces(traces, figure);
-            let shapes = fig.shapes();
-            (fig.svg_of(&shapes), fig.png_of(&shapes))
-        });
-        let npy_job = s.spawn(|| npy::encode_traces(traces));
+        let figure_job = std::thread::Builder::new()
+            .spawn_scoped(s, make_figure)
+            .ok();
+        let npy_job = std::thread::Builder::new().spawn_scoped(s, make_npy).ok();
         let csv = traces_csv_bytes(traces, threads);
         let mut staged = atomic::Staging::new(dir)?;
         staged.write("traces.csv", &csv?)?;
-        staged.write("traces.npy", &finished(npy_job))?;
+        let npy = npy_job.map_or_else(make_npy, finished);
+        staged.write("traces.npy", &npy)?;
         staged.write("spikes.csv", spikes_csv(spikes)?.as_bytes())?;
         let mut json = serde_json::to_string_pretty(summary).map_err(io::Error::other)?;
         json.push('\n');
         staged.write("summary.json", json.as_bytes())?;
-        let (svg, png) = finished(figure_job);
+        let (svg, png) = figure_job.map_or_else(make_figure, finished);
         staged.write("figure.svg", svg.as_bytes())?;
         staged.write("figure.png", &png?)?;
         staged.commit()
