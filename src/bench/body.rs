@@ -364,7 +364,11 @@ pub fn closed_loop<N: NeuralSide>(
 
 pub fn run(opts: &Options) -> Result<Vec<Row>, String> {
     closed_loop(opts, |dir| {
-        crate::sim::Simulation::from_model_file(&dir.join("model.toml")).map_err(|e| e.to_string())
+        let mut sim = crate::sim::Simulation::from_model_file(&dir.join("model.toml"))
+            .map_err(|e| e.to_string())?;
+        // as `sinew run` does with a body: the loop reports its own time split
+        sim.set_kernel_timing(false);
+        Ok(sim)
     })
 }
 

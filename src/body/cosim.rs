@@ -850,6 +850,7 @@ pub fn run_linked(
 ) -> Result<Summary, CosimError> {
     let mut sim = crate::sim::Simulation::from_model_file(&model_dir.join("model.toml"))
         .map_err(|e| CosimError::Neural(e.to_string()))?;
+    sim.set_kernel_timing(false);
     Ok(run_linked_with(&mut sim, model_dir, Some(out_dir), opts)?.summary)
 }
 

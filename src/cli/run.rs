@@ -76,6 +76,8 @@ fn run_model(args: &RunArgs) -> Result<(), String> {
             figure: sim.figure_spec(),
             threads: args.threads.map(usize::from),
         };
+        // the loop reports its own time split
+        sim.set_kernel_timing(false);
         crate::body::cosim::run_linked_with(&mut sim, &dir, Some(&args.out), &opts)
             .map_err(|e| e.to_string())?;
         return Ok(());

@@ -166,6 +166,8 @@ pub struct Counters {
     kernel_ticks: Vec<u64>,
     pub events_delivered: u64,
     pub(crate) clock: Ticks,
+    /// Off: no kernel time is measured (see [`Simulation::set_kernel_timing`]).
+    untimed: bool,
 }
 
 impl Counters {
@@ -185,12 +187,15 @@ impl Counters {
     /// The clock's reading now, to pass back to [`Counters::add_kernel_time`].
     #[inline(always)]
     pub(crate) fn start(&self) -> u64 {
-        self.clock.now()
+        if self.untimed { 0 } else { self.clock.now() }
     }
 
     /// Adds the time since `start` (a [`Counters::start`] reading) to `kind`.
     #[inline]
     pub(crate) fn add_kernel_time(&mut self, kind: KernelKind, start: u64) {
+        if self.untimed {
+            return;
+        }
         let spent = self.clock.now().saturating_sub(start);
         let k = kind as usize;
         if k >= self.kernel_ticks.len() {
@@ -246,6 +251,13 @@ impl Simulation {
 
     pub fn tstop(&self) -> f64 {
         self.tstop
+    }
+
+    /// Whether the time in kernels is measured (on by default; `time_in_kernels` stays 0 when
+    /// off). The co-simulation loop turns it off: it reports its own time split, and two clock
+    /// reads per kernel kind per step are a visible share of a small model's step.
+    pub fn set_kernel_timing(&mut self, on: bool) {
+        self.counters.untimed = !on;
     }
 
     /// Overrides the model file's tstop (ms).
