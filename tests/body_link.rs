@@ -18,7 +18,8 @@ struct Fake {
     sets_of_l1: u64,
     /// `step` fails when it would make this step.
     fail_at: Option<u64>,
-    /// Steps that take 2 ms (a thread that lost its CPU).
+    /// Before these steps, writing L1 takes 2 ms: outside the steps, so to the loop it looks like
+    /// a thread that lost its CPU (a slow step would be real work, not a stall).
     slow_steps: std::ops::Range<u64>,
 }
 
@@ -65,6 +66,9 @@ unsafe impl NeuralSide for Fake {
     fn set(&mut self, v: usize, x: f64) {
         if v == 2 {
             self.sets_of_l1 += 1;
+            if self.slow_steps.contains(&self.steps) {
+                std::thread::sleep(std::time::Duration::from_millis(2));
+            }
         }
         self.values[v] = x;
     }
@@ -78,9 +82,7 @@ unsafe impl NeuralSide for Fake {
         if self.fail_at == Some(self.steps + 1) {
             return Err("the fake gave up".into());
         }
-        if self.slow_steps.contains(&self.steps) {
-            std::thread::sleep(std::time::Duration::from_millis(2));
-        }
+
         self.seen_l1.push(self.values[2]);
         self.steps += 1;
         self.values[0] = Fake::force(self.steps);

@@ -182,21 +182,28 @@ impl Summary {
     }
 
     /// One line for the terminal: "MuJoCo 0.41 s (38 %), neural 0.52 s (48 %), coupling 0.15 s (14 %)",
-    /// or on two threads "MuJoCo 0.47 s, coupling 0.02 s, waiting 0.03 s; neural 0.38 s alongside".
+    /// or on two threads "MuJoCo 0.47 s, coupling 0.02 s, waiting for the neural side 0.03 s; neural
+    /// 0.38 s alongside MuJoCo".
     pub fn time_split_line(&self) -> String {
         let s = &self.time_split;
         if s.threads > 1 {
-            let fallback = if s.steps_on_two_threads < self.steps {
-                format!(
-                    " (the threads stalled, so the last {} steps ran on one thread)",
-                    self.steps - s.steps_on_two_threads
+            let (fallback, one_thread) = if s.steps_on_two_threads < self.steps {
+                (
+                    format!(
+                        " (the threads stalled, so the last {} steps ran on one thread)",
+                        self.steps - s.steps_on_two_threads
+                    ),
+                    format!(
+                        ", neural {:.3} s on one thread",
+                        s.neural_s - s.neural_thread_s
+                    ),
                 )
             } else {
-                String::new()
+                (String::new(), String::new())
             };
             return format!(
-                "{} steps in {:.3} s, the neural side on its own thread{fallback}: MuJoCo {:.3} s, coupling {:.3} s, waiting for the neural side {:.3} s; neural {:.3} s alongside MuJoCo",
-                self.steps, self.wall_s, s.mujoco_s, s.coupling_s, s.wait_s, s.neural_s
+                "{} steps in {:.3} s, the neural side on its own thread{fallback}: MuJoCo {:.3} s, coupling {:.3} s, waiting for the neural side {:.3} s{one_thread}; neural {:.3} s alongside MuJoCo",
+                self.steps, self.wall_s, s.mujoco_s, s.coupling_s, s.wait_s, s.neural_thread_s
             );
         }
         let total = (s.mujoco_s + s.neural_s + s.coupling_s).max(f64::MIN_POSITIVE);
@@ -292,7 +299,7 @@ pub fn cosimulate<N: NeuralSide>(
     plan.sense(neural);
     neural.initialize().map_err(CosimError::Neural)?;
 
-    let threads = opts.threads.unwrap_or(link.threads);
+    let threads = opts.threads.unwrap_or(link.threads).clamp(1, 2);
     let mut run = Loop::new(plan.columns(), k, nsteps, opts.quiet);
     plan.sample(&mut run.samples.row);
     run.samples.push(1);
@@ -492,7 +499,7 @@ impl Loop {
     /// interval the two threads swap those numbers (the drives' values one way, the senses' the
     /// other) and then step side by side. Every number is the one [`Loop::sequential`] computes:
     /// the same operations in the same order on each side. If the threads stall (the machine is
-    /// busy and one of them waited more than a millisecond several times), the run goes on with one
+    /// busy and one of them waited a millisecond beyond the other's work, several times), the run goes on with one
     /// thread.
     fn parallel<N: NeuralSide>(
         &mut self,
@@ -509,11 +516,11 @@ impl Loop {
             let ops = NeuralOpsRef(&plan.neural);
             let (to_neural, to_body, side) = (&to_neural, &to_body, &mut *neural);
             let worker = scope.spawn(move || neural_thread(side, ops, to_neural, to_body));
-            let outcome = self.body_thread(body, &plan.body, to_neural, to_body);
-            // the neural thread stops at a round of 0 steps (it has already returned on a failure)
-            if to_body.failure().is_none() {
-                to_neural.publish(to_body.round() + 1, 0);
-            }
+            let outcome = {
+                // however the body thread's part ends (a panic included), the neural thread stops
+                let _stop = StopNeuralThread(to_neural);
+                self.body_thread(body, &plan.body, to_neural, to_body)
+            };
             // a panic has already been reported through `to_body` (`FailOnUnwind`)
             (outcome, worker.join().unwrap_or(0))
         });
@@ -537,6 +544,8 @@ impl Loop {
     ) -> Result<bool, CosimError> {
         let mut round = 0u64;
         let mut stalls = 0u64;
+        // this thread's time in the last mj_step, sent with the next round (see `Waited::stalled`)
+        let mut mujoco_work = 0u64;
         while self.done < self.nsteps {
             let (len, stepped) = self.interval();
             // SAFETY (both `values`): the neural thread is waiting for round + 1 and touches neither
@@ -549,19 +558,24 @@ impl Loop {
                 plan_body.sample(&mut self.samples.row);
             }
             round += 1;
-            to_neural.publish(round, len);
+            to_neural.publish(round, len, mujoco_work);
+            mujoco_work = 0;
             if stepped {
+                let before = self.mujoco_ticks;
                 self.step_body(body, plan_body, len);
+                mujoco_work = self.mujoco_ticks - before;
             } else {
                 self.samples.push(len);
             }
             let t = self.clock.now();
-            let (neural_stalls, stalled) = to_body.wait(round);
+            let waited = to_body.wait(round);
             self.wait_ticks += self.clock.now().saturating_sub(t);
             if let Some(e) = to_body.failure() {
                 return Err(CosimError::Neural(e));
             }
-            stalls += u64::from(stalled);
+            // the neural thread's stall count comes with its values
+            let neural_stalls = waited.count;
+            stalls += u64::from(waited.stalled(&self.clock));
             if self.finish_interval(len) {
                 return Err(CosimError::Interrupted { t: f64::NAN });
             }
@@ -596,8 +610,8 @@ impl Loop {
     }
 }
 
-/// Stalls (waits of more than a millisecond, on either thread) after which a two-thread run goes on
-/// with one thread: more than `MAX_STALLS`, plus one per `ROUNDS_PER_EXTRA_STALL` rounds so far. A
+/// Stalls (waits more than a millisecond longer than the partner's work in the round, on either
+/// thread; see [`is_stall`]) after which a two-thread run goes on with one thread: more than `MAX_STALLS`, plus one per `ROUNDS_PER_EXTRA_STALL` rounds so far. A
 /// healthy round takes microseconds; a stall means a thread lost its CPU to another process, and
 /// costs a millisecond or more. At one stall per 10 000 lockstep rounds (≈ 13 ms) stalls would
 /// cost about a tenth of the run.
@@ -628,8 +642,9 @@ fn neural_thread<N: NeuralSide>(
     let mut round = 0u64;
     loop {
         round += 1;
-        let (steps, stalled) = to_neural.wait(round);
-        stalls += u64::from(stalled);
+        let waited = to_neural.wait(round);
+        stalls += u64::from(waited.stalled(&clock));
+        let steps = waited.count;
         if steps == 0 {
             break;
         }
@@ -644,13 +659,23 @@ fn neural_thread<N: NeuralSide>(
                 return ticks;
             }
         }
-        ticks += clock.now().saturating_sub(t);
+        let work = clock.now().saturating_sub(t);
+        ticks += work;
         // SAFETY: as above
         unsafe { ops.0.read_drives(neural, to_body.values()) };
-        to_body.publish(round, stalls);
+        to_body.publish(round, stalls, work);
     }
     std::mem::forget(guard);
     ticks
+}
+
+/// Stops the neural thread when dropped: a round of 0 steps, numbered past any it waits for.
+struct StopNeuralThread<'a>(&'a Handoff);
+
+impl Drop for StopNeuralThread<'_> {
+    fn drop(&mut self) {
+        self.0.publish(u64::MAX, 0, 0);
+    }
 }
 
 /// Publishes a failure if the neural thread unwinds.
@@ -674,6 +699,9 @@ impl Drop for FailOnUnwind<'_> {
 struct Handoff {
     round: AtomicU64,
     count: AtomicU64,
+    /// The writer's time working in the round it publishes (clock ticks): its partner tells a
+    /// stall from a long round with it.
+    work: AtomicU64,
     inline: UnsafeCell<[f64; INLINE_VALUES]>,
     len: usize,
     spill: UnsafeCell<Vec<f64>>,
@@ -681,8 +709,8 @@ struct Handoff {
     failure: Mutex<Option<String>>,
 }
 
-/// Numbers a [`Handoff`] keeps in its first cache line (with the round and count: 8 × 8 bytes).
-const INLINE_VALUES: usize = 6;
+/// Numbers a [`Handoff`] keeps in its first cache line (with round, count and work: 8 × 8 bytes).
+const INLINE_VALUES: usize = 5;
 
 // SAFETY: `inline` and `spill` are reached only through `values()`, whose callers keep to the
 // turn-taking above; everything else is atomic or behind a mutex.
@@ -693,6 +721,7 @@ impl Handoff {
         Handoff {
             round: AtomicU64::new(0),
             count: AtomicU64::new(0),
+            work: AtomicU64::new(0),
             inline: UnsafeCell::new([0.0; INLINE_VALUES]),
             len,
             spill: UnsafeCell::new(if len > INLINE_VALUES {
@@ -722,12 +751,9 @@ impl Handoff {
         }
     }
 
-    fn round(&self) -> u64 {
-        self.round.load(Ordering::Acquire)
-    }
-
-    fn publish(&self, round: u64, count: u64) {
+    fn publish(&self, round: u64, count: u64, work: u64) {
         self.count.store(count, Ordering::Relaxed);
+        self.work.store(work, Ordering::Relaxed);
         self.round.store(round, Ordering::Release);
     }
 
@@ -748,31 +774,61 @@ impl Handoff {
         Some(message.unwrap_or_else(|| "the neural side failed".into()))
     }
 
-    /// Waits until `round` (or a later one, or a failure) is published; returns its count and
-    /// whether the wait stalled (took more than a millisecond).
+    /// Waits until `round` (or a later one, or a failure) is published.
     ///
     /// Spins: a round takes microseconds, and waking a sleeping thread would cost more than that.
-    /// The clock is read only every 1024 polls; past a millisecond the thread yields between polls.
-    fn wait(&self, round: u64) -> (u64, bool) {
+    /// The clock is read only every 1024 polls; after a millisecond the thread yields between
+    /// polls, so a long round of the partner's does not keep a CPU at full speed.
+    fn wait(&self, round: u64) -> Waited {
         let mut polls = 0u32;
         let mut since: Option<Instant> = None;
-        let mut stalled = false;
+        let mut yielding = false;
         while self.round.load(Ordering::Acquire) < round {
             polls = polls.wrapping_add(1);
-            if stalled {
+            if yielding {
                 std::thread::yield_now();
             } else if polls.is_multiple_of(1024) {
                 let t0 = *since.get_or_insert_with(Instant::now);
-                stalled = t0.elapsed() > STALL;
+                yielding = t0.elapsed() > STALL;
             } else {
                 std::hint::spin_loop();
             }
         }
-        (self.count.load(Ordering::Relaxed), stalled)
+        Waited {
+            count: self.count.load(Ordering::Relaxed),
+            partner_work: self.work.load(Ordering::Relaxed),
+            long: since.map(|t0| t0.elapsed()),
+        }
     }
 }
 
-/// A wait longer than this is a stall.
+/// What [`Handoff::wait`] saw.
+struct Waited {
+    count: u64,
+    /// The partner's time working in the round (clock ticks).
+    partner_work: u64,
+    /// How long the wait took, if it was long enough to read the clock (~1024 polls).
+    long: Option<std::time::Duration>,
+}
+
+impl Waited {
+    /// A stall: the wait took more than a millisecond beyond the partner's own work in the round
+    /// (a thread lost its CPU), so a partner with long rounds of real work (a heavy MuJoCo model,
+    /// many neural steps per interval) is not taken for a stalled one.
+    fn stalled(&self, clock: &Ticks) -> bool {
+        self.long.is_some_and(|waited| {
+            let work = clock.seconds(self.partner_work).max(0.0);
+            is_stall(waited, std::time::Duration::from_secs_f64(work))
+        })
+    }
+}
+
+/// Whether a wait of `waited` for a partner that worked `work` in the round is a stall.
+fn is_stall(waited: std::time::Duration, work: std::time::Duration) -> bool {
+    waited > work + STALL
+}
+
+/// A wait longer than the partner's work by this much is a stall.
 const STALL: std::time::Duration = std::time::Duration::from_millis(1);
 
 /// Loads `model_dir/link.toml` and its MJCF, resolves the links against `neural`, runs the loop and,
@@ -864,8 +920,7 @@ mod tests {
         std::thread::scope(|scope| {
             scope.spawn(|| {
                 for round in 1..=rounds {
-                    let (count, _) = there.wait(round);
-                    assert_eq!(count, round);
+                    assert_eq!(there.wait(round).count, round);
                     // SAFETY: this thread's turn on both handoffs until it publishes `back`
                     unsafe {
                         let got = there.values().to_vec();
@@ -873,7 +928,7 @@ mod tests {
                             *x = g + 1.0;
                         }
                     }
-                    back.publish(round, 0);
+                    back.publish(round, 0, 0);
                 }
             });
             for round in 1..=rounds {
@@ -884,7 +939,7 @@ mod tests {
                         *x = g + 1.0;
                     }
                 }
-                there.publish(round, round);
+                there.publish(round, round, 0);
                 back.wait(round);
             }
         });
@@ -898,6 +953,17 @@ mod tests {
             let got = ping_pong(len, 100);
             assert_eq!(got, vec![200.0; len], "{len} numbers");
         }
+    }
+
+    #[test]
+    fn a_long_wait_is_a_stall_only_beyond_the_partners_work() {
+        let ms = std::time::Duration::from_millis;
+        // a partner that worked 5 ms: waiting 5.5 ms is its work, 6.5 ms is a stall
+        assert!(!is_stall(ms(5) + ms(1) / 2, ms(5)));
+        assert!(is_stall(ms(6) + ms(1) / 2, ms(5)));
+        // a partner of microseconds: a wait past a millisecond is a stall
+        assert!(is_stall(ms(2), std::time::Duration::from_micros(3)));
+        assert!(!is_stall(std::time::Duration::from_micros(900), ms(0)));
     }
 
     #[test]

@@ -64,7 +64,9 @@ pub struct RuntimeRef<'a> {
 }
 
 /// The executable form of a mechanism: the IR plus compiled (or interpreted) kernels.
-pub trait Executable {
+/// `Send`: a simulation, with its mechanisms, may move to a thread of its own (the co-simulation
+/// loop steps it beside MuJoCo).
+pub trait Executable: Send {
     fn ir(&self) -> &Mechanism;
     /// Whether the mechanism has this kernel (calling a missing one does nothing).
     fn has(&self, kind: KernelKind) -> bool {

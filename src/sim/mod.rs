@@ -466,11 +466,12 @@ pub(crate) fn read_var(
     }
 }
 
-// SAFETY: a Simulation owns everything it points to: the raw pointers in its mechanism sets
-// (POINTER bindings, the kernels' argument tables) point into its own arrays, its JIT modules' code
-// and data belong to it alone, and it holds no reference-counted or thread-local state. Moving it to
-// another thread moves all of that together; it is never used from two threads at once (it is not
-// `Sync`). The co-simulation loop runs it on a thread of its own (`crate::body::cosim`).
+// SAFETY: what keeps a Simulation from being `Send` automatically is its raw pointers: those in its
+// mechanism sets (POINTER bindings, the kernels' argument tables), which point into the same
+// Simulation's own arrays. Moving it to another thread moves those arrays with it; it is never used
+// from two threads at once (it is not `Sync`). Everything else in it is `Send` on its own (the
+// mechanisms' executables by `Executable: Send`). The co-simulation loop runs it on a thread of its
+// own (`crate::body::cosim`).
 unsafe impl Send for Simulation {}
 
 /// The neural side of the MuJoCo co-simulation (`crate::body::cosim`).
