@@ -499,8 +499,8 @@ impl Loop {
     /// interval the two threads swap those numbers (the drives' values one way, the senses' the
     /// other) and then step side by side. Every number is the one [`Loop::sequential`] computes:
     /// the same operations in the same order on each side. If the threads stall (the machine is
-    /// busy and one of them waited a millisecond beyond the other's work, several times), the run goes on with one
-    /// thread.
+    /// busy and one of them waited a millisecond beyond the other's work, several times), the run
+    /// goes on with one thread.
     fn parallel<N: NeuralSide>(
         &mut self,
         neural: &mut N,
