@@ -220,7 +220,7 @@ pub fn closed_loop<N: NeuralSide>(
     }
     // run_peer.py analyses the cycle after 640 ms, so even a quick run must pass that
     let tstop = if opts.quick { 700.0 } else { 10_000.0 };
-    let reps = opts.reps(3, 1);
+    let reps = opts.reps(5, 1);
     let mut lockstep = Coupled::new(&model, make(&model)?, 1, 2)?;
     let mut one_thread = Coupled::new(&model, make(&model)?, 1, 1)?;
     let mut multirate = Coupled::new(&model, make(&model)?, EVERY, 2)?;
