@@ -384,6 +384,26 @@ to = "flx(0.5).yt.L"
     LinkFile::parse(&text, &path).unwrap()
 }
 
+/// One run of `fake` on a fresh body of `parsed`, on `threads` threads.
+fn run_fake(
+    parsed: &sinew::body::link::ParsedLink,
+    fake: &mut Fake,
+    threads: usize,
+) -> Result<cosim::CosimResult, cosim::CosimError> {
+    let mut body = body_for(parsed);
+    let link = parsed.resolve(&mut body, &*fake).unwrap();
+    cosim::cosimulate(
+        fake,
+        &mut body,
+        &link,
+        &RunOptions {
+            quiet: true,
+            threads: Some(threads),
+            ..Default::default()
+        },
+    )
+}
+
 #[test]
 fn one_and_two_threads_give_the_same_run_bit_for_bit() {
     let dir = tempfile::tempdir().unwrap();
@@ -393,20 +413,8 @@ fn one_and_two_threads_give_the_same_run_bit_for_bit() {
         let parsed = multi_rate_link(dir.path(), every);
         let mut runs = Vec::new();
         for threads in [1usize, 2] {
-            let mut body = body_for(&parsed);
             let mut fake = Fake::new(0.025, tstop);
-            let link = parsed.resolve(&mut body, &fake).unwrap();
-            let res = cosim::cosimulate(
-                &mut fake,
-                &mut body,
-                &link,
-                &RunOptions {
-                    quiet: true,
-                    threads: Some(threads),
-                    ..Default::default()
-                },
-            )
-            .unwrap();
+            let res = run_fake(&parsed, &mut fake, threads).unwrap();
             assert_eq!(res.summary.time_split.threads, threads);
             runs.push((res, fake.seen_l1, fake.sets_of_l1));
         }
@@ -437,21 +445,9 @@ fn a_neural_failure_on_either_thread_count_stops_the_run_and_says_when() {
     let dir = tempfile::tempdir().unwrap();
     for (every, threads) in [(1usize, 1usize), (1, 2), (4, 2)] {
         let parsed = multi_rate_link(dir.path(), every);
-        let mut body = body_for(&parsed);
         let mut fake = Fake::new(0.025, 10.0);
         fake.fail_at = Some(123);
-        let link = parsed.resolve(&mut body, &fake).unwrap();
-        let err = cosim::cosimulate(
-            &mut fake,
-            &mut body,
-            &link,
-            &RunOptions {
-                quiet: true,
-                threads: Some(threads),
-                ..Default::default()
-            },
-        )
-        .expect_err("the run must fail");
+        let err = run_fake(&parsed, &mut fake, threads).expect_err("the run must fail");
         // the fake fails making step 123, i.e. at t = 122 dt
         assert_eq!(
             err.to_string(),
@@ -511,22 +507,9 @@ fn stalled_threads_go_on_with_one_thread_and_the_same_numbers() {
     let parsed = multi_rate_link(dir.path(), 1);
     let mut runs = Vec::new();
     for (threads, slow) in [(1usize, 0..0), (2, 100..120)] {
-        let mut body = body_for(&parsed);
         let mut fake = Fake::new(0.025, 10.0);
         fake.slow_steps = slow;
-        let link = parsed.resolve(&mut body, &fake).unwrap();
-        let res = cosim::cosimulate(
-            &mut fake,
-            &mut body,
-            &link,
-            &RunOptions {
-                quiet: true,
-                threads: Some(threads),
-                ..Default::default()
-            },
-        )
-        .unwrap();
-        runs.push(res);
+        runs.push(run_fake(&parsed, &mut fake, threads).unwrap());
     }
     let split = &runs[1].summary.time_split;
     assert_eq!(split.threads, 2);
