@@ -450,46 +450,11 @@ fn every_shipped_mechanism_gives_the_same_bits_after_the_pass() {
 /// Runs the State kernel with POINTER 0 of instance `i` pointing to column 0 of instance `i` itself
 /// (so the loop's column writes change what the pointer reads); returns every column value.
 fn run_self_pointing(m: &Mechanism, start: &[f64]) -> Vec<u64> {
-    use sinew::mech::KernelData;
-    use sinew::mech::runtime::RuntimeRef;
-    let count = start.len();
-    let mut columns: Vec<Vec<f64>> = (0..m.columns.len()).map(|_| start.to_vec()).collect();
-    let mut column_ptrs: Vec<*mut f64> = columns.iter_mut().map(|c| c.as_mut_ptr()).collect();
-    let targets: Vec<*mut f64> = (0..count)
-        .map(|i| unsafe { column_ptrs[0].add(i) })
-        .collect();
-    let pointers: Vec<*const *mut f64> = vec![targets.as_ptr()];
-    let node_index = vec![0u32; count];
-    let mut node = vec![0.0; 1];
-    let mut recorder = Recorder::default();
-    let mut rref = RuntimeRef {
-        runtime: &mut recorder,
-    };
-    let mut data = KernelData {
-        count: count as u64,
-        instance: 0,
-        columns: column_ptrs.as_mut_ptr() as *const *mut f64,
-        globals: std::ptr::null_mut(),
-        node_index: node_index.as_ptr(),
-        node_v: node.as_mut_ptr(),
-        node_rhs: node.as_mut_ptr(),
-        node_d: node.as_mut_ptr(),
-        node_area: node.as_ptr(),
-        node_diam: node.as_ptr(),
-        ion_index: std::ptr::null(),
-        ion_fields: std::ptr::null(),
-        pointers: pointers.as_ptr(),
-        net_args: std::ptr::null_mut(),
-        t: 0.0,
-        dt: 0.025,
-        celsius: 6.3,
-        flag: 0.0,
-        runtime: &mut rref as *mut RuntimeRef as *mut std::ffi::c_void,
-    };
-    // SAFETY: three columns of `count` values, one pointer slot with `count` valid addresses; the
-    // kernel reads no globals, ions or NetCon arguments.
-    unsafe { Interpreted::new(m.clone()).run(KernelKind::State, &mut data) };
-    columns.iter().flatten().map(|x| x.to_bits()).collect()
+    let mut data = Instances::new(m, start.len());
+    data.columns = vec![start.to_vec(); m.columns.len()];
+    let exe = Interpreted::new(m.clone());
+    data.run_pointing_into_column(&exe, KernelKind::State, 0, &mut Recorder::default(), 0);
+    data.columns.iter().flatten().map(|x| x.to_bits()).collect()
 }
 
 #[test]

@@ -6,10 +6,10 @@
 
 use sinew::jit::harness::{Instances, Recorder};
 use sinew::jit::{JitOptions, compile};
+use sinew::mech::Executable;
 use sinew::mech::interp::Interpreted;
 use sinew::mech::ir::*;
 use sinew::mech::opt::optimize;
-use sinew::mech::{Executable, KernelData};
 
 fn c(x: f64) -> Expr {
     Expr::Const(x)
@@ -108,49 +108,12 @@ fn run_one(
     let mut data = Instances::new(m, count);
     data.columns = start.to_vec();
     data.pointer_targets = vec![start[0].clone()];
-    if !self_pointing {
+    if self_pointing {
+        data.run_pointing_into_column(exe, KernelKind::State, 0, &mut Recorder::default(), 0);
+    } else {
         data.run(exe, KernelKind::State, 0, &mut Recorder::default());
-        return data.columns.iter().flatten().map(|x| x.to_bits()).collect();
     }
-    use sinew::mech::runtime::RuntimeRef;
-    let mut columns = start.to_vec();
-    let mut column_ptrs: Vec<*mut f64> = columns.iter_mut().map(|c| c.as_mut_ptr()).collect();
-    // SAFETY: k < count, the length of column 0.
-    let targets: Vec<*mut f64> = (0..count)
-        .map(|k| unsafe { column_ptrs[0].add(k) })
-        .collect();
-    let pointers: Vec<*const *mut f64> = vec![targets.as_ptr()];
-    let node_index: Vec<u32> = (0..count as u32).collect();
-    let mut node = vec![0.0; count];
-    let mut recorder = Recorder::default();
-    let mut rref = RuntimeRef {
-        runtime: &mut recorder,
-    };
-    let mut kd = KernelData {
-        count: count as u64,
-        instance: 0,
-        columns: column_ptrs.as_mut_ptr() as *const *mut f64,
-        globals: std::ptr::null_mut(),
-        node_index: node_index.as_ptr(),
-        node_v: node.as_mut_ptr(),
-        node_rhs: node.as_mut_ptr(),
-        node_d: node.as_mut_ptr(),
-        node_area: node.as_ptr(),
-        node_diam: node.as_ptr(),
-        ion_index: std::ptr::null(),
-        ion_fields: std::ptr::null(),
-        pointers: pointers.as_ptr(),
-        net_args: std::ptr::null_mut(),
-        t: 0.0,
-        dt: 0.025,
-        celsius: 6.3,
-        flag: 0.0,
-        runtime: &mut rref as *mut RuntimeRef as *mut std::ffi::c_void,
-    };
-    // SAFETY: one array of `count` values per column, one pointer slot with `count` addresses into
-    // column 0; the kernels read no globals, ions or NetCon arguments.
-    unsafe { exe.run(KernelKind::State, &mut kd) };
-    columns.iter().flatten().map(|x| x.to_bits()).collect()
+    data.columns.iter().flatten().map(|x| x.to_bits()).collect()
 }
 
 /// Asserts that every back end gives the same bits on `after` as on `before` (the f64x2 path has

@@ -201,20 +201,56 @@ impl Instances {
         instance: usize,
         runtime: &mut dyn Runtime,
     ) {
+        self.run_with_pointers(exe, kind, instance, runtime, None)
+    }
+
+    /// As [`Instances::run`], but every POINTER slot of instance k points to column `column` of
+    /// instance k itself (not into `pointer_targets`): a kernel's own column writes then change what
+    /// its POINTERs read, the aliasing an optimisation must survive.
+    pub fn run_pointing_into_column(
+        &mut self,
+        exe: &dyn Executable,
+        kind: KernelKind,
+        instance: usize,
+        runtime: &mut dyn Runtime,
+        column: usize,
+    ) {
+        self.run_with_pointers(exe, kind, instance, runtime, Some(column))
+    }
+
+    fn run_with_pointers(
+        &mut self,
+        exe: &dyn Executable,
+        kind: KernelKind,
+        instance: usize,
+        runtime: &mut dyn Runtime,
+        into_column: Option<usize>,
+    ) {
         let mut column_ptrs: Vec<*mut f64> =
             self.columns.iter_mut().map(|c| c.as_mut_ptr()).collect();
         let ion_index: Vec<*const u32> = self.ion_index.iter().map(|a| a.as_ptr()).collect();
         let ion_fields: Vec<*mut f64> =
             self.ion_fields.iter_mut().map(|a| a.as_mut_ptr()).collect();
-        let pointer_addrs: Vec<Vec<*mut f64>> = self
-            .pointer_targets
-            .iter_mut()
-            .map(|p| {
-                (0..p.len())
-                    .map(|k| unsafe { p.as_mut_ptr().add(k) })
-                    .collect()
-            })
-            .collect();
+        let count = self.count;
+        let pointer_addrs: Vec<Vec<*mut f64>> = match into_column {
+            // SAFETY (both): k < count, the length of every column and pointer-target array
+            Some(c) => (0..self.pointer_targets.len())
+                .map(|_| {
+                    (0..count)
+                        .map(|k| unsafe { column_ptrs[c].add(k) })
+                        .collect()
+                })
+                .collect(),
+            None => self
+                .pointer_targets
+                .iter_mut()
+                .map(|p| {
+                    (0..p.len())
+                        .map(|k| unsafe { p.as_mut_ptr().add(k) })
+                        .collect()
+                })
+                .collect(),
+        };
         let pointers: Vec<*const *mut f64> = pointer_addrs.iter().map(|a| a.as_ptr()).collect();
         let mut rref = RuntimeRef { runtime };
         let mut data = KernelData {
