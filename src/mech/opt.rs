@@ -1379,19 +1379,9 @@ fn rewrite_equal_args(
                     .and_then(|first| Some((*first, *args.get(first)?)))
                 {
                     Some((first, first_arg)) => {
-                        let bin = |op, x, y| Expr::Binary(op, Box::new(x), Box::new(y));
-                        let same = bin(
-                            BinaryOp::And,
-                            bin(
-                                BinaryOp::Eq,
-                                Expr::Load(Place::Local(a)),
-                                Expr::Load(Place::Local(first_arg)),
-                            ),
-                            bin(
-                                BinaryOp::Ne,
-                                Expr::Load(Place::Local(first_arg)),
-                                Expr::Const(0.0),
-                            ),
+                        let same = same_bits(
+                            Expr::Load(Place::Local(a)),
+                            Expr::Load(Place::Local(first_arg)),
                         );
                         Expr::Select(
                             Box::new(same),
@@ -1730,23 +1720,13 @@ impl LoopGuard<'_, '_> {
                 }
             };
             saved.push((slot, local));
-            let bin = |op, a, b| Expr::Binary(op, Box::new(a), Box::new(b));
-            let same = bin(
-                BinaryOp::And,
-                bin(
-                    BinaryOp::Eq,
-                    Expr::Load(Place::Pointer(slot)),
-                    Expr::Load(Place::Local(local)),
-                ),
-                bin(
-                    BinaryOp::Ne,
-                    Expr::Load(Place::Local(local)),
-                    Expr::Const(0.0),
-                ),
+            let same = same_bits(
+                Expr::Load(Place::Pointer(slot)),
+                Expr::Load(Place::Local(local)),
             );
             guard = Some(match guard {
                 None => same,
-                Some(g) => bin(BinaryOp::And, g, same),
+                Some(g) => Expr::Binary(BinaryOp::And, Box::new(g), Box::new(same)),
             });
         }
         let value = self.new_local(format!("_guarded{}", self.locals.len()));
@@ -1764,24 +1744,22 @@ impl LoopGuard<'_, '_> {
     }
 }
 
+/// `now == saved && saved != 0`: true only when `now` has the bits of `saved` (equal non-zero
+/// numbers have the same bits; ±0 compare equal but differ, NaN equals nothing), so a value computed
+/// from `saved` may stand for one computed from `now`.
+fn same_bits(now: Expr, saved: Expr) -> Expr {
+    let bin = |op, x, y| Expr::Binary(op, Box::new(x), Box::new(y));
+    bin(
+        BinaryOp::And,
+        bin(BinaryOp::Eq, now, saved.clone()),
+        bin(BinaryOp::Ne, saved, Expr::Const(0.0)),
+    )
+}
+
 /// Whether evaluating `e` always calls libm (not the cheap `fabs`/`floor`/`ceil`) directly, or calls a
 /// FUNCTION marked in `functions` (one that may call libm), so a saved value is worth its check.
 fn calls_libm(e: &Expr, functions: &[bool]) -> bool {
-    match e {
-        Expr::Const(_) | Expr::Load(_) => false,
-        Expr::Math(MathFn::Fabs | MathFn::Floor | MathFn::Ceil, args) => {
-            args.iter().any(|a| calls_libm(a, functions))
-        }
-        Expr::Math(..) => true,
-        Expr::Call(id, args) => {
-            functions.get(*id as usize).copied().unwrap_or(false)
-                || args.iter().any(|a| calls_libm(a, functions))
-        }
-        Expr::Unary(_, a) => calls_libm(a, functions),
-        Expr::Binary(_, a, b) => calls_libm(a, functions) || calls_libm(b, functions),
-        Expr::Select(a, ..) => calls_libm(a, functions),
-        Expr::Runtime(_, args) => args.iter().any(|a| calls_libm(a, functions)),
-    }
+    libm_calls(e, functions, false)
 }
 
 /// Whether any statement of `body`, in any branch, may call libm (as [`expr_may_call_libm`]).
@@ -1816,26 +1794,28 @@ fn stmts_call_libm(body: &[Stmt], functions: &[bool]) -> bool {
 /// Whether evaluating `e` may call libm (not `fabs`/`floor`/`ceil`): anywhere in it, `Select`
 /// branches included, or through a FUNCTION marked in `functions`.
 fn expr_may_call_libm(e: &Expr, functions: &[bool]) -> bool {
-    let any = |args: &[Expr]| args.iter().any(|a| expr_may_call_libm(a, functions));
+    libm_calls(e, functions, true)
+}
+
+/// The walk behind [`calls_libm`] and [`expr_may_call_libm`]: with `in_branches`, a `Select`'s
+/// branches count too (the call may happen); without, only what is always evaluated.
+fn libm_calls(e: &Expr, functions: &[bool], in_branches: bool) -> bool {
+    let walk = |x: &Expr| libm_calls(x, functions, in_branches);
     match e {
         Expr::Const(_) => false,
         Expr::Load(Place::ColumnIndexed { index, .. } | Place::GlobalIndexed { index, .. }) => {
-            expr_may_call_libm(index, functions)
+            walk(index)
         }
         Expr::Load(_) => false,
-        Expr::Math(MathFn::Fabs | MathFn::Floor | MathFn::Ceil, args) => any(args),
+        Expr::Math(MathFn::Fabs | MathFn::Floor | MathFn::Ceil, args) => args.iter().any(walk),
         Expr::Math(..) => true,
-        Expr::Call(id, args) => functions.get(*id as usize).copied().unwrap_or(false) || any(args),
-        Expr::Runtime(_, args) => any(args),
-        Expr::Unary(_, a) => expr_may_call_libm(a, functions),
-        Expr::Binary(_, a, b) => {
-            expr_may_call_libm(a, functions) || expr_may_call_libm(b, functions)
+        Expr::Call(id, args) => {
+            functions.get(*id as usize).copied().unwrap_or(false) || args.iter().any(walk)
         }
-        Expr::Select(a, b, c) => {
-            expr_may_call_libm(a, functions)
-                || expr_may_call_libm(b, functions)
-                || expr_may_call_libm(c, functions)
-        }
+        Expr::Runtime(_, args) => args.iter().any(walk),
+        Expr::Unary(_, a) => walk(a),
+        Expr::Binary(_, a, b) => walk(a) || walk(b),
+        Expr::Select(a, b, c) => walk(a) || (in_branches && (walk(b) || walk(c))),
     }
 }
 
