@@ -296,7 +296,7 @@ pub fn cosimulate<N: NeuralSide>(
     body.reset();
     body.forward();
     // the sensed values are in place before the neural initialisation (INITIAL blocks may use them)
-    plan.sense(neural);
+    plan.sense(neural, &mut vec![0.0; plan.neural.senses()]);
     neural.initialize().map_err(CosimError::Neural)?;
 
     let threads = opts.threads.unwrap_or(link.threads).clamp(1, 2);
@@ -377,8 +377,11 @@ struct BodySamples {
 }
 
 impl BodySamples {
-    /// The last reading, `times` times.
+    /// The last reading, `times` times (0 in lockstep before `mj_step`: nothing to do).
     fn push(&mut self, times: u64) {
+        if times == 0 {
+            return;
+        }
         for (c, &x) in self.cols.iter_mut().zip(&self.row) {
             c.extend(std::iter::repeat_n(x, times as usize));
         }
@@ -465,10 +468,12 @@ impl Loop {
         body: &mut Body,
         plan: &Plan<N::Var>,
     ) -> Result<(), CosimError> {
+        let mut drives = vec![0.0; plan.neural.drives()];
+        let mut senses = vec![0.0; plan.neural.senses()];
         while self.done < self.nsteps {
             let (len, stepped) = self.interval();
-            plan.drive(neural);
-            plan.sense(neural);
+            plan.drive(neural, &mut drives);
+            plan.sense(neural, &mut senses);
             if len > 1 || !stepped {
                 // the body as the neural steps before the last one leave it: with the new controls
                 plan.sample(&mut self.samples.row);

@@ -8,7 +8,9 @@
 //! fixed addresses (the tests' fakes) is reached through `get`/`set` instead, entry by entry.
 //!
 //! The arithmetic is exactly that of [`Drive::ctrl`] and [`Mapped::value`], so a run gives the same
-//! numbers bit for bit.
+//! numbers bit for bit. The path comes in a neural half and a body half, joined by one number per
+//! drive and per sense; the one-thread loop ([`Plan::drive`], [`Plan::sense`]) and the two-thread
+//! loop (each half on its own thread) run the same two halves.
 
 use std::ops::Range;
 use std::ptr::NonNull;
@@ -283,29 +285,20 @@ impl<V: Copy> Plan<V> {
         Ok(Plan { neural: n, body: b })
     }
 
-    /// Step 1 of docs/link-format.md: the neural forces become the actuator controls.
+    /// Step 1 of docs/link-format.md: the neural forces become the actuator controls, through
+    /// `values` (one per drive: the same numbers the two-thread loop hands across).
     #[inline]
-    pub fn drive<N: NeuralSide<Var = V>>(&self, neural: &N) {
-        for (from, (ctrl, map)) in self.neural.drive_from.iter().zip(&self.body.drive_ctrl) {
-            ctrl.set(map.ctrl(from.get(neural)));
-        }
+    pub fn drive<N: NeuralSide<Var = V>>(&self, neural: &N, values: &mut [f64]) {
+        self.neural.read_drives(neural, values);
+        self.body.apply_drives(values);
     }
 
-    /// Step 2: the body quantities are written into the neural variables.
+    /// Step 2: the body quantities are written into the neural variables, through `values` (one
+    /// per sense).
     #[inline]
-    pub fn sense<N: NeuralSide<Var = V>>(&self, neural: &mut N) {
-        let targets = &self.neural.targets;
-        for (source, range) in self
-            .body
-            .sense_source
-            .iter()
-            .zip(&self.neural.sense_targets)
-        {
-            let v = source.value();
-            for t in &targets[range.clone()] {
-                t.set(neural, v);
-            }
-        }
+    pub fn sense<N: NeuralSide<Var = V>>(&self, neural: &mut N, values: &mut [f64]) {
+        self.body.read_senses(values);
+        self.neural.write_senses(neural, values);
     }
 
     /// The number of recorded body columns.
