@@ -15,6 +15,8 @@ struct Fake {
     dt: f64,
     tstop: f64,
     seen_l1: Vec<f64>,
+    /// The value of the flexor's `L` at each step.
+    seen_flx: Vec<f64>,
     sets_of_l1: u64,
     /// `step` fails when it would make this step.
     fail_at: Option<u64>,
@@ -38,6 +40,7 @@ impl Fake {
             dt,
             tstop,
             seen_l1: Vec::new(),
+            seen_flx: Vec::new(),
             sets_of_l1: 0,
             fail_at: None,
             slow_steps: 0..0,
@@ -84,6 +87,7 @@ unsafe impl NeuralSide for Fake {
         }
 
         self.seen_l1.push(self.values[2]);
+        self.seen_flx.push(self.values[4]);
         self.steps += 1;
         self.values[0] = Fake::force(self.steps);
         self.values[1] = Fake::force(self.steps + 1000);
@@ -353,11 +357,46 @@ fn run_linked_with_writes_the_outputs() {
 
 /// The multi-rate link of `multi_rate_holds_forces_and_lengths_over_the_interval`, in `dir`.
 fn multi_rate_link(dir: &Path, every: usize) -> sinew::body::link::ParsedLink {
+    multi_rate_link_sensing(dir, every, FLEXOR_LENGTH, "Euler")
+}
+
+/// The flexor's sense of [`multi_rate_link`], and others the two-thread loop must treat alike:
+/// tendon length and velocity and position- or velocity-stage sensors are final after `mj_step1`
+/// (handed over between the step's halves); joint angles, actuator forces and acceleration-stage
+/// sensors only after the whole `mj_step`.
+const FLEXOR_LENGTH: &str = "tendon = \"flexor\"";
+const FLEXOR_SENSES: [&str; 7] = [
+    FLEXOR_LENGTH,
+    "tendon = \"flexor\"\nquantity = \"velocity\"",
+    "sensor = \"hip_angle\"",
+    "sensor = \"hip_speed\"",
+    "sensor = \"flexor_force\"",
+    "joint = \"hip\"",
+    "actuator = \"flexor_m\"\nquantity = \"force\"",
+];
+
+/// [`multi_rate_link`] with another sense of the flexor and another integrator; the leg has
+/// sensors `hip_angle` (jointpos), `hip_speed` (jointvel) and `flexor_force` (actuatorfrc).
+fn multi_rate_link_sensing(
+    dir: &Path,
+    every: usize,
+    flexor_sense: &str,
+    integrator: &str,
+) -> sinew::body::link::ParsedLink {
     let xml = std::fs::read_to_string("models/rat_hindlimb/rat_hindlimb_closedloop.xml")
         .unwrap()
         .replace(
             r#"timestep="2.5e-5""#,
             &format!(r#"timestep="{:e}""#, every as f64 * 2.5e-5),
+        )
+        .replace(
+            r#"integrator="Euler""#,
+            &format!(r#"integrator="{integrator}""#),
+        )
+        .replace(
+            "</mujoco>",
+            r#"<sensor><jointpos name="hip_angle" joint="hip"/><jointvel name="hip_speed" joint="hip"/>
+               <actuatorfrc name="flexor_force" actuator="flexor_m"/></sensor></mujoco>"#,
         );
     std::fs::write(dir.join("leg.xml"), xml).unwrap();
     let text = format!(
@@ -376,7 +415,7 @@ tendon = "extensor"
 to = ["ext(0.5).yt.L", "ext(0.5).sr.L"]
 scale = 1000
 [[sense]]
-tendon = "flexor"
+{flexor_sense}
 to = "flx(0.5).yt.L"
 "#
     );
@@ -410,34 +449,54 @@ fn one_and_two_threads_give_the_same_run_bit_for_bit() {
     // lockstep, multi-rate, and multi-rate with a final incomplete interval (10.01 ms = 400.4 steps
     // -> 400 steps; with k = 3 the last interval has 1 step and does not step MuJoCo)
     for (every, tstop) in [(1usize, 20.0), (4, 10.0), (3, 10.01)] {
-        let parsed = multi_rate_link(dir.path(), every);
-        let mut runs = Vec::new();
-        for threads in [1usize, 2] {
-            let mut fake = Fake::new(0.025, tstop);
-            let res = run_fake(&parsed, &mut fake, threads).unwrap();
-            assert_eq!(res.summary.time_split.threads, threads);
-            runs.push((res, fake.seen_l1, fake.sets_of_l1));
+        for (sense, integrator) in FLEXOR_SENSES
+            .iter()
+            .map(|s| (*s, "Euler"))
+            .chain([(FLEXOR_LENGTH, "implicitfast"), (FLEXOR_LENGTH, "RK4")])
+        {
+            let parsed = multi_rate_link_sensing(dir.path(), every, sense, integrator);
+            let case = format!("k = {every}, {sense:?}, {integrator}");
+            same_run_on_one_and_two_threads(&parsed, tstop, &case);
         }
-        let ((one, seen_one, sets_one), (two, seen_two, sets_two)) = (&runs[0], &runs[1]);
-        assert_eq!(one.summary.steps, two.summary.steps, "k = {every}");
-        assert_eq!(one.summary.mujoco_steps, two.summary.mujoco_steps);
-        assert_eq!(sets_one, sets_two, "k = {every}: sense writes");
-        let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-        assert_eq!(bits(seen_one), bits(seen_two), "k = {every}: lengths seen");
-        assert_eq!(one.traces.names, two.traces.names);
-        for name in &one.traces.names {
-            let (a, b) = (one.traces.column(name), two.traces.column(name));
-            assert_eq!(
-                bits(a.unwrap()),
-                bits(b.unwrap()),
-                "k = {every}: column {name}"
-            );
-        }
-        assert!(
-            one.traces.column("hip").unwrap().iter().any(|x| *x != 0.0),
-            "the body moved"
-        );
     }
+}
+
+/// `a` and `b` are the same numbers bit for bit; otherwise says where they first differ.
+fn assert_same_bits(a: &[f64], b: &[f64], what: &str) {
+    assert_eq!(a.len(), b.len(), "{what}: lengths");
+    if let Some(i) = (0..a.len()).find(|&i| a[i].to_bits() != b[i].to_bits()) {
+        panic!("{what}: first difference at {i}: {} vs {}", a[i], b[i]);
+    }
+}
+
+/// Runs the fake on `parsed` on one and on two threads and compares everything bit for bit.
+fn same_run_on_one_and_two_threads(parsed: &sinew::body::link::ParsedLink, tstop: f64, case: &str) {
+    let mut runs = Vec::new();
+    for threads in [1usize, 2] {
+        let mut fake = Fake::new(0.025, tstop);
+        let res = run_fake(parsed, &mut fake, threads).unwrap();
+        assert_eq!(res.summary.time_split.threads, threads);
+        runs.push((res, fake.seen_l1, fake.seen_flx, fake.sets_of_l1));
+    }
+    let ((one, l1_one, flx_one, sets_one), (two, l1_two, flx_two, sets_two)) = (&runs[0], &runs[1]);
+    assert_eq!(one.summary.steps, two.summary.steps, "{case}");
+    assert_eq!(one.summary.mujoco_steps, two.summary.mujoco_steps);
+    assert_eq!(sets_one, sets_two, "{case}: sense writes");
+    assert_same_bits(l1_one, l1_two, &format!("{case}: lengths seen"));
+    assert_same_bits(flx_one, flx_two, &format!("{case}: flexor values seen"));
+    assert!(
+        flx_one.iter().any(|x| *x != flx_one[0]),
+        "{case}: the flexor's sensed value changed"
+    );
+    assert_eq!(one.traces.names, two.traces.names);
+    for name in &one.traces.names {
+        let (a, b) = (one.traces.column(name), two.traces.column(name));
+        assert_same_bits(a.unwrap(), b.unwrap(), &format!("{case}: column {name}"));
+    }
+    assert!(
+        one.traces.column("hip").unwrap().iter().any(|x| *x != 0.0),
+        "the body moved"
+    );
 }
 
 #[test]

@@ -14,7 +14,7 @@ use std::path::Path;
 use std::ptr::NonNull;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use super::clock::{self, Ticks};
 use super::link::{Link, LinkError, LinkFile, Mapped, Record};
@@ -449,12 +449,23 @@ impl Loop {
         done % 256 < len && out::interrupt::requested()
     }
 
-    /// `mj_step` and the body samples of an interval of `len` steps, the first `len - 1` of which
-    /// are the reading in `samples.row` taken before it.
-    fn step_body(&mut self, body: &mut Body, plan_body: &BodyOps, len: u64) {
+    /// Runs `f` (a MuJoCo call), counting its time as MuJoCo's.
+    #[inline]
+    fn time_mujoco(&mut self, f: impl FnOnce()) {
         let t = self.clock.now();
-        body.step();
+        f();
         self.mujoco_ticks += self.clock.now().saturating_sub(t);
+    }
+
+    /// `mj_step` and the body samples of an interval of `len` steps (see [`Loop::sample_after_step`]).
+    fn step_body(&mut self, body: &mut Body, plan_body: &BodyOps, len: u64) {
+        self.time_mujoco(|| body.step());
+        self.sample_after_step(plan_body, len);
+    }
+
+    /// The body samples of an interval of `len` steps once its `mj_step` is done: the first
+    /// `len - 1` are the reading in `samples.row` taken before the step.
+    fn sample_after_step(&mut self, plan_body: &BodyOps, len: u64) {
         self.mujoco_steps += 1;
         self.samples.push(len - 1);
         plan_body.sample(&mut self.samples.row);
@@ -502,10 +513,17 @@ impl Loop {
     /// Within an interval neither simulator needs the other's new state: the neural steps use the
     /// sensed values of the interval's start and `mj_step` the controls of its start. So each
     /// interval the two threads swap those numbers (the drives' values one way, the senses' the
-    /// other) and then step side by side. Every number is the one [`Loop::sequential`] computes:
-    /// the same operations in the same order on each side. If the threads stall (the machine is
-    /// busy and one of them waited a millisecond beyond the other's work, several times), the run
-    /// goes on with one thread.
+    /// other) and step side by side. Every number is the one [`Loop::sequential`] computes: the
+    /// same operations in the same order on each side.
+    ///
+    /// When every sensed quantity is final after `mj_step1` (tendon lengths, position and velocity
+    /// sensors) the MuJoCo thread steps in the two halves `mj_step1` / `mj_step2` and hands the next
+    /// interval's senses over between them, before it needs the drives of this one. The neural
+    /// thread then works one interval ahead of the controls MuJoCo is waiting for, so in lockstep
+    /// neither thread waits for the other's round trip: a step costs about one `mj_step`.
+    ///
+    /// If the threads stall (the machine is busy and one of them waited a millisecond beyond the
+    /// other's work, several times), the run goes on with one thread.
     fn parallel<N: NeuralSide>(
         &mut self,
         neural: &mut N,
@@ -514,8 +532,14 @@ impl Loop {
     ) -> Result<(), CosimError> {
         let to_neural = Handoff::new(plan.neural.senses());
         let to_body = Handoff::new(plan.neural.drives());
-        // SAFETY: the neural thread has not started, nothing else reads the handoff
-        plan.neural.read_drives(neural, unsafe { to_body.values() });
+        let halves = body.steps_in_halves() && plan.body.senses_final_after_step1();
+        // round 0 of the drives and round 1 of the senses: the first interval's start
+        // SAFETY: the neural thread has not started, nothing else reads the handoffs
+        unsafe {
+            plan.neural.read_drives(neural, to_body.values(0));
+            plan.body.read_senses(to_neural.values(1));
+        }
+        to_neural.publish(1, self.interval().0, 0);
         let start_done = self.done;
         let (outcome, neural_ticks) = std::thread::scope(|scope| {
             let ops = NeuralOpsRef(&plan.neural);
@@ -524,7 +548,7 @@ impl Loop {
             let outcome = {
                 // however the body thread's part ends (a panic included), the neural thread stops
                 let _stop = StopNeuralThread(to_neural);
-                self.body_thread(body, &plan.body, to_neural, to_body)
+                self.body_thread(body, &plan.body, to_neural, to_body, halves)
             };
             // a panic has already been reported through `to_body` (`FailOnUnwind`)
             (outcome, worker.join().unwrap_or(0))
@@ -539,56 +563,91 @@ impl Loop {
         }
     }
 
-    /// The body thread's part of [`Loop::parallel`]. Ok(true): the threads stalled, go on with one.
+    /// The body thread's part of [`Loop::parallel`]. Round n: (`mj_step1` in lockstep with
+    /// `halves`), wait for the drives' values of the interval's start (the neural thread's round
+    /// n − 1), apply them, (`mj_step1` otherwise with `halves`), hand over the senses of interval
+    /// n + 1 (round n + 1 for the neural thread), `mj_step2` (or the whole `mj_step`, and the
+    /// senses after it, without `halves`). Ok(true): the threads stalled, go on with one.
     fn body_thread(
         &mut self,
         body: &mut Body,
         plan_body: &BodyOps,
         to_neural: &Handoff,
         to_body: &Handoff,
+        halves: bool,
     ) -> Result<bool, CosimError> {
         let mut round = 0u64;
-        let mut stalls = 0u64;
-        // this thread's time in the last mj_step, sent with the next round (see `Waited::stalled`)
-        let mut mujoco_work = 0u64;
-        while self.done < self.nsteps {
-            let (len, stepped) = self.interval();
-            // SAFETY (both `values`): the neural thread is waiting for round + 1 and touches neither
-            // handoff's values until it sees it
-            unsafe {
-                plan_body.apply_drives(to_body.values());
-                plan_body.read_senses(to_neural.values());
-            }
-            if len > 1 || !stepped {
-                plan_body.sample(&mut self.samples.row);
-            }
+        let (mut stalled, started) = (Duration::ZERO, Instant::now());
+        let mut stop = false;
+        // MuJoCo's ticks at the last handover: the work sent with the next (see `Waited::stalled`)
+        let mut handed_over_at = self.mujoco_ticks;
+        while self.done < self.nsteps && !stop {
             round += 1;
-            to_neural.publish(round, len, mujoco_work);
-            mujoco_work = 0;
-            if stepped {
-                let before = self.mujoco_ticks;
-                self.step_body(body, plan_body, len);
-                mujoco_work = self.mujoco_ticks - before;
-            } else {
-                self.samples.push(len);
+            let (len, stepped) = self.interval();
+            // lockstep: no reading before the step, so its first half need not wait for the drives
+            let step1_first = halves && stepped && len == 1;
+            if step1_first {
+                to_body.prefetch(round - 1);
+                self.time_mujoco(|| body.step1());
             }
             let t = self.clock.now();
-            let waited = to_body.wait(round);
+            let waited = to_body.wait(round - 1);
             self.wait_ticks += self.clock.now().saturating_sub(t);
             if let Some(e) = to_body.failure() {
                 return Err(CosimError::Neural(e));
             }
+            // SAFETY: the neural thread published round − 1 and writes its slot again only after
+            // the senses of round + 1, handed over below
+            unsafe { plan_body.apply_drives(to_body.values(round - 1)) };
+            if len > 1 || !stepped {
+                // the body as the neural steps before the last one leave it: with the new controls
+                plan_body.sample(&mut self.samples.row);
+            }
             // the neural thread's stall count comes with its values
-            let neural_stalls = waited.count;
-            stalls += u64::from(waited.stalled(&self.clock));
+            // the neural thread's stall time (µs) comes with its values
+            stalled += waited.stall(&self.clock);
+            let stalled_in_all = stalled + Duration::from_micros(waited.count);
+            stop = stalled_in_all > STALL_BUDGET && too_stalled(stalled_in_all, started.elapsed());
+            // the next interval's steps; 0 ends the neural thread (the run's end, or a stall)
+            let next = if stop {
+                0
+            } else {
+                self.k.min(self.nsteps - self.done - len)
+            };
+            let mut hand_over = |lp: &mut Loop| {
+                // SAFETY: this slot's last values were round − 1's, which the neural thread read
+                // before it published the drives waited for above
+                unsafe { plan_body.read_senses(to_neural.values(round + 1)) };
+                let work = lp.mujoco_ticks - handed_over_at;
+                handed_over_at = lp.mujoco_ticks;
+                to_neural.publish(round + 1, next, work);
+            };
+            if !stepped {
+                hand_over(self);
+                self.samples.push(len);
+            } else if halves {
+                if !step1_first {
+                    self.time_mujoco(|| body.step1());
+                }
+                hand_over(self);
+                self.time_mujoco(|| body.step2());
+                self.sample_after_step(plan_body, len);
+            } else {
+                self.step_body(body, plan_body, len);
+                hand_over(self);
+            }
             if self.finish_interval(len) {
                 return Err(CosimError::Interrupted { t: f64::NAN });
             }
-            if stalls + neural_stalls > MAX_STALLS + round / ROUNDS_PER_EXTRA_STALL {
-                return Ok(true);
-            }
         }
-        Ok(false)
+        // the neural thread's last round: its steps are part of the run (or of the one-thread rest)
+        let t = self.clock.now();
+        to_body.wait(round);
+        self.wait_ticks += self.clock.now().saturating_sub(t);
+        if let Some(e) = to_body.failure() {
+            return Err(CosimError::Neural(e));
+        }
+        Ok(stop && self.done < self.nsteps)
     }
 
     /// The time split, from the tick counts and the loop's wall time (see [`clock`]).
@@ -615,13 +674,18 @@ impl Loop {
     }
 }
 
-/// Stalls (waits more than a millisecond longer than the partner's work in the round, on either
-/// thread; see [`is_stall`]) after which a two-thread run goes on with one thread: more than `MAX_STALLS`, plus one per `ROUNDS_PER_EXTRA_STALL` rounds so far. A
-/// healthy round takes microseconds; a stall means a thread lost its CPU to another process, and
-/// costs a millisecond or more. At one stall per 10 000 lockstep rounds (≈ 13 ms) stalls would
-/// cost about a tenth of the run.
-const MAX_STALLS: u64 = 8;
-const ROUNDS_PER_EXTRA_STALL: u64 = 10_000;
+/// Whether the threads have stalled too long to go on with two: stalls (waits more than a
+/// millisecond longer than the partner's work in the round, on either thread; see [`stall_time`])
+/// of more than [`STALL_BUDGET`] plus a tenth of the time the two threads have run. A healthy
+/// round takes microseconds; a stall means a thread lost its CPU (to another process, or, in the
+/// first milliseconds, to its partner before the scheduler moves one of them), so a run whose
+/// stalls cost more than a tenth of its time is faster on one thread. The budget keeps one slow
+/// start from deciding the whole run.
+fn too_stalled(stalled: Duration, elapsed: Duration) -> bool {
+    stalled > STALL_BUDGET + elapsed / 10
+}
+
+const STALL_BUDGET: Duration = Duration::from_millis(20);
 
 /// `&NeuralOps` for the neural thread.
 struct NeuralOpsRef<'a, V>(&'a NeuralOps<V>);
@@ -643,19 +707,19 @@ fn neural_thread<N: NeuralSide>(
     let guard = FailOnUnwind(to_body);
     let clock = Ticks::new();
     let mut ticks = 0u64;
-    let mut stalls = 0u64;
+    let mut stalled = Duration::ZERO;
     let mut round = 0u64;
     loop {
         round += 1;
         let waited = to_neural.wait(round);
-        stalls += u64::from(waited.stalled(&clock));
+        stalled += waited.stall(&clock);
         let steps = waited.count;
         if steps == 0 {
             break;
         }
-        // SAFETY: the body thread wrote these values before publishing this round and does not
-        // touch either handoff's values again until this thread publishes the round back
-        unsafe { ops.0.write_senses(neural, to_neural.values()) };
+        // SAFETY: the body thread wrote this round's values before publishing it and writes this
+        // slot again only for round + 2, after the drives of this round are published below
+        unsafe { ops.0.write_senses(neural, to_neural.values(round)) };
         let t = clock.now();
         for _ in 0..steps {
             if let Err(e) = neural.step() {
@@ -666,20 +730,23 @@ fn neural_thread<N: NeuralSide>(
         }
         let work = clock.now().saturating_sub(t);
         ticks += work;
-        // SAFETY: as above
-        unsafe { ops.0.read_drives(neural, to_body.values()) };
-        to_body.publish(round, stalls, work);
+        // SAFETY: this slot's last values were round − 2's, which the body thread applied before
+        // it published the senses of this round
+        unsafe { ops.0.read_drives(neural, to_body.values(round)) };
+        to_body.publish(round, stalled.as_micros() as u64, work);
     }
     std::mem::forget(guard);
     ticks
 }
 
-/// Stops the neural thread when dropped: a round of 0 steps, numbered past any it waits for.
+/// Stops the neural thread when dropped: rounds of 0 steps, numbered past any it waits for.
 struct StopNeuralThread<'a>(&'a Handoff);
 
 impl Drop for StopNeuralThread<'_> {
     fn drop(&mut self) {
-        self.0.publish(u64::MAX, 0, 0);
+        for slot in &self.0.slots {
+            slot.publish(u64::MAX, 0, 0);
+        }
     }
 }
 
@@ -692,67 +759,53 @@ impl Drop for FailOnUnwind<'_> {
     }
 }
 
-/// One direction of the two-thread loop's swap: a round number, a count and some numbers.
+/// One direction of the two-thread loop's swap: numbered rounds, each with a count and some numbers.
 ///
-/// The writer fills `values`, then publishes the round (a release store); the reader waits until it
-/// sees the round (an acquire load), then reads. The two threads take turns strictly (each waits
-/// for the other's round before writing again), so the values are never written and read at once.
-/// Round, count and up to [`INLINE_VALUES`] numbers share one cache line (the struct is aligned to
-/// its own lines), so a handoff moves one line between the cores: the reader gets the numbers with
-/// the round it was polling for. More numbers go to a vector on other lines.
-#[repr(C, align(128))]
+/// Round r goes through slot r mod 2. The writer fills the slot's values, then publishes the round
+/// (a release store); the reader waits until it sees the round (an acquire load), then reads. The
+/// loop lets a thread write a slot only after its partner has shown (by a round of its own) that it
+/// is done with that slot's previous values, so the values are never written and read at once; two
+/// slots let each thread hand over the next round while its partner may still be on this one.
 struct Handoff {
+    slots: [HandoffSlot; 2],
+    len: usize,
+    failed: AtomicBool,
+    failure: Mutex<Option<String>>,
+}
+
+/// One slot of a [`Handoff`]. Round, count and up to [`INLINE_VALUES`] numbers share one cache line
+/// (the slot is aligned to its own lines), so a handoff moves one line between the cores: the reader
+/// gets the numbers with the round it was polling for. More numbers go to a vector on other lines.
+#[repr(C, align(128))]
+struct HandoffSlot {
     round: AtomicU64,
     count: AtomicU64,
     /// The writer's time working in the round it publishes (clock ticks): its partner tells a
     /// stall from a long round with it.
     work: AtomicU64,
     inline: UnsafeCell<[f64; INLINE_VALUES]>,
-    len: usize,
     spill: UnsafeCell<Vec<f64>>,
-    failed: AtomicBool,
-    failure: Mutex<Option<String>>,
 }
 
-/// Numbers a [`Handoff`] keeps in its first cache line (with round, count and work: 8 × 8 bytes).
+/// Numbers a [`HandoffSlot`] keeps in its first cache line (with round, count and work: 8 × 8 bytes).
 const INLINE_VALUES: usize = 5;
 
-// SAFETY: `inline` and `spill` are reached only through `values()`, whose callers keep to the
-// turn-taking above; everything else is atomic or behind a mutex.
+// SAFETY: `inline` and `spill` are reached only through `Handoff::values`, whose callers keep to
+// the turn-taking above; everything else is atomic or behind a mutex.
 unsafe impl Sync for Handoff {}
 
-impl Handoff {
-    fn new(len: usize) -> Handoff {
-        Handoff {
+impl HandoffSlot {
+    fn new(len: usize) -> HandoffSlot {
+        HandoffSlot {
             round: AtomicU64::new(0),
             count: AtomicU64::new(0),
             work: AtomicU64::new(0),
             inline: UnsafeCell::new([0.0; INLINE_VALUES]),
-            len,
             spill: UnsafeCell::new(if len > INLINE_VALUES {
                 vec![0.0; len]
             } else {
                 Vec::new()
             }),
-            failed: AtomicBool::new(false),
-            failure: Mutex::new(None),
-        }
-    }
-
-    /// The numbers.
-    ///
-    /// # Safety
-    /// Only the thread whose turn it is may call this (see the type's comment), and it must not
-    /// keep the slice past publishing.
-    #[allow(clippy::mut_from_ref)]
-    unsafe fn values(&self) -> &mut [f64] {
-        // SAFETY: the caller has the turn, so no other reference to the numbers exists now
-        unsafe {
-            if self.len <= INLINE_VALUES {
-                &mut (&mut *self.inline.get())[..self.len]
-            } else {
-                &mut *self.spill.get()
-            }
         }
     }
 
@@ -761,14 +814,67 @@ impl Handoff {
         self.work.store(work, Ordering::Relaxed);
         self.round.store(round, Ordering::Release);
     }
+}
 
-    /// Marks a failure and publishes a round no one waits beyond, so the other thread stops waiting.
+impl Handoff {
+    fn new(len: usize) -> Handoff {
+        Handoff {
+            slots: [HandoffSlot::new(len), HandoffSlot::new(len)],
+            len,
+            failed: AtomicBool::new(false),
+            failure: Mutex::new(None),
+        }
+    }
+
+    fn slot(&self, round: u64) -> &HandoffSlot {
+        &self.slots[(round % 2) as usize]
+    }
+
+    /// The numbers of `round`'s slot.
+    ///
+    /// # Safety
+    /// Only the thread whose turn it is on that slot may call this (see the type's comment), and
+    /// it must not keep the slice past publishing.
+    #[allow(clippy::mut_from_ref)]
+    unsafe fn values(&self, round: u64) -> &mut [f64] {
+        let slot = self.slot(round);
+        // SAFETY: the caller has the turn, so no other reference to the numbers exists now
+        unsafe {
+            if self.len <= INLINE_VALUES {
+                &mut (&mut *slot.inline.get())[..self.len]
+            } else {
+                &mut *slot.spill.get()
+            }
+        }
+    }
+
+    fn publish(&self, round: u64, count: u64, work: u64) {
+        self.slot(round).publish(round, count, work);
+    }
+
+    /// Asks the core to fetch `round`'s slot now (a hint: nothing is read). The partner thread
+    /// wrote that line on its own core; fetched ahead, it arrives while this thread does other
+    /// work instead of when it next polls the round.
+    #[inline]
+    fn prefetch(&self, round: u64) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+            let line = std::ptr::from_ref(self.slot(round)).cast::<i8>();
+            // SAFETY: a prefetch reads nothing and cannot fault; the address is a live slot
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(line) };
+        }
+    }
+
+    /// Marks a failure and publishes rounds no one waits beyond, so the other thread stops waiting.
     fn fail(&self, message: String) {
         if let Ok(mut f) = self.failure.lock() {
             f.get_or_insert(message);
         }
         self.failed.store(true, Ordering::Release);
-        self.round.store(u64::MAX, Ordering::Release);
+        for slot in &self.slots {
+            slot.round.store(u64::MAX, Ordering::Release);
+        }
     }
 
     fn failure(&self) -> Option<String> {
@@ -785,10 +891,11 @@ impl Handoff {
     /// The clock is read only every 1024 polls; after a millisecond the thread yields between
     /// polls, so a long round of the partner's does not keep a CPU at full speed.
     fn wait(&self, round: u64) -> Waited {
+        let slot = self.slot(round);
         let mut polls = 0u32;
         let mut since: Option<Instant> = None;
         let mut yielding = false;
-        while self.round.load(Ordering::Acquire) < round {
+        while slot.round.load(Ordering::Acquire) < round {
             polls = polls.wrapping_add(1);
             if yielding {
                 std::thread::yield_now();
@@ -800,8 +907,8 @@ impl Handoff {
             }
         }
         Waited {
-            count: self.count.load(Ordering::Relaxed),
-            partner_work: self.work.load(Ordering::Relaxed),
+            count: slot.count.load(Ordering::Relaxed),
+            partner_work: slot.work.load(Ordering::Relaxed),
             long: since.map(|t0| t0.elapsed()),
         }
     }
@@ -813,28 +920,33 @@ struct Waited {
     /// The partner's time working in the round (clock ticks).
     partner_work: u64,
     /// How long the wait took, if it was long enough to read the clock (~1024 polls).
-    long: Option<std::time::Duration>,
+    long: Option<Duration>,
 }
 
 impl Waited {
-    /// A stall: the wait took more than a millisecond beyond the partner's own work in the round
-    /// (a thread lost its CPU), so a partner with long rounds of real work (a heavy MuJoCo model,
-    /// many neural steps per interval) is not taken for a stalled one.
-    fn stalled(&self, clock: &Ticks) -> bool {
-        self.long.is_some_and(|waited| {
+    /// The wait's stall time (see [`stall_time`]).
+    fn stall(&self, clock: &Ticks) -> Duration {
+        self.long.map_or(Duration::ZERO, |waited| {
             let work = clock.seconds(self.partner_work).max(0.0);
-            is_stall(waited, std::time::Duration::from_secs_f64(work))
+            stall_time(waited, Duration::from_secs_f64(work))
         })
     }
 }
 
-/// Whether a wait of `waited` for a partner that worked `work` in the round is a stall.
-fn is_stall(waited: std::time::Duration, work: std::time::Duration) -> bool {
-    waited > work + STALL
+/// How much of a wait of `waited` for a partner that worked `work` in the round was a stall: none
+/// unless the wait took more than a millisecond beyond the partner's own work (a thread lost its
+/// CPU), so a partner with long rounds of real work (a heavy MuJoCo model, many neural steps per
+/// interval) is not taken for a stalled one; otherwise the time beyond that work.
+fn stall_time(waited: Duration, work: Duration) -> Duration {
+    if waited > work + STALL {
+        waited - work
+    } else {
+        Duration::ZERO
+    }
 }
 
 /// A wait longer than the partner's work by this much is a stall.
-const STALL: std::time::Duration = std::time::Duration::from_millis(1);
+const STALL: Duration = Duration::from_millis(1);
 
 /// Loads `model_dir/link.toml` and its MJCF, resolves the links against `neural`, runs the loop and,
 /// when `out` is given, writes the run's files there (all or nothing).
@@ -928,8 +1040,8 @@ mod tests {
                     assert_eq!(there.wait(round).count, round);
                     // SAFETY: this thread's turn on both handoffs until it publishes `back`
                     unsafe {
-                        let got = there.values().to_vec();
-                        for (x, g) in back.values().iter_mut().zip(got) {
+                        let got = there.values(round).to_vec();
+                        for (x, g) in back.values(round).iter_mut().zip(got) {
                             *x = g + 1.0;
                         }
                     }
@@ -939,8 +1051,8 @@ mod tests {
             for round in 1..=rounds {
                 // SAFETY: this thread's turn until it publishes `there`
                 unsafe {
-                    let got = back.values().to_vec();
-                    for (x, g) in there.values().iter_mut().zip(got) {
+                    let got = back.values(round - 1).to_vec();
+                    for (x, g) in there.values(round).iter_mut().zip(got) {
                         *x = g + 1.0;
                     }
                 }
@@ -949,7 +1061,7 @@ mod tests {
             }
         });
         // SAFETY: both threads are done
-        unsafe { back.values().to_vec() }
+        unsafe { back.values(rounds).to_vec() }
     }
 
     #[test]
@@ -962,13 +1074,24 @@ mod tests {
 
     #[test]
     fn a_long_wait_is_a_stall_only_beyond_the_partners_work() {
-        let ms = std::time::Duration::from_millis;
-        // a partner that worked 5 ms: waiting 5.5 ms is its work, 6.5 ms is a stall
-        assert!(!is_stall(ms(5) + ms(1) / 2, ms(5)));
-        assert!(is_stall(ms(6) + ms(1) / 2, ms(5)));
+        let (ms, us) = (Duration::from_millis, Duration::from_micros);
+        // a partner that worked 5 ms: waiting 5.5 ms is its work, 6.5 ms is 1.5 ms of stall
+        assert_eq!(stall_time(ms(5) + ms(1) / 2, ms(5)), Duration::ZERO);
+        assert_eq!(stall_time(ms(6) + ms(1) / 2, ms(5)), ms(1) + ms(1) / 2);
         // a partner of microseconds: a wait past a millisecond is a stall
-        assert!(is_stall(ms(2), std::time::Duration::from_micros(3)));
-        assert!(!is_stall(std::time::Duration::from_micros(900), ms(0)));
+        assert_eq!(stall_time(ms(2), us(3)), ms(2) - us(3));
+        assert_eq!(stall_time(us(900), ms(0)), Duration::ZERO);
+    }
+
+    #[test]
+    fn stalls_end_two_threads_past_a_budget_and_a_tenth_of_the_run() {
+        let ms = Duration::from_millis;
+        // a slow start: 15 ms of stalls in the first 10 ms is within the budget
+        assert!(!too_stalled(ms(15), ms(10)));
+        assert!(too_stalled(ms(25), ms(10)));
+        // later the allowance grows with the run: 60 ms in a 500 ms run is fine, 80 ms is not
+        assert!(!too_stalled(ms(60), ms(500)));
+        assert!(too_stalled(ms(80), ms(500)));
     }
 
     #[test]

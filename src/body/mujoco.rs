@@ -7,7 +7,7 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 use std::ptr::NonNull;
 
-use mujoco_rs::mujoco_c::mjtJoint;
+use mujoco_rs::mujoco_c::{mjtIntegrator, mjtJoint, mjtStage};
 use mujoco_rs::prelude::*;
 
 use super::names;
@@ -273,6 +273,38 @@ impl Body {
         ))
     }
 
+    /// Whether a probe's value is final after [`Body::step1`]: the second half of the step leaves it
+    /// as it is, so after `mj_step1` it already equals what `mj_step` leaves. Tendon lengths and
+    /// velocities (computed with positions and velocities) and position- or velocity-stage sensors
+    /// are; joint positions and velocities (integrated), actuator forces and acceleration-stage
+    /// sensors are not.
+    pub fn final_after_step1(&self, probe: Probe) -> bool {
+        match probe {
+            Probe::TendonLength(_) | Probe::TendonVelocity(_) => true,
+            Probe::JointPosition(_) | Probe::JointVelocity(_) | Probe::ActuatorForce(_) => false,
+            Probe::Sensor(adr) => {
+                let m = self.model();
+                let (adrs, dims) = (m.sensor_adr(), m.sensor_dim());
+                let stages = m.sensor_needstage();
+                let holds = |i: &usize| {
+                    let start = adrs[*i].max(0) as usize;
+                    (start..start + dims[*i].max(0) as usize).contains(&adr)
+                };
+                (0..self.count(ObjectKind::Sensor))
+                    .find(holds)
+                    .is_some_and(|i| {
+                        stages[i] == mjtStage::mjSTAGE_POS || stages[i] == mjtStage::mjSTAGE_VEL
+                    })
+            }
+        }
+    }
+
+    /// Whether [`Body::step1`] then [`Body::step2`] is the same step as [`Body::step`]: true for
+    /// every integrator but RK4 (whose `mj_step2` takes an Euler step).
+    pub fn steps_in_halves(&self) -> bool {
+        self.model().opt().integrator != mjtIntegrator::mjINT_RK4 as i32
+    }
+
     /// The current value of a probe.
     #[inline]
     pub fn read(&self, probe: Probe) -> f64 {
@@ -350,6 +382,22 @@ impl Body {
     #[inline]
     pub fn step(&mut self) {
         self.data.step();
+    }
+
+    /// `mj_step1`: the first half of [`Body::step`], everything that does not depend on the
+    /// controls (positions, tendon lengths, velocities, their sensors). [`Body::step2`] then
+    /// completes the step: the two halves compute exactly what `mj_step` computes (MuJoCo's Euler
+    /// and implicit integrators; RK4 steps as Euler this way).
+    #[inline]
+    pub fn step1(&mut self) {
+        self.data.step1();
+    }
+
+    /// `mj_step2`: the second half of the step begun by [`Body::step1`] (actuation, acceleration,
+    /// constraints, integration).
+    #[inline]
+    pub fn step2(&mut self) {
+        self.data.step2();
     }
 
     /// `mj_forward`: recompute positions, tendon lengths, forces and sensors without advancing time.

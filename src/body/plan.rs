@@ -175,6 +175,8 @@ pub struct BodyOps {
     /// The body recordings, in column order: the mapped records, then the raw actuator controls.
     records: Vec<MappedOp>,
     ctrls: Vec<Slot>,
+    /// Whether every sensed quantity is final after `mj_step1` ([`Body::final_after_step1`]).
+    senses_final_after_step1: bool,
 }
 
 impl BodyOps {
@@ -197,6 +199,12 @@ impl BodyOps {
     /// The number of recorded body columns.
     pub fn columns(&self) -> usize {
         self.records.len() + self.ctrls.len()
+    }
+
+    /// Whether [`BodyOps::read_senses`] may run between `mj_step1` and `mj_step2`: every sensed
+    /// quantity then already has the value the whole `mj_step` leaves.
+    pub fn senses_final_after_step1(&self) -> bool {
+        self.senses_final_after_step1
     }
 
     /// The body recordings now, one value per column, into `row`.
@@ -260,6 +268,10 @@ impl<V: Copy> Plan<V> {
             sense_source: Vec::with_capacity(link.senses.len()),
             records: Vec::with_capacity(records.len()),
             ctrls: Vec::with_capacity(ctrls.len()),
+            senses_final_after_step1: link
+                .senses
+                .iter()
+                .all(|s| body.final_after_step1(s.source.probe)),
         };
         for d in &link.drives {
             n.drive_from.push(NeuralSlot::new(neural, d.var));
