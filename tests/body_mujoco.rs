@@ -165,13 +165,14 @@ fn hip_trajectory(b: &mut Body, steps: usize) -> Vec<u64> {
 
 #[test]
 fn collision_detection_is_skipped_only_where_nothing_can_collide_and_changes_nothing() {
-    // the leg's geoms are visual only (contype = conaffinity = 0): skipped, and the motion is the
-    // same bit for bit as with MuJoCo's collision detection on, up to the joint limit (-1.07 rad)
+    // the leg's geoms are visual only (contype = conaffinity = 0) and nothing has friction loss:
+    // both skipped, and the motion is the same bit for bit as with MuJoCo's collision detection
+    // and friction-loss constraints on, up to the joint limit (-1.07 rad)
     let closed = Path::new("models/rat_hindlimb/rat_hindlimb_closedloop.xml");
     let mut fast = Body::load(closed).unwrap();
     let mut plain = Body::load_as_compiled(closed).unwrap();
-    assert!(fast.collisions_skipped());
-    assert!(!plain.collisions_skipped());
+    assert!(fast.collisions_skipped() && fast.frictionloss_skipped());
+    assert!(!plain.collisions_skipped() && !plain.frictionloss_skipped());
     let a = hip_trajectory(&mut fast, 80_000);
     assert_eq!(a, hip_trajectory(&mut plain, 80_000));
     let widest = a
@@ -200,4 +201,9 @@ fn collision_detection_is_skipped_only_where_nothing_can_collide_and_changes_not
             .unwrap()
             .collisions_skipped()
     );
+    // a joint with friction loss keeps its friction-loss constraint
+    let xml = r#"<mujoco><worldbody><body><joint type="hinge" frictionloss="0.1"/>
+      <geom type="sphere" size="0.05" contype="0" conaffinity="0"/></body></worldbody></mujoco>"#;
+    let rough = Body::from_xml_string(xml, "rough.xml").unwrap();
+    assert!(rough.collisions_skipped() && !rough.frictionloss_skipped());
 }

@@ -93,6 +93,8 @@ pub struct Body {
     path: PathBuf,
     /// Whether `mj_step` skips collision detection (see [`Body::skip_impossible_collisions`]).
     collisions_skipped: bool,
+    /// Whether `mj_step` skips friction-loss constraints (see [`Body::skip_absent_frictionloss`]).
+    frictionloss_skipped: bool,
 }
 
 impl Body {
@@ -107,7 +109,7 @@ impl Body {
         }
         let model = MjModel::from_xml(path).map_err(|e| err(e.to_string().trim().to_string()))?;
         let mut body = Body::from_model(model, path)?;
-        body.skip_impossible_collisions();
+        body.skip_idle_stages();
         Ok(body)
     }
 
@@ -128,7 +130,7 @@ impl Body {
             message: e.to_string().trim().to_string(),
         })?;
         let mut body = Body::from_model(model, Path::new(label))?;
-        body.skip_impossible_collisions();
+        body.skip_idle_stages();
         Ok(body)
     }
 
@@ -141,7 +143,37 @@ impl Body {
             data,
             path: path.to_path_buf(),
             collisions_skipped: false,
+            frictionloss_skipped: false,
         })
+    }
+
+    /// Turns off the parts of `mj_step` that cannot do anything in this model, so every number
+    /// stays the same: collision detection where nothing can collide, friction-loss constraints
+    /// where nothing has friction loss.
+    fn skip_idle_stages(&mut self) {
+        self.skip_impossible_collisions();
+        self.skip_absent_frictionloss();
+    }
+
+    /// Turns MuJoCo's friction-loss constraints off (`mjDSBL_FRICTIONLOSS`) when no degree of
+    /// freedom and no tendon has friction loss: MuJoCo would still scan them every step to make no
+    /// constraint row.
+    fn skip_absent_frictionloss(&mut self) {
+        let m = self.model().ffi();
+        let all_zero = |p: *const f64, n: i64| {
+            // SAFETY: `p` is an mjModel array of `n` numbers (or null when n is 0)
+            p.is_null()
+                || unsafe { std::slice::from_raw_parts(p, n.max(0) as usize) }
+                    .iter()
+                    .all(|&x| x == 0.0)
+        };
+        let none = all_zero(m.dof_frictionloss, m.nv) && all_zero(m.tendon_frictionloss, m.ntendon);
+        let bit = MjtDisableBit::mjDSBL_FRICTIONLOSS as i32;
+        let opt = self.data.model_opt_mut();
+        if none && opt.disableflags & bit == 0 {
+            opt.disableflags |= bit;
+            self.frictionloss_skipped = true;
+        }
     }
 
     /// Turns MuJoCo's collision detection off (`mjDSBL_CONTACT`) when the model cannot make a
@@ -177,6 +209,11 @@ impl Body {
     /// Whether collision detection is skipped because no contact is possible.
     pub fn collisions_skipped(&self) -> bool {
         self.collisions_skipped
+    }
+
+    /// Whether friction-loss constraints are skipped because nothing has friction loss.
+    pub fn frictionloss_skipped(&self) -> bool {
+        self.frictionloss_skipped
     }
 
     pub fn path(&self) -> &Path {
