@@ -1,5 +1,5 @@
 //! Neuromechanics: the closed-loop model models/closedloop_cpg (CPG half-centre, muscles, stretch
-//! receptors and the rat hind limb) for 10 000 ms = 400 000 steps of 0.025 ms, five ways, interleaved:
+//! receptors and the rat hind limb) for 10 000 ms = 400 000 steps of 0.025 ms, six ways, interleaved:
 //!
 //! 1. sinew in lockstep (one `mj_step` per neural step), the neural side on its own thread (the
 //!    default on a machine with more than one CPU);
