@@ -314,7 +314,8 @@ pub fn closed_loop<N: NeuralSide>(
             .ratio(lock / mj, "sinew/MuJoCo")
             .target(Target::AtMost(1.25))
             .note(format!(
-                "{note}; the neural side on its own thread; {skipped}; {}; MuJoCo inside the loop {:.2}× mj_step alone as sinew loads it",
+                "{note}; the neural side on its own thread; {skipped}; the loop {:.2}× mj_step alone as sinew loads it; {}; MuJoCo inside the loop {:.2}× mj_step alone as sinew loads it",
+                lock / mj_skip,
                 inside(&lock_split),
                 lock_split.mujoco_s / mj_skip
             )),
@@ -343,8 +344,9 @@ pub fn closed_loop<N: NeuralSide>(
             .ratio(py / lock, "Python/sinew")
             .target(Target::AtLeast(10.0))
             .note(format!(
-                "{note}; MuJoCo alone caps this ratio at {:.1}× (Python / mj_step alone)",
-                py / mj
+                "{note}; MuJoCo alone caps this ratio at {:.1}× (Python / mj_step alone as MuJoCo compiles it), at {:.1}× as sinew loads it",
+                py / mj,
+                py / mj_skip
             )),
         Row::new(
             "body-closedloop",
