@@ -522,8 +522,8 @@ impl Loop {
     /// thread then works one interval ahead of the controls MuJoCo is waiting for, so in lockstep
     /// neither thread waits for the other's round trip: a step costs about one `mj_step`.
     ///
-    /// If the threads stall (the machine is busy and one of them waited a millisecond beyond the
-    /// other's work, several times), the run goes on with one thread.
+    /// If the threads stall too long (the machine is busy; see [`too_stalled`]), the run goes on
+    /// with one thread.
     fn parallel<N: NeuralSide>(
         &mut self,
         neural: &mut N,
@@ -579,7 +579,7 @@ impl Loop {
         let mut round = 0u64;
         let (mut stalled, started) = (Duration::ZERO, Instant::now());
         let mut stop = false;
-        // MuJoCo's ticks at the last handover: the work sent with the next (see `Waited::stalled`)
+        // MuJoCo's ticks at the last handover: the work sent with the next (see `Waited::stall`)
         let mut handed_over_at = self.mujoco_ticks;
         while self.done < self.nsteps && !stop {
             round += 1;
@@ -603,7 +603,6 @@ impl Loop {
                 // the body as the neural steps before the last one leave it: with the new controls
                 plan_body.sample(&mut self.samples.row);
             }
-            // the neural thread's stall count comes with its values
             // the neural thread's stall time (µs) comes with its values
             stalled += waited.stall(&self.clock);
             let stalled_in_all = stalled + Duration::from_micros(waited.count);
