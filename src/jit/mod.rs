@@ -14,7 +14,7 @@ pub mod module;
 pub mod vector;
 
 use crate::mech::ir::{BinaryOp, Expr, KernelKind, Mechanism, Place, RuntimeFn, Stmt};
-use crate::mech::runtime::{Executable, KernelData};
+use crate::mech::runtime::{Executable, KernelData, KernelFn};
 use codegen::{Shared, build_function, build_kernel, function_signature};
 use cranelift_codegen::Context;
 use cranelift_codegen::ir::UserFuncName;
@@ -72,8 +72,6 @@ impl JitOptions {
     }
 }
 
-type KernelFn = unsafe extern "C" fn(*mut KernelData);
-
 /// A mechanism compiled to machine code. Keeps the JIT module (the code's memory) alive.
 pub struct JitMechanism {
     ir: Mechanism,
@@ -108,6 +106,15 @@ impl Executable for JitMechanism {
             // long as `self.module`.
             unsafe { f(data as *mut KernelData) }
         }
+    }
+
+    /// The compiled function itself (`run` only finds and calls it); it lives as long as `self`,
+    /// which keeps the module with the code.
+    fn kernel_fn(&self, kind: KernelKind) -> Option<KernelFn> {
+        self.kernels
+            .iter()
+            .find(|(k, _)| *k == kind)
+            .map(|&(_, f)| f)
     }
 }
 

@@ -43,6 +43,9 @@ pub struct KernelData {
     pub runtime: *mut c_void,
 }
 
+/// A kernel compiled to a function of its own (what the JIT makes of each kernel).
+pub type KernelFn = unsafe extern "C" fn(*mut KernelData);
+
 /// What kernels call back into. Instance numbers are the mechanism's own (0..count).
 pub trait Runtime {
     fn net_send(&mut self, instance: u64, t_deliver: f64, flag: f64);
@@ -77,6 +80,12 @@ pub trait Executable: Send {
     /// # Safety
     /// Every pointer in `data` must be valid for the mechanism's layout and `count`.
     unsafe fn run(&self, kind: KernelKind, data: &mut KernelData);
+    /// The kernel as a function of its own, when the back end has one: calling it with `data` does
+    /// exactly what `run(kind, data)` does, without finding the kernel on every call. It stays
+    /// callable as long as `self` lives. The default, `None`, leaves the caller with `run`.
+    fn kernel_fn(&self, _kind: KernelKind) -> Option<KernelFn> {
+        None
+    }
 }
 
 macro_rules! with_runtime {

@@ -70,6 +70,7 @@ impl EventQueue {
     }
 
     /// Whether an event is due at or before `until`.
+    #[inline]
     pub fn has_due(&self, until: f64) -> bool {
         self.heap.peek().is_some_and(|e| e.t <= until)
     }

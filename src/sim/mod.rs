@@ -24,6 +24,7 @@ use crate::mech::ir::{IonField, KernelKind, MechanismKind};
 use std::collections::BTreeMap;
 use std::fmt;
 use std::path::PathBuf;
+use std::ptr::NonNull;
 use std::time::Duration;
 
 pub use model::ModelError;
@@ -129,18 +130,28 @@ pub struct MechSet {
     pub labels: Vec<String>,
     /// NET_RECEIVE arguments for self-events sent without a NetCon.
     pub scratch_args: Vec<f64>,
-    /// The pointer tables `KernelData` points into, refilled for each kernel call.
+    /// The kernels' [`crate::mech::KernelData`] and the pointer tables it points into, filled on
+    /// the first kernel call after `finitialize` and reused by every later one.
     pub(crate) abi: AbiTables,
 }
 
-/// Buffers for the per-call pointer tables of [`crate::mech::KernelData`].
+/// The addresses a kernel call of one mechanism passes, worked out once (see `step::bind_tables`
+/// for why they stay valid).
 #[derive(Default)]
 pub(crate) struct AbiTables {
     pub columns: Vec<*mut f64>,
     pub ion_index: Vec<*const u32>,
     pub ion_fields: Vec<*mut f64>,
     pub pointers: Vec<*const *mut f64>,
+    /// Every address filled in (a call sets only its instance, t, dt, flag, NET_RECEIVE arguments
+    /// and runtime); `None` until the first call after `finitialize`.
+    pub data: Option<crate::mech::KernelData>,
+    /// `Executable::kernel_fn` of each kernel kind (by `KernelKind as usize`), found with `data`.
+    pub kernel_fns: [Option<crate::mech::runtime::KernelFn>; KERNEL_KINDS],
 }
+
+/// More than the number of kernel kinds (a kind beyond it is run through `Executable::run`).
+pub(crate) const KERNEL_KINDS: usize = 16;
 
 impl MechSet {
     pub fn name(&self) -> &str {
@@ -354,6 +365,43 @@ impl Simulation {
         }
     }
 
+    /// The address of a variable's slot (`None` for `t`, a field, and for a place out of range).
+    /// It is worked out from the array's buffer pointer, without making a reference to the
+    /// element, so that the safe accesses the simulation makes to the array later leave it valid
+    /// (`Vec::as_mut_ptr`'s aliasing guarantee; the arrays are never resized after building).
+    pub(crate) fn slot_address(&mut self, r: VarRef) -> Option<NonNull<f64>> {
+        fn at(array: &mut [f64], i: usize) -> Option<NonNull<f64>> {
+            // `wrapping_add` stays inside the array: i < len.
+            (i < array.len()).then(|| NonNull::new(array.as_mut_ptr().wrapping_add(i)))?
+        }
+        match r {
+            VarRef::Time => None,
+            VarRef::V(n) => at(&mut self.cable.v, n as usize),
+            VarRef::Column {
+                mech,
+                column,
+                instance,
+            } => at(
+                self.mechs
+                    .get_mut(mech as usize)?
+                    .columns
+                    .get_mut(column as usize)?,
+                instance as usize,
+            ),
+            VarRef::Global { mech, global } => at(
+                &mut self.mechs.get_mut(mech as usize)?.globals,
+                global as usize,
+            ),
+            VarRef::Ion { ion, entry, field } => at(
+                self.ions
+                    .get_mut(ion as usize)?
+                    .fields
+                    .get_mut(field as usize)?,
+                entry as usize,
+            ),
+        }
+    }
+
     /// Runs `finitialize` and steps until `tstop` (the last step ends within dt/2 of it).
     pub fn run(&mut self) -> Result<(), SimError> {
         self.finitialize()?;
@@ -497,9 +545,10 @@ unsafe impl crate::body::NeuralSide for Simulation {
         Simulation::set(self, var, value)
     }
 
-    /// Every array slot (not `t`, a field): `get`/`set` only read and write it (see `slot`).
-    fn address(&mut self, var: VarRef) -> Option<std::ptr::NonNull<f64>> {
-        (var != VarRef::Time).then(|| std::ptr::NonNull::from(self.slot(var)))
+    /// Every array slot (not `t`, a field): `get`/`set` only read and write it (see `slot` and
+    /// `slot_address`).
+    fn address(&mut self, var: VarRef) -> Option<NonNull<f64>> {
+        self.slot_address(var)
     }
 
     fn initialize(&mut self) -> Result<(), String> {

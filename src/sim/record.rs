@@ -11,6 +11,9 @@ pub struct Recorder {
     pub every: u64,
     pub t: Vec<f64>,
     pub columns: Vec<Vec<f64>>,
+    /// Where each variable of `refs` is stored (null for t), set by [`Recorder::bind`]; empty
+    /// until then.
+    sources: Vec<*const f64>,
 }
 
 impl Recorder {
@@ -25,6 +28,36 @@ impl Recorder {
         self.names.push(name);
         self.refs.push(r);
         self.columns.push(Vec::new());
+        self.sources.clear();
+    }
+
+    /// Binds every recorded variable to the address `address` gives (`None` for t); when some
+    /// variable has none, none is bound.
+    ///
+    /// # Safety
+    /// Every address must stay valid for reads until the next `bind` or `add`, for as long as
+    /// [`Recorder::sample_bound`] is called.
+    pub unsafe fn bind(&mut self, mut address: impl FnMut(VarRef) -> Option<*const f64>) {
+        self.sources.clear();
+        for &r in &self.refs {
+            let p = if r == VarRef::Time {
+                std::ptr::null()
+            } else {
+                match address(r) {
+                    Some(p) => p,
+                    None => {
+                        self.sources.clear();
+                        return;
+                    }
+                }
+            };
+            self.sources.push(p);
+        }
+    }
+
+    /// Whether every variable is bound (or there are none).
+    pub fn is_bound(&self) -> bool {
+        self.sources.len() == self.refs.len()
     }
 
     pub fn clear(&mut self) {
@@ -59,6 +92,17 @@ impl Recorder {
         self.t.push(t);
         for (col, r) in self.columns.iter_mut().zip(&self.refs) {
             col.push(get(*r));
+        }
+    }
+
+    /// [`Recorder::sample`] through the addresses of [`Recorder::bind`] (the caller checked
+    /// [`Recorder::is_bound`]).
+    #[inline]
+    pub fn sample_bound(&mut self, t: f64) {
+        self.t.push(t);
+        for (col, &p) in self.columns.iter_mut().zip(&self.sources) {
+            // SAFETY: `bind`'s caller keeps every non-null address valid for reads.
+            col.push(if p.is_null() { t } else { unsafe { *p } });
         }
     }
 

@@ -159,22 +159,20 @@ impl Call {
     }
 }
 
-/// Runs one kernel of one mechanism over its instances (or one instance for NET_RECEIVE kinds).
-#[allow(clippy::too_many_arguments)]
-fn run_kernel(
-    m: u32,
-    set: &mut MechSet,
-    cable: &mut super::cable::Cable,
-    ions: &mut [Ion],
-    events: &mut EventState,
-    netcon_args: &mut [Vec<f64>],
-    celsius: f64,
-    counters: &mut super::Counters,
-    call: Call,
-) -> Result<(), SimError> {
-    // The caller checked (through the `KernelPlan`) that the kernel exists and there are instances.
-    // The pointer tables are refilled on every call (no allocation: the buffers keep their
-    // capacity), so they are always derived after any safe access to the storage.
+/// Fills `set`'s kernel-call tables and its [`KernelData`] with every address a call passes, and
+/// finds its compiled kernel functions.
+///
+/// The addresses stay valid for every later call, until the next `finitialize` fills them again:
+/// they are the heap buffers of the simulation's arrays (mechanism columns, globals, node and ion
+/// indices, POINTER tables, the cable's node arrays, ion fields, the scratch arguments, and the
+/// tables here), which `build` allocates once and nothing resizes or frees afterwards (the POINTER
+/// bindings and `Simulation::slot` rely on the same). Moving the `Simulation` (to the co-simulation
+/// thread) moves only the `Vec` headers, not the buffers. Every address is taken with
+/// `as_mut_ptr`/`as_ptr`, which materialise no reference to the buffer, so the safe accesses that
+/// the step makes between kernel calls reborrow the buffer from the same origin and do not
+/// invalidate them (`Vec::as_mut_ptr`'s documented aliasing guarantee). Arrays taken with
+/// `as_ptr` are only read by kernels.
+fn bind_tables(set: &mut MechSet, cable: &mut super::cable::Cable, ions: &mut [Ion], celsius: f64) {
     let has_nodes = set.kind() != MechanismKind::ArtificialCell;
     let abi = &mut set.abi;
     abi.columns.clear();
@@ -190,24 +188,15 @@ fn run_kernel(
     }
     abi.pointers.clear();
     abi.pointers.extend(set.pointers.iter().map(|v| v.as_ptr()));
-    let net_args = match call.netcon {
-        Some(nc) => netcon_args[nc as usize].as_mut_ptr(),
-        None => set.scratch_args.as_mut_ptr(),
-    };
-    let mut calls = Calls {
-        mech: m,
-        events,
-        netcon: call.netcon,
-        t: call.t,
-        dt: call.dt,
-        failure: None,
-    };
-    let mut rref = RuntimeRef {
-        runtime: &mut calls,
-    };
-    let mut data = KernelData {
+    abi.kernel_fns = Default::default();
+    for &(kind, _) in &set.exe.ir().kernels {
+        if let Some(f) = abi.kernel_fns.get_mut(kind as usize) {
+            *f = set.exe.kernel_fn(kind);
+        }
+    }
+    abi.data = Some(KernelData {
         count: set.count as u64,
-        instance: call.instance,
+        instance: 0,
         columns: abi.columns.as_ptr(),
         globals: set.globals.as_mut_ptr(),
         node_index: if has_nodes {
@@ -223,52 +212,112 @@ fn run_kernel(
         ion_index: abi.ion_index.as_ptr(),
         ion_fields: abi.ion_fields.as_ptr(),
         pointers: abi.pointers.as_ptr(),
-        net_args,
+        net_args: set.scratch_args.as_mut_ptr(),
+        t: 0.0,
+        dt: 0.0,
+        celsius,
+        flag: 0.0,
+        runtime: std::ptr::null_mut(),
+    });
+}
+
+/// Runs one kernel of one mechanism over its instances (or one instance for NET_RECEIVE kinds).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn run_kernel(
+    m: u32,
+    set: &mut MechSet,
+    cable: &mut super::cable::Cable,
+    ions: &mut [Ion],
+    events: &mut EventState,
+    netcon_args: &mut [Vec<f64>],
+    celsius: f64,
+    counters: &mut super::Counters,
+    call: Call,
+) -> Result<(), SimError> {
+    // The caller checked (through the `KernelPlan`) that the kernel exists and there are instances.
+    let net_args = match call.netcon {
+        Some(nc) => netcon_args[nc as usize].as_mut_ptr(),
+        None => set.scratch_args.as_mut_ptr(),
+    };
+    let mut calls = Calls {
+        mech: m,
+        events,
+        netcon: call.netcon,
         t: call.t,
         dt: call.dt,
-        celsius,
-        flag: call.flag,
-        runtime: &mut rref as *mut RuntimeRef<'_> as *mut std::ffi::c_void,
+        failure: None,
     };
-    // SAFETY: every array above was laid out by `build` for this mechanism's IR (one column per IR
-    // column, one ion slot per USEION, one pointer array per POINTER, `count` entries each, node and
-    // ion indices in range), and none is resized while the kernel runs.
-    unsafe { set.exe.run(call.kind, &mut data) };
-    counters.kernel_calls += 1;
-    if let Some((instance, code, value)) = calls.failure {
-        let what = match code {
-            c if c == FailCode::IndexOutOfRange as u32 => {
-                format!("array index {value} out of range")
-            }
-            c if c == FailCode::NoConvergence as u32 => {
-                "Newton iteration did not converge".to_string()
-            }
-            c if c == FailCode::SingularMatrix as u32 => "singular matrix".to_string(),
-            c if c == FailCode::LoopLimit as u32 => {
-                "a while loop exceeded the iteration limit".to_string()
-            }
-            c if c == FailCode::LagHistoryFull as u32 => format!(
-                "LAG history full: a `LAG x BY tau` of this mechanism needs more than {value} \
-                 points (tau longer than about {value} time steps); use a shorter tau or a \
-                 larger dt"
-            ),
-            _ => format!("failure code {code} (value {value})"),
-        };
-        let label = set
-            .labels
-            .get(instance as usize)
-            .cloned()
-            .unwrap_or_default();
-        return Err(SimError {
-            t: call.t,
-            message: format!(
-                "mechanism `{}` at {label}, {:?} kernel: {what}",
-                set.name(),
-                call.kind
-            ),
-        });
+    let mut rref = RuntimeRef {
+        runtime: &mut calls,
+    };
+    if set.abi.data.is_none() {
+        bind_tables(set, cable, ions, celsius);
     }
-    Ok(())
+    let MechSet { exe, abi, .. } = set;
+    let kernel_fn = abi.kernel_fns.get(call.kind as usize).copied().flatten();
+    let Some(data) = abi.data.as_mut() else {
+        // Not reached: `bind_tables` has just filled it.
+        return Ok(());
+    };
+    data.instance = call.instance;
+    data.net_args = net_args;
+    data.t = call.t;
+    data.dt = call.dt;
+    data.flag = call.flag;
+    data.runtime = &mut rref as *mut RuntimeRef<'_> as *mut std::ffi::c_void;
+    // SAFETY: every address in `data` was laid out by `build` for this mechanism's IR (one column
+    // per IR column, one ion slot per USEION, one pointer array per POINTER, `count` entries each,
+    // node and ion indices in range) and is still valid (`bind_tables`); `runtime` points to the
+    // live `rref`, and `net_args` to the NetCon's arguments (or the scratch ones). `kernel_fn` is
+    // `set.exe`'s own compiled function for this kind, which does what `run` does.
+    unsafe {
+        match kernel_fn {
+            Some(f) => f(data),
+            None => exe.run(call.kind, data),
+        }
+    }
+    data.runtime = std::ptr::null_mut();
+    counters.kernel_calls += 1;
+    match calls.failure {
+        None => Ok(()),
+        Some(failure) => Err(kernel_failure(set, call, failure)),
+    }
+}
+
+/// The error of a kernel that called `fail`.
+#[cold]
+#[inline(never)]
+fn kernel_failure(set: &MechSet, call: Call, (instance, code, value): (u64, u32, f64)) -> SimError {
+    let what = match code {
+        c if c == FailCode::IndexOutOfRange as u32 => {
+            format!("array index {value} out of range")
+        }
+        c if c == FailCode::NoConvergence as u32 => "Newton iteration did not converge".to_string(),
+        c if c == FailCode::SingularMatrix as u32 => "singular matrix".to_string(),
+        c if c == FailCode::LoopLimit as u32 => {
+            "a while loop exceeded the iteration limit".to_string()
+        }
+        c if c == FailCode::LagHistoryFull as u32 => format!(
+            "LAG history full: a `LAG x BY tau` of this mechanism needs more than {value} \
+             points (tau longer than about {value} time steps); use a shorter tau or a \
+             larger dt"
+        ),
+        _ => format!("failure code {code} (value {value})"),
+    };
+    let label = set
+        .labels
+        .get(instance as usize)
+        .cloned()
+        .unwrap_or_default();
+    SimError {
+        t: call.t,
+        message: format!(
+            "mechanism `{}` at {label}, {:?} kernel: {what}",
+            set.name(),
+            call.kind
+        ),
+    }
 }
 
 /// Which mechanisms run each kernel kind, worked out once from the IRs and instance counts so that
@@ -276,14 +325,14 @@ fn run_kernel(
 #[derive(Debug, Clone, Default)]
 pub(crate) struct KernelPlan {
     /// `by_kind[kind as usize]`: the mechanisms that have the kernel and at least one instance, in
-    /// mechanism order.
-    by_kind: Vec<Vec<u32>>,
+    /// mechanism order, each with whether its State kernel takes dt/2 under second order.
+    by_kind: Vec<Vec<(u32, bool)>>,
     /// Per mechanism: bit `kind as usize` is set when it has that kernel and instances.
     kinds_of_mech: Vec<u64>,
-    /// Per mechanism: its State kernel takes dt/2 under second order.
-    halve_dt: Vec<bool>,
     /// (mechanism, column) of every STATE column, for the finiteness check.
     state_columns: Vec<(u32, u32)>,
+    /// Bit `kind as usize` is set when some mechanism runs that kernel kind.
+    kinds_in_use: u64,
 }
 
 impl KernelPlan {
@@ -301,10 +350,11 @@ impl KernelPlan {
                 if k >= plan.by_kind.len() {
                     plan.by_kind.resize(k + 1, Vec::new());
                 }
-                plan.by_kind[k].push(m as u32);
+                let halve = kind == KernelKind::State && ir.halve_dt_for_second_order;
+                plan.by_kind[k].push((m as u32, halve));
             }
             plan.kinds_of_mech.push(bits);
-            plan.halve_dt.push(ir.halve_dt_for_second_order);
+            plan.kinds_in_use |= bits;
             for (c, col) in ir.columns.iter().enumerate() {
                 if col.class == VarClass::State && set.count > 0 {
                     plan.state_columns.push((m as u32, c as u32));
@@ -314,7 +364,7 @@ impl KernelPlan {
         plan
     }
 
-    fn mechs(&self, kind: KernelKind) -> &[u32] {
+    fn mechs(&self, kind: KernelKind) -> &[(u32, bool)] {
         self.by_kind
             .get(kind as usize)
             .map(Vec::as_slice)
@@ -362,22 +412,39 @@ impl Simulation {
     }
 
     /// Runs a looping kernel kind for all mechanisms, in mechanism order (one clock read before and
-    /// one after, and none when no mechanism has the kernel).
+    /// one after, and none when no mechanism has the kernel). The test for no mechanism at all is
+    /// made in line: most kinds have none in most models.
+    #[inline(always)]
     fn all(&mut self, kind: KernelKind, t: f64) -> Result<(), SimError> {
-        let count = self.plan.mechs(kind).len();
-        if count == 0 {
+        let k = kind as usize;
+        if k < 64 && self.plan.kinds_in_use & (1 << k) == 0 {
             return Ok(());
         }
+        self.run_all(kind, t)
+    }
+
+    #[inline(never)]
+    fn run_all(&mut self, kind: KernelKind, t: f64) -> Result<(), SimError> {
+        let list = self.plan.mechs(kind);
         let start = self.counters.start();
         let mut result = Ok(());
-        for j in 0..count {
-            let m = self.plan.mechs(kind)[j] as usize;
-            let dt = if kind == KernelKind::State && self.secondorder > 0 && self.plan.halve_dt[m] {
+        for &(m, halve) in list {
+            let dt = if halve && self.secondorder > 0 {
                 0.5 * self.dt
             } else {
                 self.dt
             };
-            result = self.kernel(m, Call::looping(kind, t, dt));
+            result = run_kernel(
+                m,
+                &mut self.mechs[m as usize],
+                &mut self.cable,
+                &mut self.ions,
+                &mut self.events,
+                &mut self.netcon_args,
+                self.celsius,
+                &mut self.counters,
+                Call::looping(kind, t, dt),
+            );
             if result.is_err() {
                 break;
             }
@@ -389,12 +456,22 @@ impl Simulation {
     /// NEURON's finitialize(v_init) (§2.3).
     pub fn finitialize(&mut self) -> Result<(), SimError> {
         self.plan = KernelPlan::new(&self.mechs);
+        // The kernels' addresses are worked out again on the first call of each mechanism.
+        for set in &mut self.mechs {
+            set.abi.data = None;
+        }
         self.t = 0.0;
         self.events.queue.clear();
         for r in &mut self.events.spike_records {
             r.times.clear();
         }
         self.recorder.clear();
+        let mut recorder = std::mem::take(&mut self.recorder);
+        // SAFETY: the addresses are slots of the simulation's arrays, which stay where they are
+        // (see `Simulation::slot_address`) until the simulation is dropped, and with it the
+        // recorder; the next finitialize binds them again.
+        unsafe { recorder.bind(|r| self.slot_address(r).map(|p| p.as_ptr().cast_const())) };
+        self.recorder = recorder;
         if self.tstop.is_finite() && self.tstop > 0.0 && self.dt > 0.0 {
             self.recorder
                 .reserve_for((self.tstop / self.dt).round() as u64);
@@ -446,10 +523,16 @@ impl Simulation {
     /// Delivers every queued event due at or before `until`, each with t set to its own time.
     /// The whole delivery loop is timed as NetReceive kernel time (one clock read before and one
     /// after, none when nothing is due).
+    #[inline(always)]
     fn deliver(&mut self, until: f64) -> Result<(), SimError> {
         if !self.events.queue.has_due(until) {
             return Ok(());
         }
+        self.deliver_due(until)
+    }
+
+    #[inline(never)]
+    fn deliver_due(&mut self, until: f64) -> Result<(), SimError> {
         let start = self.counters.start();
         let mut result = Ok(());
         while let Some(e) = self.events.queue.pop_due(until) {
@@ -551,6 +634,10 @@ impl Simulation {
 
     fn sample(&mut self) {
         let t = self.t;
+        if self.recorder.is_bound() {
+            self.recorder.sample_bound(t);
+            return;
+        }
         let (cable, mechs, ions) = (&self.cable, &self.mechs, &self.ions);
         self.recorder
             .sample(t, |r| super::read_var(t, cable, mechs, ions, r));
@@ -559,16 +646,22 @@ impl Simulation {
     /// NaN or Inf in a voltage or a state stops the run, naming the mechanism, variable, place and
     /// time.
     fn check_finite(&self) -> Result<(), SimError> {
-        // The common case, everything finite, is one branch-free pass per array; the search for
-        // what went wrong runs only when something did.
-        let states_finite = self
-            .plan
-            .state_columns
-            .iter()
-            .all(|&(m, c)| all_finite(&self.mechs[m as usize].columns[c as usize]));
-        if states_finite && all_finite(&self.cable.v) {
+        // The common case, everything finite, is one branch-free pass per array, all summed into
+        // one test; the search for what went wrong runs only when something did.
+        let mut total = nonfinite_sum(&self.cable.v);
+        for &(m, c) in &self.plan.state_columns {
+            total += nonfinite_sum(&self.mechs[m as usize].columns[c as usize]);
+        }
+        if total == 0.0 {
             return Ok(());
         }
+        self.nonfinite_error()
+    }
+
+    /// The error for the first NaN or Inf in a voltage or a STATE (`check_finite` found one).
+    #[cold]
+    #[inline(never)]
+    fn nonfinite_error(&self) -> Result<(), SimError> {
         if let Some(n) = self.cable.v.iter().position(|v| !v.is_finite()) {
             let sec = &self.cable.sections[self.cable.section_of[n] as usize];
             return Err(SimError {
@@ -611,11 +704,17 @@ impl Simulation {
     }
 }
 
-/// Whether every value is finite. x − x is +0.0 for a finite x and NaN for NaN or ±Inf, so the sum
-/// over all values is +0.0 exactly when all are finite; four running sums and no early exit let the
-/// loop run at the speed of memory (this runs every step over every voltage and STATE).
+/// +0.0 when every value is finite, NaN otherwise: x − x is +0.0 for a finite x and NaN for NaN or
+/// ±Inf, so the sum over all values is +0.0 exactly when all are finite (and sums of such sums
+/// are too). Long arrays get four running sums and no early exit, so that the loop runs at the
+/// speed of memory (this runs every step over every voltage and STATE); short ones, as in small
+/// models, one sum without the set-up.
 #[allow(clippy::eq_op)] // x − x is the point: it is not 0 for NaN and ±Inf
-fn all_finite(xs: &[f64]) -> bool {
+#[inline]
+fn nonfinite_sum(xs: &[f64]) -> f64 {
+    if xs.len() < 16 {
+        return xs.iter().fold(0.0, |total, x| total + (x - x));
+    }
     let mut sums = [0.0f64; 4];
     let chunks = xs.chunks_exact(4);
     let rest = chunks.remainder();
@@ -628,7 +727,12 @@ fn all_finite(xs: &[f64]) -> bool {
     for x in rest {
         total += x - x;
     }
-    total == 0.0
+    total
+}
+
+#[cfg(test)]
+fn all_finite(xs: &[f64]) -> bool {
+    nonfinite_sum(xs) == 0.0
 }
 
 /// Detector bookkeeping used by `build`.
@@ -663,15 +767,22 @@ mod tests {
 
     #[test]
     fn all_finite_finds_nan_and_infinities_anywhere() {
-        let mut xs = vec![1.5, -2.0, 0.0, -0.0, 1e308, -1e-308, 3.0];
-        assert!(all_finite(&xs));
         assert!(all_finite(&[]));
-        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
-            for k in 0..xs.len() {
-                let keep = xs[k];
-                xs[k] = bad;
-                assert!(!all_finite(&xs), "{bad} at {k}");
-                xs[k] = keep;
+        // Short arrays take the one-sum loop, long ones the four sums.
+        for len in [7, 37] {
+            let mut xs: Vec<f64> = [1.5, -2.0, 0.0, -0.0, 1e308, -1e-308, 3.0]
+                .into_iter()
+                .cycle()
+                .take(len)
+                .collect();
+            assert!(all_finite(&xs));
+            for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                for k in 0..xs.len() {
+                    let keep = xs[k];
+                    xs[k] = bad;
+                    assert!(!all_finite(&xs), "{bad} at {k} of {len}");
+                    xs[k] = keep;
+                }
             }
         }
     }
