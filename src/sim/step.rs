@@ -333,6 +333,10 @@ pub(crate) struct KernelPlan {
     state_columns: Vec<(u32, u32)>,
     /// Bit `kind as usize` is set when some mechanism runs that kernel kind.
     kinds_in_use: u64,
+    /// In a small model, the address of every voltage and STATE value, so that `check_finite`
+    /// goes through them in one loop instead of one per array (set by `bind_finite_check`; empty
+    /// otherwise).
+    finite_check: Vec<*const f64>,
 }
 
 impl KernelPlan {
@@ -362,6 +366,35 @@ impl KernelPlan {
             }
         }
         plan
+    }
+
+    /// Models with at most this many voltages and STATE values get the one-loop finiteness check.
+    const FEW_VALUES: usize = 64;
+
+    /// Fills `finite_check` when the model is small. The addresses are slots of arrays that are
+    /// never resized after building, taken with `as_ptr` (no reference to the elements, so later
+    /// safe accesses leave them valid; see `bind_tables`); `finitialize` binds them again.
+    fn bind_finite_check(&mut self, cable: &super::cable::Cable, mechs: &[MechSet]) {
+        self.finite_check.clear();
+        let count = cable.v.len()
+            + self
+                .state_columns
+                .iter()
+                .map(|&(m, c)| mechs[m as usize].columns[c as usize].len())
+                .sum::<usize>();
+        if count > Self::FEW_VALUES {
+            return;
+        }
+        let arrays = std::iter::once(&cable.v).chain(
+            self.state_columns
+                .iter()
+                .map(|&(m, c)| &mechs[m as usize].columns[c as usize]),
+        );
+        for array in arrays {
+            let base = array.as_ptr();
+            self.finite_check
+                .extend((0..array.len()).map(|i| base.wrapping_add(i)));
+        }
     }
 
     fn mechs(&self, kind: KernelKind) -> &[(u32, bool)] {
@@ -456,6 +489,7 @@ impl Simulation {
     /// NEURON's finitialize(v_init) (§2.3).
     pub fn finitialize(&mut self) -> Result<(), SimError> {
         self.plan = KernelPlan::new(&self.mechs);
+        self.plan.bind_finite_check(&self.cable, &self.mechs);
         // The kernels' addresses are worked out again on the first call of each mechanism.
         for set in &mut self.mechs {
             set.abi.data = None;
@@ -648,10 +682,20 @@ impl Simulation {
     fn check_finite(&self) -> Result<(), SimError> {
         // The common case, everything finite, is one branch-free pass per array, all summed into
         // one test; the search for what went wrong runs only when something did.
-        let mut total = nonfinite_sum(&self.cable.v);
-        for &(m, c) in &self.plan.state_columns {
-            total += nonfinite_sum(&self.mechs[m as usize].columns[c as usize]);
-        }
+        let total = if self.plan.finite_check.is_empty() {
+            let mut total = nonfinite_sum(&self.cable.v);
+            for &(m, c) in &self.plan.state_columns {
+                total += nonfinite_sum(&self.mechs[m as usize].columns[c as usize]);
+            }
+            total
+        } else {
+            #[allow(clippy::eq_op)] // x − x: see `nonfinite_sum`
+            self.plan.finite_check.iter().fold(0.0, |total, &p| {
+                // SAFETY: `bind_finite_check` took these addresses from arrays that stay in place.
+                let x = unsafe { *p };
+                total + (x - x)
+            })
+        };
         if total == 0.0 {
             return Ok(());
         }
@@ -764,6 +808,55 @@ pub(crate) fn source_detector(events: &mut EventState, source: Source) -> Option
 #[cfg(test)]
 mod tests {
     use super::all_finite;
+    use crate::sim::Simulation;
+    use std::path::Path;
+
+    /// Steps `model` 10 times, puts `bad` into `var` (or node 0's v) and steps until the run
+    /// stops; with `one_loop` false the finiteness check goes array by array.
+    fn stop_after_bad_value(var: Option<&str>, bad: f64, one_loop: bool) -> (u64, String) {
+        let path = Path::new("models/bench/hh_single/model.toml");
+        let mut sim = Simulation::from_model_file(path).expect("model builds");
+        sim.finitialize().expect("initialises");
+        assert!(
+            !sim.plan.finite_check.is_empty(),
+            "a small model gets the one loop"
+        );
+        if !one_loop {
+            sim.plan.finite_check.clear();
+        }
+        for _ in 0..10 {
+            sim.step().expect("finite");
+        }
+        match var {
+            Some(name) => {
+                let r = sim.resolve(name).expect("variable exists");
+                sim.set(r, bad);
+            }
+            None => sim.cable.v[0] = bad,
+        }
+        for _ in 0..5 {
+            if let Err(e) = sim.step() {
+                return (sim.counters.steps, e.to_string());
+            }
+        }
+        panic!("{bad} in {var:?} did not stop the run");
+    }
+
+    #[test]
+    fn a_nan_or_inf_stops_the_step_that_made_it_with_either_check() {
+        for var in [None, Some("soma(0.5).hh.m"), Some("soma(0.5).hh.n")] {
+            for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                let (steps, message) = stop_after_bad_value(var, bad, true);
+                assert_eq!(steps, 11, "{var:?} {bad}: {message}");
+                assert_eq!(
+                    (steps, message.clone()),
+                    stop_after_bad_value(var, bad, false),
+                    "{var:?} {bad}"
+                );
+                assert!(message.contains("became"), "{message}");
+            }
+        }
+    }
 
     #[test]
     fn all_finite_finds_nan_and_infinities_anywhere() {
