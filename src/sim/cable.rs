@@ -74,6 +74,9 @@ pub struct Cable {
     /// The elimination order of the Hines solve when some tree is deep enough to gain from being
     /// eliminated towards its centre (`None`: NEURON's order, leaves to the section-tree root).
     pub elimination: Option<Elimination>,
+    /// Per node: whether its parent has other children too (false for roots). Filled by `build`;
+    /// left empty, [`Cable::assemble_and_solve`] makes its two steps one after the other.
+    pub has_sibling: Vec<bool>,
 }
 
 /// Trees at least this many nodes deep are eliminated towards their centre by [`Cable::solve`].
@@ -330,6 +333,13 @@ impl Cable {
             .map(|s| s.expect("every section was placed"))
             .collect();
         cable.elimination = Elimination::plan(&cable, REROOT_DEPTH);
+        let mut children = vec![0u32; count];
+        for &p in &cable.parent[cable.roots..] {
+            children[p as usize] += 1;
+        }
+        cable.has_sibling = (0..count)
+            .map(|i| i >= cable.roots && children[cable.parent[i] as usize] > 1)
+            .collect();
         Ok(cable)
     }
 
@@ -369,6 +379,65 @@ impl Cable {
             let dv = v[p] - v[i];
             rhs[p] += a[i] * dv;
             d[p] -= a[i];
+        }
+    }
+
+    /// [`Cable::add_capacitance_and_axial`] and then [`Cable::solve`], with the same operations in
+    /// the same order on every number, in fewer passes over the nodes: a parent with one child
+    /// gets that child's axial term right before the child is eliminated into it (NEURON's order
+    /// for it: own terms, the child's axial term, the child's elimination), so that the two share
+    /// one pass. A parent with several children must have all their axial terms before the first
+    /// of them is eliminated into it; those terms get a pass of their own, in node order, first.
+    /// A re-rooted elimination runs the two steps one after the other.
+    pub fn assemble_and_solve(&mut self, cj: f64) {
+        let n = self.len();
+        if self.elimination.is_some() || self.has_sibling.len() != n {
+            self.add_capacitance_and_axial(cj);
+            self.solve();
+            return;
+        }
+        let roots = self.roots.min(n);
+        let (v, rhs, d) = (&self.v[..n], &mut self.rhs[..n], &mut self.d[..n]);
+        let (a, b, cm, parent) = (&self.a[..n], &self.b[..n], &self.cm[..n], &self.parent[..n]);
+        let has_sibling = &self.has_sibling[..n];
+        // The nodes' own terms, as in `add_capacitance_and_axial`.
+        for i in 0..roots {
+            d[i] += cm[i] * 0.001 * cj;
+        }
+        for i in roots..n {
+            let dv = v[parent[i] as usize] - v[i];
+            d[i] = d[i] + cm[i] * 0.001 * cj - b[i];
+            rhs[i] -= b[i] * dv;
+        }
+        // The axial terms in the rows of parents with several children.
+        for i in roots..n {
+            if has_sibling[i] {
+                let p = parent[i] as usize;
+                let dv = v[p] - v[i];
+                rhs[p] += a[i] * dv;
+                d[p] -= a[i];
+            }
+        }
+        // The forward elimination, with the axial term of an only child (p ≠ i: p < i).
+        for i in (roots..n).rev() {
+            let p = parent[i] as usize;
+            let (mut dp, mut rhsp) = (d[p], rhs[p]);
+            if !has_sibling[i] {
+                let dv = v[p] - v[i];
+                rhsp += a[i] * dv;
+                dp -= a[i];
+            }
+            let f = a[i] / d[i];
+            d[p] = dp - f * b[i];
+            rhs[p] = rhsp - f * rhs[i];
+        }
+        for i in 0..roots {
+            rhs[i] /= d[i];
+        }
+        for i in roots..n {
+            let p = parent[i] as usize;
+            rhs[i] -= b[i] * rhs[p];
+            rhs[i] /= d[i];
         }
     }
 
@@ -528,6 +597,47 @@ mod tests {
         for i in 0..n {
             assert_eq!(c.d[i].to_bits(), d[i].to_bits(), "d at node {i}");
             assert_eq!(c.rhs[i].to_bits(), rhs[i].to_bits(), "rhs at node {i}");
+        }
+    }
+
+    #[test]
+    fn assembling_and_solving_in_one_go_gives_the_same_bits() {
+        let trees = [
+            // Only children: four one-compartment sections.
+            vec![
+                geom("a", 1, None),
+                geom("b", 1, None),
+                geom("c", 1, None),
+                geom("d", 1, None),
+            ],
+            // Parents with several children (soma's middle, a root), chains and a second tree.
+            vec![
+                geom("soma", 3, None),
+                geom("d1", 4, Some((0, 0.5))),
+                geom("d2", 2, Some((0, 0.5))),
+                geom("d3", 1, Some((1, 1.0))),
+                geom("d4", 2, Some((1, 1.0))),
+                geom("d5", 1, Some((0, 0.0))),
+                geom("other", 2, None),
+            ],
+        ];
+        for sections in trees {
+            let mut c = Cable::build(&sections).unwrap();
+            assert!(c.elimination.is_none());
+            let n = c.len();
+            for i in 0..n {
+                c.v[i] = -65.0 + (i as f64 * 0.37).sin() * 20.0;
+                c.d[i] = 0.1 + (i as f64 * 0.11).cos();
+                c.rhs[i] = (i as f64).sin();
+            }
+            let mut apart = c.clone();
+            apart.add_capacitance_and_axial(40.0);
+            apart.solve();
+            c.assemble_and_solve(40.0);
+            for i in 0..n {
+                assert_eq!(c.d[i].to_bits(), apart.d[i].to_bits(), "d at node {i}");
+                assert_eq!(c.rhs[i].to_bits(), apart.rhs[i].to_bits(), "Δv at node {i}");
+            }
         }
     }
 

@@ -593,20 +593,29 @@ impl Simulation {
 
     /// rhs and d from the mechanisms' currents at `t`, then capacitance and axial terms (§2.2 step 3).
     fn setup_tree_matrix(&mut self, t: f64) -> Result<(), SimError> {
+        self.currents(t)?;
+        self.cable.add_capacitance_and_axial(self.cj());
+        Ok(())
+    }
+
+    /// The matrix's factor of the capacitance.
+    fn cj(&self) -> f64 {
+        if self.secondorder > 0 {
+            2.0 / self.dt
+        } else {
+            1.0 / self.dt
+        }
+    }
+
+    /// rhs and d from the mechanisms' currents at `t` (the first half of `setup_tree_matrix`).
+    fn currents(&mut self, t: f64) -> Result<(), SimError> {
         self.cable.rhs.fill(0.0);
         self.cable.d.fill(0.0);
         for ion in &mut self.ions {
             ion.before_currents(self.celsius);
         }
         self.all(KernelKind::BeforeBreakpoint, t)?;
-        self.all(KernelKind::Current, t)?;
-        let cj = if self.secondorder > 0 {
-            2.0 / self.dt
-        } else {
-            1.0 / self.dt
-        };
-        self.cable.add_capacitance_and_axial(cj);
-        Ok(())
+        self.all(KernelKind::Current, t)
     }
 
     /// One fadvance (§2.2).
@@ -622,8 +631,10 @@ impl Simulation {
         self.deliver(self.t + 0.5 * dt)?;
         self.t += 0.5 * dt;
         let t_mid = self.t;
-        self.setup_tree_matrix(t_mid)?;
-        self.cable.solve();
+        // setup_tree_matrix, then the solve (the cable makes the capacitance and axial terms and
+        // the elimination in fewer passes).
+        self.currents(t_mid)?;
+        self.cable.assemble_and_solve(self.cj());
         if self.secondorder == 2 {
             for ion in &mut self.ions {
                 let [_, _, _, i, didv] = &mut ion.fields;
