@@ -16,7 +16,7 @@
 //! All six report loop time only (no start-up, no file output). The multi-rate run's hip angle is
 //! compared with the lockstep run's: RMS difference as a fraction of the lockstep peak-to-peak range.
 
-use super::timing::{interleave_many, time};
+use super::timing::{Paired, interleave_many, time};
 use super::{Options, Row, Target, median, seconds};
 use crate::body::link::LinkFile;
 use crate::body::{Body, NeuralSide, RunOptions, TimeSplit, cosim::cosimulate};
@@ -230,10 +230,13 @@ pub fn closed_loop<N: NeuralSide>(
     let mut alone_skip = Body::load(&lockstep.link.mjcf).map_err(|e| e.to_string())?;
 
     let (mut lock_traces, mut lock_split) = (Traces::default(), TimeSplit::default());
+    // repetitions whose threads stalled and went on with one (a busy machine)
+    let (mut lock_fell_back, mut multi_fell_back) = (0usize, 0usize);
     let (mut one_traces, mut one_split) = (Traces::default(), TimeSplit::default());
     let (mut multi_traces, mut multi_split) = (Traces::default(), TimeSplit::default());
     let mut run_lock = || {
         let (s, tr, split) = lockstep.run(tstop)?;
+        lock_fell_back += usize::from(split.steps_on_two_threads < steps);
         lock_traces = tr;
         lock_split = split;
         Ok(s)
@@ -246,6 +249,7 @@ pub fn closed_loop<N: NeuralSide>(
     };
     let mut run_multi = || {
         let (s, tr, split) = multirate.run(tstop)?;
+        multi_fell_back += usize::from(split.steps_on_two_threads < steps);
         multi_traces = tr;
         multi_split = split;
         Ok(s)
@@ -289,6 +293,21 @@ pub fn closed_loop<N: NeuralSide>(
         }
         (false, false) => "MuJoCo's every stage on",
     };
+    // how far single repetitions went (round r of each side), and any that fell back to one thread
+    let spread = |sinew: &[f64], peer: &[f64], inverse: bool, fell_back: usize| {
+        let paired = Paired {
+            a: peer.to_vec(),
+            b: sinew.to_vec(),
+        };
+        let stalled = match fell_back {
+            0 => String::new(),
+            n => format!("; in {n} of {reps} the threads stalled and the run went on with one"),
+        };
+        format!("{}{stalled}", paired.spread(inverse))
+    };
+    let lock_vs_mj = spread(&t[0], &t[3], false, lock_fell_back);
+    let lock_vs_py = spread(&t[0], &t[5], true, lock_fell_back);
+    let multi_vs_py = spread(&t[2], &t[5], true, multi_fell_back);
     let hip = hip_column(&lock_traces)?;
     if hip != hip_column(&one_traces)? {
         return Err("the lockstep run on one thread gave another hip angle than on two".into());
@@ -314,7 +333,7 @@ pub fn closed_loop<N: NeuralSide>(
             .ratio(lock / mj, "sinew/MuJoCo")
             .target(Target::AtMost(1.25))
             .note(format!(
-                "{note}; the neural side on its own thread; {skipped}; the loop {:.2}× mj_step alone as sinew loads it; {}; MuJoCo inside the loop {:.2}× mj_step alone as sinew loads it",
+                "{note} ({lock_vs_mj}); the neural side on its own thread; {skipped}; the loop {:.2}× mj_step alone as sinew loads it; {}; MuJoCo inside the loop {:.2}× mj_step alone as sinew loads it",
                 lock / mj_skip,
                 inside(&lock_split),
                 lock_split.mujoco_s / mj_skip
@@ -344,7 +363,7 @@ pub fn closed_loop<N: NeuralSide>(
             .ratio(py / lock, "Python/sinew")
             .target(Target::AtLeast(10.0))
             .note(format!(
-                "{note}; MuJoCo alone caps this ratio at {:.1}× (Python / mj_step alone as MuJoCo compiles it), at {:.1}× as sinew loads it",
+                "{note} ({lock_vs_py}); MuJoCo alone caps this ratio at {:.1}× (Python / mj_step alone as MuJoCo compiles it), at {:.1}× as sinew loads it",
                 py / mj,
                 py / mj_skip
             )),
@@ -361,7 +380,7 @@ pub fn closed_loop<N: NeuralSide>(
         ))
         .ratio(py / multi, "Python/sinew")
         .target(Target::AtLeast(50.0))
-        .note(format!("{note}; {}", inside(&multi_split))),
+        .note(format!("{note} ({multi_vs_py}); {}", inside(&multi_split))),
         Row::new("body-closedloop", what("hip angle, multi-rate vs lockstep"))
             .sinew(format!(
                 "RMS difference {:.3} % of the peak-to-peak range",
