@@ -517,6 +517,45 @@ fn a_neural_failure_on_either_thread_count_stops_the_run_and_says_when() {
 }
 
 #[test]
+fn an_unstable_body_stops_the_run_on_either_thread_count_at_the_same_step() {
+    // a drive of 1e8 N makes a huge acceleration (MuJoCo would reset the simulation and go on
+    // from the start), one of 1e28 N a huge control (MuJoCo would zero it): the run stops there
+    // instead, the same way on one and on two threads
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(
+        "models/rat_hindlimb/rat_hindlimb_closedloop.xml",
+        dir.path().join("leg.xml"),
+    )
+    .unwrap();
+    for (scale, expect) in [
+        (
+            "1e10",
+            "step 13 (t = 0.000325 s) met a NaN, infinite or huge acceleration (dof 0), so MuJoCo reset the simulation",
+        ),
+        (
+            "1e30",
+            "step 2 (t = 0.000050 s) met a NaN, infinite or huge control (actuator 0), so MuJoCo set it to zero",
+        ),
+    ] {
+        let text = format!(
+            "mjcf = \"leg.xml\"\n[[drive]]\nfrom = \"ext.F\"\nactuator = \"extensor_m\"\nscale = {scale}\n\
+             [[sense]]\ntendon = \"extensor\"\nto = \"ext(0.5).yt.L\"\n"
+        );
+        let parsed = LinkFile::parse(&text, &dir.path().join("link.toml")).unwrap();
+        let mut errors = Vec::new();
+        for threads in [1usize, 2] {
+            let mut fake = Fake::new(0.025, 10.0);
+            let err = run_fake(&parsed, &mut fake, threads).expect_err("the body must blow up");
+            errors.push(err.to_string());
+        }
+        assert_eq!(errors[0], errors[1], "scale {scale}");
+        let e = &errors[0];
+        let want = format!("leg.xml: MuJoCo {expect}: the body became unstable");
+        assert!(e.contains(&want), "{e}");
+    }
+}
+
+#[test]
 fn threads_other_than_one_or_two_are_refused_with_their_place() {
     let text = "mjcf = \"leg.xml\"\n[coupling]\nthreads = 3\n";
     let err = LinkFile::parse(text, Path::new("x/link.toml"))

@@ -458,18 +458,31 @@ impl Loop {
     }
 
     /// `mj_step` and the body samples of an interval of `len` steps (see [`Loop::sample_after_step`]).
-    fn step_body(&mut self, body: &mut Body, plan_body: &BodyOps, len: u64) {
+    fn step_body(
+        &mut self,
+        body: &mut Body,
+        plan_body: &BodyOps,
+        len: u64,
+    ) -> Result<(), CosimError> {
         self.time_mujoco(|| body.step());
-        self.sample_after_step(plan_body, len);
+        self.sample_after_step(body, plan_body, len)
     }
 
     /// The body samples of an interval of `len` steps once its `mj_step` is done: the first
-    /// `len - 1` are the reading in `samples.row` taken before the step.
-    fn sample_after_step(&mut self, plan_body: &BodyOps, len: u64) {
+    /// `len - 1` are the reading in `samples.row` taken before the step. An error if MuJoCo met a
+    /// bad value in the step ([`Body::check_stable`]).
+    fn sample_after_step(
+        &mut self,
+        body: &Body,
+        plan_body: &BodyOps,
+        len: u64,
+    ) -> Result<(), CosimError> {
         self.mujoco_steps += 1;
+        body.check_stable(self.mujoco_steps)?;
         self.samples.push(len - 1);
         plan_body.sample(&mut self.samples.row);
         self.samples.push(1);
+        Ok(())
     }
 
     /// MuJoCo and the neural side on one thread, one after the other, to the end of the run.
@@ -497,7 +510,7 @@ impl Loop {
             }
             self.neural_ticks += self.clock.now().saturating_sub(t);
             if stepped {
-                self.step_body(body, &plan.body, len);
+                self.step_body(body, &plan.body, len)?;
             } else {
                 self.samples.push(len);
             }
@@ -518,9 +531,10 @@ impl Loop {
     ///
     /// When every sensed quantity is final after `mj_step1` (tendon lengths, position and velocity
     /// sensors) the MuJoCo thread steps in the two halves `mj_step1` / `mj_step2` and hands the next
-    /// interval's senses over between them, before it needs the drives of this one. The neural
-    /// thread then works one interval ahead of the controls MuJoCo is waiting for, so in lockstep
-    /// neither thread waits for the other's round trip: a step costs about one `mj_step`.
+    /// interval's senses over between them (in lockstep, before it even needs the drives of this
+    /// one). The neural thread then works one interval ahead of the controls MuJoCo is waiting for,
+    /// so in lockstep neither thread waits for the other's round trip: a step costs about one
+    /// `mj_step`.
     ///
     /// If the threads stall too long (the machine is busy; see [`too_stalled`]), the run goes on
     /// with one thread.
@@ -558,7 +572,10 @@ impl Loop {
         match outcome {
             Ok(true) => self.sequential(neural, body, plan),
             Ok(false) => Ok(()),
-            Err(CosimError::Interrupted { .. }) => Err(CosimError::Interrupted { t: neural.t() }),
+            // the neural thread may have run the next interval before it saw the stop
+            Err(CosimError::Interrupted { .. }) => Err(CosimError::Interrupted {
+                t: self.done as f64 * neural.dt(),
+            }),
             Err(e) => Err(e),
         }
     }
@@ -630,9 +647,9 @@ impl Loop {
                 }
                 hand_over(self);
                 self.time_mujoco(|| body.step2());
-                self.sample_after_step(plan_body, len);
+                self.sample_after_step(body, plan_body, len)?;
             } else {
-                self.step_body(body, plan_body, len);
+                self.step_body(body, plan_body, len)?;
                 hand_over(self);
             }
             if self.finish_interval(len) {

@@ -7,7 +7,7 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 use std::ptr::NonNull;
 
-use mujoco_rs::mujoco_c::{mjtIntegrator, mjtJoint, mjtStage};
+use mujoco_rs::mujoco_c::{mjtIntegrator, mjtJoint, mjtStage, mjtWarning};
 use mujoco_rs::prelude::*;
 
 use super::names;
@@ -53,6 +53,8 @@ pub enum BodyError {
     },
     /// A name that exists but cannot be used the way asked (for instance the angle of a ball joint).
     Unsupported(String),
+    /// MuJoCo met a NaN, infinite or huge value and reset the simulation or zeroed a control.
+    Unstable(String),
 }
 
 impl fmt::Display for BodyError {
@@ -62,7 +64,7 @@ impl fmt::Display for BodyError {
                 write!(f, "cannot load MuJoCo model {}: {message}", path.display())
             }
             BodyError::UnknownName { message, .. } => f.write_str(message),
-            BodyError::Unsupported(m) => f.write_str(m),
+            BodyError::Unsupported(m) | BodyError::Unstable(m) => f.write_str(m),
         }
     }
 }
@@ -435,6 +437,37 @@ impl Body {
     #[inline]
     pub fn step2(&mut self) {
         self.data.step2();
+    }
+
+    /// An error if MuJoCo has met a NaN, infinite or huge value since the last [`Body::reset`]: a
+    /// bad joint position, velocity or acceleration makes `mj_step` reset the whole simulation
+    /// (`mj_resetData`) and a bad control is set to zero, so the run would go on with other numbers
+    /// than it computed. `step` is the number of the `mj_step` (from 1), for the message.
+    pub fn check_stable(&self, step: u64) -> Result<(), BodyError> {
+        let warnings = &self.data.ffi().warning;
+        let kinds = [
+            (mjtWarning::mjWARN_BADQPOS, "joint position", "dof", true),
+            (mjtWarning::mjWARN_BADQVEL, "joint velocity", "dof", true),
+            (mjtWarning::mjWARN_BADQACC, "acceleration", "dof", true),
+            (mjtWarning::mjWARN_BADCTRL, "control", "actuator", false),
+        ];
+        for (kind, what, index, resets) in kinds {
+            let w = &warnings[kind as usize];
+            if w.number > 0 {
+                let t = step as f64 * self.timestep();
+                let effect = if resets {
+                    "so MuJoCo reset the simulation"
+                } else {
+                    "so MuJoCo set it to zero"
+                };
+                return Err(BodyError::Unstable(format!(
+                    "{}: MuJoCo step {step} (t = {t:.6} s) met a NaN, infinite or huge {what} ({index} {}), {effect}: the body became unstable (a smaller timestep, more damping or smaller forces may help)",
+                    self.path.display(),
+                    w.lastinfo
+                )));
+            }
+        }
+        Ok(())
     }
 
     /// `mj_forward`: recompute positions, tendon lengths, forces and sensors without advancing time.
