@@ -3,7 +3,9 @@
 
 use super::VarRef;
 
-#[derive(Debug, Clone, Default)]
+/// Not `Clone`: once bound it holds addresses into its simulation's arrays, which a copy would
+/// keep reading.
+#[derive(Debug, Default)]
 pub struct Recorder {
     pub names: Vec<String>,
     pub refs: Vec<VarRef>,

@@ -321,8 +321,9 @@ fn kernel_failure(set: &MechSet, call: Call, (instance, code, value): (u64, u32,
 }
 
 /// Which mechanisms run each kernel kind, worked out once from the IRs and instance counts so that
-/// a step does not search kernel lists or call mechanisms that have nothing to do.
-#[derive(Debug, Clone, Default)]
+/// a step does not search kernel lists or call mechanisms that have nothing to do. Not `Clone`:
+/// once bound it holds addresses into its simulation's arrays, which a copy would keep using.
+#[derive(Debug, Default)]
 pub(crate) struct KernelPlan {
     /// `by_kind[kind as usize]`: the mechanisms that have the kernel and at least one instance, in
     /// mechanism order, each with whether its State kernel takes dt/2 under second order.
