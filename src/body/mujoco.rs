@@ -137,6 +137,7 @@ impl Body {
     }
 
     fn from_model(model: MjModel, path: &Path) -> Result<Body, BodyError> {
+        warnings_to_stderr();
         let data = MjData::try_new(Box::new(model)).map_err(|e| BodyError::Load {
             path: path.to_path_buf(),
             message: e.to_string(),
@@ -489,6 +490,30 @@ impl Body {
     pub fn timestep(&self) -> f64 {
         self.model().opt().timestep
     }
+}
+
+/// Sends MuJoCo's warnings to stderr only. MuJoCo's own handler also appends them to
+/// `MUJOCO_LOG.TXT` in the current directory, which would leave a stray file wherever a run was
+/// started; sinew turns the warnings that matter into errors of its own ([`Body::check_stable`]).
+fn warnings_to_stderr() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        // SAFETY: MuJoCo reads this hook when it warns; it is set once, before any model of this
+        // process steps, and the handler is a plain function valid for the whole process
+        unsafe { mujoco_rs::mujoco_c::mju_user_warning = Some(print_warning) };
+    });
+}
+
+/// MuJoCo's warning hook: `message` is a NUL-terminated string MuJoCo owns for the call.
+unsafe extern "C" fn print_warning(message: *const std::os::raw::c_char) {
+    use std::io::Write;
+    if message.is_null() {
+        return;
+    }
+    // SAFETY: MuJoCo passes a valid NUL-terminated string
+    let text = unsafe { std::ffi::CStr::from_ptr(message) }.to_string_lossy();
+    // a closed stderr is no reason to stop the simulation
+    let _ = writeln!(std::io::stderr(), "MuJoCo warning: {text}");
 }
 
 /// `base + index` if `index < len` (mjData's arrays are C arrays of `len` numbers).
