@@ -472,6 +472,9 @@ impl Cable {
     /// run alongside the chain of eliminations instead of lengthening the chain of substitutions
     /// (a few ulp of difference in Δv); a tree that kept its root gets NEURON's back pass.
     fn solve_in_order(e: &mut Elimination, rhs: &mut [f64], d: &mut [f64]) {
+        // One length for rhs and d, so that one comparison checks an index for both.
+        let n = rhs.len().min(d.len());
+        let (rhs, d) = (&mut rhs[..n], &mut d[..n]);
         let m = e.node.len();
         let (node, into, lower, upper) = (&e.node[..m], &e.into[..m], &e.lower[..m], &e.upper[..m]);
         let (neuron_order, scaled_upper) = (&e.neuron_order[..m], &mut e.scaled_upper[..m]);

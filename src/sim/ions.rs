@@ -174,8 +174,9 @@ impl Ion {
     /// Before the current kernels: zero the summed currents and recompute e where concentrations
     /// change.
     pub fn before_currents(&mut self, celsius: f64) {
-        self.fields[IonField::I as usize].fill(0.0);
-        self.fields[IonField::Didv as usize].fill(0.0);
+        const _: () = assert!(IonField::I as usize == 3 && IonField::Didv as usize == 4);
+        let [_, _, _, i, didv] = &mut self.fields;
+        zero_pair(i, didv);
         for j in 0..self.every_step.len() {
             let k = self.every_step[j] as usize;
             self.update_reversal(k, celsius);
@@ -186,6 +187,22 @@ impl Ion {
         let ci = self.fields[IonField::Ci as usize][k];
         let co = self.fields[IonField::Co as usize][k];
         self.fields[IonField::E as usize][k] = nernst(ci, co, self.valence, celsius);
+    }
+}
+
+/// Sets every element of both arrays to +0.0. Short arrays of the same length (small models)
+/// get one loop over both: a call to memset would cost more than the stores, and a loop over one
+/// array alone is turned back into such a call by the compiler. Long ones get `fill` (memset).
+#[inline]
+pub(crate) fn zero_pair(a: &mut [f64], b: &mut [f64]) {
+    if a.len() == b.len() && a.len() <= 32 {
+        for (x, y) in a.iter_mut().zip(b.iter_mut()) {
+            *x = 0.0;
+            *y = 0.0;
+        }
+    } else {
+        a.fill(0.0);
+        b.fill(0.0);
     }
 }
 

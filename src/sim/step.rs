@@ -2,7 +2,7 @@
 //! kernel calls with the [`Runtime`] the kernels call back into.
 
 use super::events::{Detector, EventQueue, NetCon, Source, Stream, Target};
-use super::ions::Ion;
+use super::ions::{self, Ion};
 use super::{MechSet, SimError, Simulation, SpikeRecord};
 use crate::mech::ir::{FailCode, KernelKind, MechanismKind, VarClass};
 use crate::mech::runtime::RuntimeRef;
@@ -610,8 +610,7 @@ impl Simulation {
 
     /// rhs and d from the mechanisms' currents at `t` (the first half of `setup_tree_matrix`).
     fn currents(&mut self, t: f64) -> Result<(), SimError> {
-        self.cable.rhs.fill(0.0);
-        self.cable.d.fill(0.0);
+        ions::zero_pair(&mut self.cable.rhs, &mut self.cable.d);
         for ion in &mut self.ions {
             ion.before_currents(self.celsius);
         }
