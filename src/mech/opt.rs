@@ -75,30 +75,50 @@ fn optimize_body(body: &[Stmt], locals: &mut Vec<String>, purity: &Purity) -> Ve
 /// NaN is above everything: so a NaN in the column makes the chosen pivot NaN (singular), and without
 /// NaNs the order is `>` on magnitudes.
 fn inline_small_solves(body: &[Stmt], locals: &mut Vec<String>) -> Vec<Stmt> {
+    rewrite_blocks(body, &mut |s, out| match s {
+        Stmt::SolveDense { n, a, b, out: x }
+            if (*n == 1 || *n == 2)
+                && a.len() == (*n * *n) as usize
+                && b.len() == *n as usize
+                && x.len() == *n as usize =>
+        {
+            out.extend(small_solve(*n, a, b, x, locals));
+            true
+        }
+        _ => false,
+    })
+}
+
+/// Rebuilds `body` statement by statement, the frame of the rewriting passes: `leaf` may replace a
+/// statement (it pushes the replacement onto `out` and returns true); otherwise an `if` or `while` is
+/// rebuilt with its blocks rewritten the same way, and any other statement is kept.
+fn rewrite_blocks(body: &[Stmt], leaf: &mut dyn FnMut(&Stmt, &mut Vec<Stmt>) -> bool) -> Vec<Stmt> {
     let mut out = Vec::with_capacity(body.len());
     for s in body {
+        if leaf(s, &mut out) {
+            continue;
+        }
         match s {
-            Stmt::SolveDense { n, a, b, out: x }
-                if (*n == 1 || *n == 2)
-                    && a.len() == (*n * *n) as usize
-                    && b.len() == *n as usize
-                    && x.len() == *n as usize =>
-            {
-                out.extend(small_solve(*n, a, b, x, locals));
-            }
             Stmt::If {
                 cond,
                 then,
                 otherwise,
-            } => out.push(Stmt::If {
-                cond: cond.clone(),
-                then: inline_small_solves(then, locals),
-                otherwise: inline_small_solves(otherwise, locals),
-            }),
-            Stmt::While { cond, body } => out.push(Stmt::While {
-                cond: cond.clone(),
-                body: inline_small_solves(body, locals),
-            }),
+            } => {
+                let then = rewrite_blocks(then, leaf);
+                let otherwise = rewrite_blocks(otherwise, leaf);
+                out.push(Stmt::If {
+                    cond: cond.clone(),
+                    then,
+                    otherwise,
+                });
+            }
+            Stmt::While { cond, body } => {
+                let body = rewrite_blocks(body, leaf);
+                out.push(Stmt::While {
+                    cond: cond.clone(),
+                    body,
+                });
+            }
             other => out.push(other.clone()),
         }
     }
@@ -1351,53 +1371,38 @@ fn rewrite_equal_args(
     args: &mut HashMap<LocalId, LocalId>,
     locals: &mut Vec<String>,
 ) -> Vec<Stmt> {
-    let mut out = Vec::with_capacity(body.len());
-    for s in body {
-        match s {
-            Stmt::If {
-                cond,
-                then,
-                otherwise,
-            } => out.push(Stmt::If {
-                cond: cond.clone(),
-                then: rewrite_equal_args(then, pairs, firsts, args, locals),
-                otherwise: rewrite_equal_args(otherwise, pairs, firsts, args, locals),
-            }),
-            Stmt::While { cond, body } => out.push(Stmt::While {
-                cond: cond.clone(),
-                body: rewrite_equal_args(body, pairs, firsts, args, locals),
-            }),
-            Stmt::Assign(Place::Local(l), Expr::Math(f, x))
-                if x.len() == 1 && (firsts.contains(l) || pairs.contains_key(l)) =>
-            {
-                locals.push(format!("_arg{}", locals.len()));
-                let a = (locals.len() - 1) as LocalId;
-                out.push(Stmt::Assign(Place::Local(a), x[0].clone()));
-                let call = Expr::Math(*f, vec![Expr::Load(Place::Local(a))]);
-                let value = match pairs
-                    .get(l)
-                    .and_then(|first| Some((*first, *args.get(first)?)))
-                {
-                    Some((first, first_arg)) => {
-                        let same = same_bits(
-                            Expr::Load(Place::Local(a)),
-                            Expr::Load(Place::Local(first_arg)),
-                        );
-                        Expr::Select(
-                            Box::new(same),
-                            Box::new(Expr::Load(Place::Local(first))),
-                            Box::new(call),
-                        )
-                    }
-                    None => call,
-                };
-                out.push(Stmt::Assign(Place::Local(*l), value));
-                args.insert(*l, a);
-            }
-            other => out.push(other.clone()),
+    rewrite_blocks(body, &mut |s, out| {
+        let Stmt::Assign(Place::Local(l), Expr::Math(f, x)) = s else {
+            return false;
+        };
+        if x.len() != 1 || !(firsts.contains(l) || pairs.contains_key(l)) {
+            return false;
         }
-    }
-    out
+        locals.push(format!("_arg{}", locals.len()));
+        let a = (locals.len() - 1) as LocalId;
+        out.push(Stmt::Assign(Place::Local(a), x[0].clone()));
+        let call = Expr::Math(*f, vec![Expr::Load(Place::Local(a))]);
+        let value = match pairs
+            .get(l)
+            .and_then(|first| Some((*first, *args.get(first)?)))
+        {
+            Some((first, first_arg)) => {
+                let same = same_bits(
+                    Expr::Load(Place::Local(a)),
+                    Expr::Load(Place::Local(first_arg)),
+                );
+                Expr::Select(
+                    Box::new(same),
+                    Box::new(Expr::Load(Place::Local(first))),
+                    Box::new(call),
+                )
+            }
+            None => call,
+        };
+        out.push(Stmt::Assign(Place::Local(*l), value));
+        args.insert(*l, a);
+        true
+    })
 }
 
 /// How a loop sees an expression.
@@ -1422,49 +1427,37 @@ enum LoopClass {
 /// A POINTER may point to a variable the loop writes (its own instance's state), so it cannot simply
 /// be taken for invariant; the check costs a load and two compares instead of the libm calls.
 fn guard_pointer_values(body: &[Stmt], locals: &mut Vec<String>, purity: &Purity) -> Vec<Stmt> {
-    let mut out = Vec::with_capacity(body.len());
-    for s in body {
-        match s {
-            Stmt::If {
-                cond,
-                then,
-                otherwise,
-            } => out.push(Stmt::If {
-                cond: cond.clone(),
-                then: guard_pointer_values(then, locals, purity),
-                otherwise: guard_pointer_values(otherwise, locals, purity),
-            }),
-            Stmt::While { cond, body } => {
-                let inner = guard_pointer_values(body, locals, purity);
-                let mut loop_guard = LoopGuard {
-                    purity,
-                    writes: Vec::new(),
-                    locals,
-                    saved_pointers: Vec::new(),
-                    preheader: Vec::new(),
-                    done: Vec::new(),
-                };
-                let mut impure = has_impure(cond, purity);
-                collect_loop_writes(&inner, purity, &mut loop_guard.writes, &mut impure);
-                let inner = if impure {
-                    inner
-                } else {
-                    // Saved values are made for the loop's own statements (they run every
-                    // iteration); then nested statements (a Newton Jacobian rebuild) use the saved
-                    // values already made, which cost nothing more before the loop.
-                    let own: Vec<Stmt> = inner.iter().map(|s| loop_guard.stmt(s)).collect();
-                    own.iter().map(|s| loop_guard.nested_stmt(s)).collect()
-                };
-                out.append(&mut loop_guard.preheader);
-                out.push(Stmt::While {
-                    cond: cond.clone(),
-                    body: inner,
-                });
-            }
-            other => out.push(other.clone()),
-        }
-    }
-    out
+    rewrite_blocks(body, &mut |s, out| {
+        let Stmt::While { cond, body } = s else {
+            return false;
+        };
+        let inner = guard_pointer_values(body, locals, purity);
+        let mut loop_guard = LoopGuard {
+            purity,
+            writes: Vec::new(),
+            locals,
+            saved_pointers: Vec::new(),
+            preheader: Vec::new(),
+            done: Vec::new(),
+        };
+        let mut impure = has_impure(cond, purity);
+        collect_loop_writes(&inner, purity, &mut loop_guard.writes, &mut impure);
+        let inner = if impure {
+            inner
+        } else {
+            // Saved values are made for the loop's own statements (they run every
+            // iteration); then nested statements (a Newton Jacobian rebuild) use the saved
+            // values already made, which cost nothing more before the loop.
+            let own: Vec<Stmt> = inner.iter().map(|s| loop_guard.stmt(s)).collect();
+            own.iter().map(|s| loop_guard.nested_stmt(s)).collect()
+        };
+        out.append(&mut loop_guard.preheader);
+        out.push(Stmt::While {
+            cond: cond.clone(),
+            body: inner,
+        });
+        true
+    })
 }
 
 fn has_impure(e: &Expr, purity: &Purity) -> bool {
