@@ -12,59 +12,20 @@ use sinew::mech::ir::*;
 use sinew::mech::opt::optimize;
 use std::path::{Path, PathBuf};
 
-fn c(x: f64) -> Expr {
-    Expr::Const(x)
-}
-fn col(k: u32) -> Expr {
-    Expr::Load(Place::Column(k))
-}
-fn local(k: u32) -> Expr {
-    Expr::Load(Place::Local(k))
-}
-fn bin(op: BinaryOp, a: Expr, b: Expr) -> Expr {
-    Expr::Binary(op, Box::new(a), Box::new(b))
-}
+mod ir_support;
+use ir_support::{bin, c, col, column, local};
+
 fn tanh(a: Expr) -> Expr {
     Expr::Math(MathFn::Tanh, vec![a])
-}
-
-fn column(name: &str) -> Column {
-    Column {
-        name: name.into(),
-        class: VarClass::Assigned,
-        range: true,
-        default: 0.0,
-        unit: None,
-        array_len: 0,
-    }
 }
 
 /// A density mechanism with columns `x`, `y`, `z`, one POINTER, the given functions and one State
 /// kernel.
 fn mechanism(locals: usize, body: Vec<Stmt>, functions: Vec<Function>) -> Mechanism {
-    Mechanism {
-        name: "t".into(),
-        kind: MechanismKind::Density,
-        columns: vec![column("x"), column("y"), column("z")],
-        globals: vec![],
-        ions: vec![],
-        pointers: vec![PointerSlot { name: "p".into() }],
-        functions,
-        kernels: vec![(
-            KernelKind::State,
-            Kernel {
-                name: "state".into(),
-                locals: (0..locals).map(|k| format!("l{k}")).collect(),
-                body,
-            },
-        )],
-        net_receive_args: 0,
-        electrode_current: false,
-        halve_dt_for_second_order: false,
-    }
+    let columns = vec![column("x"), column("y"), column("z")];
+    ir_support::mechanism(columns, locals, body, functions)
 }
 
-/// How many times `f` is called anywhere in `stmts` (each textual occurrence counts once).
 fn count_math(stmts: &[Stmt], f: MathFn) -> usize {
     fn e(x: &Expr, f: MathFn) -> usize {
         match x {

@@ -11,20 +11,11 @@ use sinew::mech::interp::Interpreted;
 use sinew::mech::ir::*;
 use sinew::mech::opt::optimize;
 
-fn c(x: f64) -> Expr {
-    Expr::Const(x)
-}
-fn col(k: u32) -> Expr {
-    Expr::Load(Place::Column(k))
-}
-fn local(k: u32) -> Expr {
-    Expr::Load(Place::Local(k))
-}
+mod ir_support;
+use ir_support::{bin, c, col, column, local};
+
 fn ptr() -> Expr {
     Expr::Load(Place::Pointer(0))
-}
-fn bin(op: BinaryOp, a: Expr, b: Expr) -> Expr {
-    Expr::Binary(op, Box::new(a), Box::new(b))
 }
 fn math(f: MathFn, a: Expr) -> Expr {
     Expr::Math(f, vec![a])
@@ -36,35 +27,8 @@ fn set(p: Place, e: Expr) -> Stmt {
 /// A density mechanism with `columns` ASSIGNED columns, one POINTER `p`, the given functions and
 /// one State kernel.
 fn mechanism(columns: u32, locals: usize, body: Vec<Stmt>, functions: Vec<Function>) -> Mechanism {
-    Mechanism {
-        name: "t".into(),
-        kind: MechanismKind::Density,
-        columns: (0..columns)
-            .map(|k| Column {
-                name: format!("c{k}"),
-                class: VarClass::Assigned,
-                range: true,
-                default: 0.0,
-                unit: None,
-                array_len: 0,
-            })
-            .collect(),
-        globals: vec![],
-        ions: vec![],
-        pointers: vec![PointerSlot { name: "p".into() }],
-        functions,
-        kernels: vec![(
-            KernelKind::State,
-            Kernel {
-                name: "state".into(),
-                locals: (0..locals).map(|k| format!("l{k}")).collect(),
-                body,
-            },
-        )],
-        net_receive_args: 0,
-        electrode_current: false,
-        halve_dt_for_second_order: false,
-    }
+    let columns = (0..columns).map(|k| column(&format!("c{k}"))).collect();
+    ir_support::mechanism(columns, locals, body, functions)
 }
 
 /// Awkward values: both zeros, NaN, infinities, tiny, huge and ordinary numbers.
