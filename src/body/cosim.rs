@@ -623,6 +623,7 @@ impl Loop {
             // the neural thread's stall time (µs) comes with its values
             stalled += waited.stall(&self.clock);
             let stalled_in_all = stalled + Duration::from_micros(waited.count);
+            // the budget alone first, so a round without stalls reads no clock
             stop = stalled_in_all > STALL_BUDGET && too_stalled(stalled_in_all, started.elapsed());
             // the next interval's steps; 0 ends the neural thread (the run's end, or a stall)
             let next = if stop {
