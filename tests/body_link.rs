@@ -353,6 +353,17 @@ fn run_linked_with_writes_the_outputs() {
         header,
         "t,hip,extensor_length,flexor_length,extensor_m_ctrl"
     );
+    // without [analysis] the figure still shows the body: a panel per kind of recorded quantity
+    let svg = std::fs::read_to_string(out.join("figure.svg")).unwrap();
+    for label in [
+        "joint position",
+        "tendon length",
+        "actuator ctrl",
+        "extensor_length",
+        "extensor_m_ctrl",
+    ] {
+        assert!(svg.contains(label), "figure.svg lacks `{label}`");
+    }
 }
 
 /// The multi-rate link of `multi_rate_holds_forces_and_lengths_over_the_interval`, in `dir`.

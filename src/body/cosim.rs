@@ -18,9 +18,9 @@ use std::time::{Duration, Instant};
 
 use super::clock::{self, Ticks};
 use super::link::{Link, LinkError, LinkFile, Mapped, Record};
-use super::mujoco::{Body, BodyError, ObjectKind};
+use super::mujoco::{Body, BodyError, ObjectKind, Probe};
 use super::plan::{BodyOps, NeuralOps, Plan};
-use crate::out::{self, FigureSpec, Spike, Traces};
+use crate::out::{self, FigureSpec, PanelSpec, Spike, Traces};
 
 /// What the loop needs from the neural simulator. `crate::sim::Simulation` implements it; tests use
 /// small fakes.
@@ -965,6 +965,37 @@ fn stall_time(waited: Duration, work: Duration) -> Duration {
 /// A wait longer than the partner's work by this much is a stall.
 const STALL: Duration = Duration::from_millis(1);
 
+/// The figure's panels for the body's traces when `[analysis]` does not choose them: one panel per
+/// kind of quantity (joint positions, tendon lengths, …, in the order first recorded), then the
+/// actuator controls `ctrl` (the default records' `<actuator>_ctrl` columns).
+fn body_panels(records: &[Record], ctrl: Vec<String>) -> Vec<PanelSpec> {
+    let mut panels: Vec<PanelSpec> = Vec::new();
+    for r in records {
+        let label = match r.source.probe {
+            Probe::TendonLength(_) => "tendon length",
+            Probe::TendonVelocity(_) => "tendon velocity",
+            Probe::JointPosition(_) => "joint position",
+            Probe::JointVelocity(_) => "joint velocity",
+            Probe::ActuatorForce(_) => "actuator force",
+            Probe::Sensor(_) => "sensor",
+        };
+        match panels.iter_mut().find(|p| p.y_label == label) {
+            Some(p) => p.columns.push(r.name.clone()),
+            None => panels.push(PanelSpec {
+                y_label: label.into(),
+                columns: vec![r.name.clone()],
+            }),
+        }
+    }
+    if !ctrl.is_empty() {
+        panels.push(PanelSpec {
+            y_label: "actuator ctrl".into(),
+            columns: ctrl,
+        });
+    }
+    panels
+}
+
 /// Loads `model_dir/link.toml` and its MJCF, resolves the links against `neural`, runs the loop and,
 /// when `out` is given, writes the run's files there (all or nothing).
 pub fn run_linked_with<N: NeuralSide>(
@@ -1012,6 +1043,16 @@ pub fn run_linked_with<N: NeuralSide>(
         result.summary.extra.extend(a.summarize(&result.traces));
         a.add_derived_traces(&mut result.traces);
         figure = a.figure_spec(&opts.figure.title);
+    } else if link.records.is_empty() {
+        let ctrl = link
+            .drives
+            .iter()
+            .map(|d| format!("{}_ctrl", d.actuator_name));
+        figure
+            .panels
+            .extend(body_panels(&default_records(&body), ctrl.collect()));
+    } else {
+        figure.panels.extend(body_panels(&link.records, Vec::new()));
     }
     result.summary.extra.insert(
         "mjcf".into(),
