@@ -1,18 +1,86 @@
-//! Edit distance for "did you mean …?" suggestions, shared by every part that reports an unknown name
-//! (the checker, the model file, the linking file).
+//! "Did you mean …?" suggestions for unknown names, shared by every part that reports one (the
+//! checker, the model file, the linking file, the `[analysis]` section).
 
-/// Levenshtein distance (insertions, deletions and substitutions cost 1), over chars.
+/// Edit distance with adjacent transpositions (optimal string alignment): insertions, deletions,
+/// substitutions and swaps of two neighbouring chars cost 1, so `hpi` is one edit from `hip`.
 pub fn edit_distance(a: &str, b: &str) -> usize {
+    let a: Vec<char> = a.chars().collect();
     let b: Vec<char> = b.chars().collect();
+    // rows i - 2, i - 1 and i of the distance table
+    let mut before: Vec<usize> = vec![0; b.len() + 1];
     let mut prev: Vec<usize> = (0..=b.len()).collect();
     let mut cur = vec![0; b.len() + 1];
-    for (i, ca) in a.chars().enumerate() {
-        cur[0] = i + 1;
-        for (j, cb) in b.iter().enumerate() {
-            let subst = prev[j] + usize::from(ca != *cb);
-            cur[j + 1] = subst.min(prev[j + 1] + 1).min(cur[j] + 1);
+    for i in 1..=a.len() {
+        cur[0] = i;
+        for j in 1..=b.len() {
+            let subst = prev[j - 1] + usize::from(a[i - 1] != b[j - 1]);
+            let mut d = subst.min(prev[j] + 1).min(cur[j - 1] + 1);
+            if i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1] {
+                d = d.min(before[j - 2] + 1);
+            }
+            cur[j] = d;
         }
+        std::mem::swap(&mut before, &mut prev);
         std::mem::swap(&mut prev, &mut cur);
     }
     prev[b.len()]
+}
+
+/// The candidate `name` was most likely meant to be, if any is plausible:
+///
+/// 1. the same name in another case (`Hip` for `hip`);
+/// 2. else the closest by [`edit_distance`] (case ignored) when at most a third of the name's chars
+///    (and at least 1) are edited and not every char is (`a0` is no typo of `xm`);
+/// 3. else the shortest candidate that starts with the name (`xm_init` for `xm`), for names of two
+///    chars or more.
+///
+/// Ties go to the earlier candidate; a candidate equal to `name` is skipped.
+pub fn closest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
+    let lower = name.to_lowercase();
+    let chars = name.chars().count();
+    let limit = (chars / 3).max(1);
+    let mut best: Option<(usize, &str)> = None;
+    let mut prefixed: Option<&str> = None;
+    for c in candidates {
+        if c == name {
+            continue;
+        }
+        let c_lower = c.to_lowercase();
+        let d = edit_distance(&lower, &c_lower);
+        if d <= limit && d < chars && best.is_none_or(|(bd, _)| d < bd) {
+            best = Some((d, c));
+        }
+        if chars >= 2
+            && c_lower.starts_with(&lower)
+            && prefixed.is_none_or(|p| c.chars().count() < p.chars().count())
+        {
+            prefixed = Some(c);
+        }
+    }
+    best.map(|(_, c)| c).or(prefixed)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn distance_counts_a_swap_of_neighbours_as_one_edit() {
+        assert_eq!(edit_distance("gnabar", "gnbar"), 1);
+        assert_eq!(edit_distance("hpi", "hip"), 1);
+        assert_eq!(edit_distance("kitten", "sitting"), 3);
+        assert_eq!(edit_distance("", "abc"), 3);
+        assert_eq!(edit_distance("abc", ""), 3);
+    }
+
+    #[test]
+    fn closest_prefers_case_then_typos_then_prefixes() {
+        assert_eq!(closest("Hip", ["knee", "hip"]), Some("hip"));
+        assert_eq!(closest("gnabr", ["gkbar", "gnabar", "el"]), Some("gnabar"));
+        assert_eq!(closest("flexr", ["extensor", "flexor"]), Some("flexor"));
+        assert_eq!(closest("xm", ["a0", "b0", "xm_init", "xm_i"]), Some("xm_i"));
+        assert_eq!(closest("x", ["abc", "xy"]), None);
+        assert_eq!(closest("x", ["y"]), None);
+        assert_eq!(closest("hip", ["hip"]), None);
+    }
 }

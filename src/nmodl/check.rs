@@ -644,23 +644,7 @@ pub fn check(sources: &SourceMap, module: &Module, options: &CheckOptions) -> Ch
     cx.finish()
 }
 
-pub use crate::names::edit_distance;
-
-/// The closest candidate to `name`, if close enough to be a likely typo.
-pub fn suggest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
-    let limit = (name.chars().count() / 3).max(1);
-    let mut best: Option<(&str, usize)> = None;
-    for c in candidates {
-        if c == name {
-            continue;
-        }
-        let d = edit_distance(name, c);
-        if d <= limit && best.is_none_or(|(_, bd)| d < bd) {
-            best = Some((c, d));
-        }
-    }
-    best.map(|(c, _)| c)
-}
+pub use crate::names::{closest as suggest, edit_distance};
 
 struct Checker<'a> {
     sources: &'a SourceMap,
@@ -1633,13 +1617,6 @@ fn is_known_function(name: &str) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn distance() {
-        assert_eq!(edit_distance("gnabar", "gnbar"), 1);
-        assert_eq!(suggest("gnabr", ["gkbar", "gnabar", "el"]), Some("gnabar"));
-        assert_eq!(suggest("x", ["abc"]), None);
-    }
 
     #[test]
     fn ion_vars() {

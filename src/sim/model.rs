@@ -396,18 +396,10 @@ fn is_identifier(s: &str) -> bool {
         && chars.all(|c| c.is_ascii_alphanumeric() || c == '_')
 }
 
-use crate::names::edit_distance;
-
 /// "`x` is not a … ; did you mean `y`? (… are: a, b, c)": the tail of an unknown-name message.
 pub fn unknown(what: &str, name: &str, known: &[String]) -> String {
     let mut msg = format!("unknown {what} `{name}`");
-    let closest = known
-        .iter()
-        .map(|k| (edit_distance(&name.to_lowercase(), &k.to_lowercase()), k))
-        .min_by_key(|(d, _)| *d);
-    if let Some((d, k)) = closest
-        && d <= (name.len().max(3) / 2).max(2)
-    {
+    if let Some(k) = crate::names::closest(name, known.iter().map(String::as_str)) {
         msg.push_str(&format!("; did you mean `{k}`?"));
     }
     if known.is_empty() {
