@@ -305,6 +305,7 @@ fn errors_name_the_file_line_and_what_exists() {
         format!("{head}[[drive]]\nfrom = \"ext.F\"\nactuator = \"extensor_m\"\nclamp = [1, 0]\n"),
         // a timestep that is not k·dt
         format!("{head}[coupling]\nmujoco_every = 2\n"),
+        format!("{head}[coupling]\nmujoco_every = 0\n"),
         "mjcf = \"../rat_hindlimb/missing.xml\"\n".to_string(),
         "[[drive]]\nfrom = \"ext.F\"\nactuator = \"extensor_m\"\n".to_string(),
     ];

@@ -145,7 +145,7 @@ impl<N: NeuralSide> Coupled<N> {
             Body::from_xml_string(&scale_timestep(&xml, every as f64)?, &label)
                 .map_err(|e| e.to_string())?
         };
-        parsed.file.coupling.mujoco_every = every;
+        parsed.file.coupling.mujoco_every = Some(toml::Spanned::new(0..0, every));
         let link = parsed
             .resolve(&mut body, &neural)
             .map_err(|e| e.to_string())?;

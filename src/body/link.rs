@@ -37,9 +37,6 @@ impl std::error::Error for LinkError {}
 fn default_one() -> f64 {
     1.0
 }
-fn default_every() -> usize {
-    1
-}
 
 /// The file as written.
 #[derive(Debug, Clone, Deserialize)]
@@ -60,24 +57,23 @@ pub struct LinkFile {
     pub analysis: Option<super::analysis::AnalysisSpec>,
 }
 
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CouplingSpec {
     /// MuJoCo steps once every this many neural steps (1 = lockstep); its timestep must be k·dt.
-    #[serde(default = "default_every")]
-    pub mujoco_every: usize,
+    /// Absent = 1; [`CouplingSpec::every`] reads it.
+    #[serde(default)]
+    pub mujoco_every: Option<Spanned<usize>>,
     /// 2: the neural side steps on a thread of its own while MuJoCo steps (same numbers); 1: both
     /// on one thread. Default: 2 when the machine has more than one CPU.
     #[serde(default)]
     pub threads: Option<Spanned<usize>>,
 }
 
-impl Default for CouplingSpec {
-    fn default() -> Self {
-        CouplingSpec {
-            mujoco_every: 1,
-            threads: None,
-        }
+impl CouplingSpec {
+    /// MuJoCo steps once every this many neural steps (1 when not given).
+    pub fn every(&self) -> usize {
+        self.mujoco_every.as_ref().map_or(1, |k| *k.get_ref())
     }
 }
 
@@ -315,8 +311,13 @@ impl ParsedLink {
     /// Checks what can be checked without the body and the neural model.
     fn check_shape(&self) -> Result<(), LinkError> {
         let f = &self.file;
-        if f.coupling.mujoco_every == 0 {
-            return self.err("[coupling] mujoco_every must be at least 1 (1 = lockstep)".into());
+        if let Some(k) = &f.coupling.mujoco_every
+            && *k.get_ref() == 0
+        {
+            return self.err_at(
+                k.span(),
+                "[coupling] mujoco_every must be at least 1 (1 = lockstep)".into(),
+            );
         }
         if let Some(t) = &f.coupling.threads
             && *t.get_ref() != 1
@@ -519,7 +520,7 @@ impl ParsedLink {
         neural: &N,
     ) -> Result<Link<N::Var>, LinkError> {
         let f = &self.file;
-        let k = f.coupling.mujoco_every;
+        let k = f.coupling.every();
         let want = k as f64 * neural.dt() * 1e-3;
         let have = body.timestep();
         if (have - want).abs() > 1e-9 * want.abs() {
@@ -534,8 +535,14 @@ impl ParsedLink {
                     neural.dt()
                 )
             };
+            // point at mujoco_every when it was given, else at the MJCF
+            let span = f
+                .coupling
+                .mujoco_every
+                .as_ref()
+                .map_or(f.mjcf.span(), |k| k.span());
             return self.err_at(
-                f.mjcf.span(),
+                span,
                 format!("{how}, but {} has <option timestep=\"{have:e}\"> (s); change the MJCF's timestep, the model's dt or [coupling] mujoco_every", body.path().display()),
             );
         }
