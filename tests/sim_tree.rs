@@ -180,3 +180,37 @@ fn axon_secondorder_native_mechanisms() {
 fn axon_secondorder_jit() {
     axon_secondorder(SimOptions::default(), "jit");
 }
+
+/// A cell without membrane current (sections that only host abstract units, like the closed loop's)
+/// skips its matrix while every node has the same v, and must not skip it once one node differs:
+/// a disturbed v spreads to its neighbours at the next step.
+#[test]
+fn a_cell_without_currents_rests_until_disturbed() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("model.toml");
+    let text = "[simulation]\ntstop = 5\ndt = 0.025\nv_init = -65\n\n\
+        [[section]]\nname = \"a\"\nL = 100\ndiam = 2\nnseg = 5\n\n\
+        [[section]]\nname = \"b\"\nL = 50\ndiam = 1\nnseg = 3\nparent = \"a(1)\"\n";
+    let m = sinew::sim::model::parse(&file, text).unwrap();
+    let mut sim = Simulation::from_model(&file, &m, SimOptions::default()).unwrap();
+    sim.finitialize().unwrap();
+    let refs: Vec<_> = ["a(0.1)", "a(0.5)", "a(0.9)", "b(0.5)"]
+        .iter()
+        .map(|s| sim.resolve(&format!("{s}.v")).unwrap())
+        .collect();
+    for _ in 0..40 {
+        sim.step().unwrap();
+    }
+    for &r in &refs {
+        assert_eq!(sim.get(r).to_bits(), (-65.0f64).to_bits());
+    }
+    sim.set(refs[1], -20.0);
+    sim.step().unwrap();
+    let after: Vec<f64> = refs.iter().map(|&r| sim.get(r)).collect();
+    assert!(after[1] < -20.0, "the disturbed node relaxes: {after:?}");
+    assert!(after[0] > -65.0 && after[2] > -65.0, "its neighbours follow: {after:?}");
+    for _ in 0..100 {
+        sim.step().unwrap();
+    }
+    assert!(sim.get(refs[3]) > -65.0, "the child section follows too");
+}

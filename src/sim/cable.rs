@@ -441,6 +441,25 @@ impl Cable {
         }
     }
 
+    /// Whether the step's matrix would leave every v as it is, given that no membrane current was
+    /// added (rhs and d all +0.0 before [`Cable::assemble_and_solve`]): every node has its parent's
+    /// v and the roots' v are finite and not ±0. Then every axial term (v_parent − v)·g is ±0, so
+    /// every rhs stays +0.0 through the elimination and every Δv is ±0, and v + ±0 is v bit for
+    /// bit (not so for v = −0.0, hence the roots' test). The one difference left is in d, which is
+    /// never read before the next step zeroes it. Costs one comparison per node.
+    pub fn at_rest(&self) -> bool {
+        let n = self.len();
+        let (v, parent) = (&self.v[..n], &self.parent[..n]);
+        let roots = self.roots.min(n);
+        let roots_ok = v[..roots].iter().all(|&r| r.is_finite() && r != 0.0);
+        // a branch-free pass: the common answer for a model at rest is "yes", checked in full
+        let mut differ = 0u32;
+        for i in roots..n {
+            differ |= u32::from(v[parent[i] as usize] != v[i]);
+        }
+        roots_ok && differ == 0
+    }
+
     /// Hines elimination; rhs becomes Δv.
     pub fn solve(&mut self) {
         if let Some(e) = &mut self.elimination {
@@ -641,6 +660,54 @@ mod tests {
                 assert_eq!(c.d[i].to_bits(), apart.d[i].to_bits(), "d at node {i}");
                 assert_eq!(c.rhs[i].to_bits(), apart.rhs[i].to_bits(), "Δv at node {i}");
             }
+        }
+    }
+
+    #[test]
+    fn a_cable_at_rest_keeps_every_v_bit_for_bit_through_the_matrix() {
+        let trees = [
+            vec![geom("a", 1, None), geom("b", 1, None)],
+            vec![
+                geom("soma", 3, None),
+                geom("d1", 4, Some((0, 0.5))),
+                geom("d2", 2, Some((0, 0.5))),
+                geom("other", 2, None),
+            ],
+            // deep enough to be eliminated towards its centre
+            vec![geom("axon", 301, None)],
+        ];
+        for sections in trees {
+            for (first, second) in [(-65.0, -65.0), (-65.0, 12.5), (1e-300, -7.0)] {
+                // the first tree at `first`, every other tree at `second`
+                let mut c = Cable::build(&sections).unwrap();
+                let n = c.len();
+                for i in 0..n {
+                    let mut root = i;
+                    while c.parent[root] != NO_PARENT {
+                        root = c.parent[root] as usize;
+                    }
+                    c.v[i] = if root == 0 { first } else { second };
+                }
+                assert!(c.at_rest());
+                let before = c.v.clone();
+                c.rhs.fill(0.0);
+                c.d.fill(0.0);
+                c.assemble_and_solve(40.0);
+                for (i, v0) in before.iter().enumerate() {
+                    let v = c.v[i] + 2.0 * c.rhs[i];
+                    assert_eq!(v.to_bits(), v0.to_bits(), "node {i}");
+                }
+            }
+            let mut c = Cable::build(&sections).unwrap();
+            c.v.fill(-65.0);
+            assert!(c.at_rest());
+            let last = c.len() - 1;
+            c.v[last] = -64.0;
+            assert!(!c.at_rest(), "one node off its parent's v");
+            c.v.fill(0.0);
+            assert!(!c.at_rest(), "v = ±0 may change sign");
+            c.v.fill(f64::NAN);
+            assert!(!c.at_rest(), "NaN");
         }
     }
 

@@ -369,6 +369,12 @@ impl KernelPlan {
         plan
     }
 
+    /// Whether no mechanism adds membrane current (none has a Current kernel, which is where
+    /// BREAKPOINT currents and electrode currents go): rhs and d stay +0.0 until the matrix.
+    pub(crate) fn without_currents(&self) -> bool {
+        self.kinds_in_use & (1 << KernelKind::Current as usize) == 0
+    }
+
     /// Models with at most this many voltages and STATE values get the one-loop finiteness check.
     const FEW_VALUES: usize = 64;
 
@@ -634,18 +640,10 @@ impl Simulation {
         // setup_tree_matrix, then the solve (the cable makes the capacitance and axial terms and
         // the elimination in fewer passes).
         self.currents(t_mid)?;
-        self.cable.assemble_and_solve(self.cj());
-        if self.secondorder == 2 {
-            for ion in &mut self.ions {
-                let [_, _, _, i, didv] = &mut ion.fields;
-                for (k, &node) in ion.node.iter().enumerate() {
-                    i[k] += didv[k] * self.cable.rhs[node as usize];
-                }
-            }
-        }
-        let factor = if self.secondorder > 0 { 2.0 } else { 1.0 };
-        for (v, dv) in self.cable.v.iter_mut().zip(&self.cable.rhs) {
-            *v += factor * dv;
+        // Without any membrane current (mechanisms that only host abstract units, like the closed
+        // loop's Morris-Lecar neurons) a cable at rest stays at rest: skip its matrix.
+        if !(self.plan.without_currents() && self.secondorder != 2 && self.cable.at_rest()) {
+            self.solve_and_update_v();
         }
         self.t += 0.5 * dt;
         let t = self.t;
@@ -662,6 +660,24 @@ impl Simulation {
         }
         self.deliver(t + 0.5 * dt)?;
         Ok(())
+    }
+
+    /// The matrix (capacitance, axial terms, elimination), the second-order ion currents and
+    /// v += Δv (once more under second order).
+    fn solve_and_update_v(&mut self) {
+        self.cable.assemble_and_solve(self.cj());
+        if self.secondorder == 2 {
+            for ion in &mut self.ions {
+                let [_, _, _, i, didv] = &mut ion.fields;
+                for (k, &node) in ion.node.iter().enumerate() {
+                    i[k] += didv[k] * self.cable.rhs[node as usize];
+                }
+            }
+        }
+        let factor = if self.secondorder > 0 { 2.0 } else { 1.0 };
+        for (v, dv) in self.cable.v.iter_mut().zip(&self.cable.rhs) {
+            *v += factor * dv;
+        }
     }
 
     /// Threshold detection and armed WATCH conditions, at the start of a step.
