@@ -638,3 +638,33 @@ fn stalled_threads_go_on_with_one_thread_and_the_same_numbers() {
         assert_eq!(bits(a.unwrap()), bits(b.unwrap()), "column {name}");
     }
 }
+
+/// After a stall the run goes back to two threads (after 50 ms on one), in lockstep with the senses
+/// handed over between MuJoCo's halves and in multi-rate with a final incomplete interval, and
+/// every number is still the one-thread run's.
+#[test]
+fn after_a_stall_the_run_goes_back_to_two_threads_with_the_same_numbers() {
+    let dir = tempfile::tempdir().unwrap();
+    for (every, tstop) in [(1usize, 5000.0), (4, 5000.01)] {
+        let parsed = multi_rate_link(dir.path(), every);
+        let mut runs = Vec::new();
+        for (threads, slow) in [(1usize, 0..0), (2, 100..120)] {
+            let mut fake = Fake::new(0.025, tstop);
+            fake.slow_steps = slow;
+            runs.push(run_fake(&parsed, &mut fake, threads).unwrap());
+        }
+        let (steps, split) = (runs[1].summary.steps, &runs[1].summary.time_split);
+        assert!(
+            split.steps_on_two_threads < steps,
+            "every {every}: the threads stalled: {split:?}"
+        );
+        assert!(
+            split.steps_on_two_threads > 120,
+            "every {every}: two threads again after the stall: {split:?}"
+        );
+        for name in &runs[0].traces.names {
+            let (a, b) = (runs[0].traces.column(name), runs[1].traces.column(name));
+            assert_same_bits(a.unwrap(), b.unwrap(), &format!("every {every}, {name}"));
+        }
+    }
+}

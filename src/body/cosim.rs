@@ -190,7 +190,7 @@ impl Summary {
             let (fallback, one_thread) = if s.steps_on_two_threads < self.steps {
                 (
                     format!(
-                        " (the threads stalled, so the last {} steps ran on one thread)",
+                        " (the threads stalled, so {} steps ran on one thread)",
                         self.steps - s.steps_on_two_threads
                     ),
                     format!(
@@ -306,9 +306,9 @@ pub fn cosimulate<N: NeuralSide>(
     let start = Instant::now();
     let start_tick = run.clock.now();
     let outcome = if threads > 1 {
-        run.parallel(neural, body, &plan)
+        run.two_threads(neural, body, &plan)
     } else {
-        run.sequential(neural, body, &plan)
+        run.sequential(neural, body, &plan, None)
     };
     let loop_ticks = run.clock.now().saturating_sub(start_tick);
     let wall_s = start.elapsed().as_secs_f64();
@@ -485,16 +485,25 @@ impl Loop {
         Ok(())
     }
 
-    /// MuJoCo and the neural side on one thread, one after the other, to the end of the run.
+    /// MuJoCo and the neural side on one thread, one after the other, to the end of the run or,
+    /// with `for_at_most`, until about that long has passed (checked every 256 steps).
     fn sequential<N: NeuralSide>(
         &mut self,
         neural: &mut N,
         body: &mut Body,
         plan: &Plan<N::Var>,
+        for_at_most: Option<Duration>,
     ) -> Result<(), CosimError> {
         let mut drives = vec![0.0; plan.neural.drives()];
         let mut senses = vec![0.0; plan.neural.senses()];
+        let started = Instant::now();
         while self.done < self.nsteps {
+            if let Some(limit) = for_at_most
+                && self.done % 256 < self.k
+                && started.elapsed() > limit
+            {
+                return Ok(());
+            }
             let (len, stepped) = self.interval();
             plan.drive(neural, &mut drives);
             plan.sense(neural, &mut senses);
@@ -536,14 +545,14 @@ impl Loop {
     /// so in lockstep neither thread waits for the other's round trip: a step costs about one
     /// `mj_step`.
     ///
-    /// If the threads stall too long (the machine is busy; see [`too_stalled`]), the run goes on
-    /// with one thread.
+    /// If the threads stall too long (the machine is busy; see [`too_stalled`]), this returns
+    /// Ok(true) with steps left, for [`Loop::two_threads`] to go on with one thread.
     fn parallel<N: NeuralSide>(
         &mut self,
         neural: &mut N,
         body: &mut Body,
         plan: &Plan<N::Var>,
-    ) -> Result<(), CosimError> {
+    ) -> Result<bool, CosimError> {
         let to_neural = Handoff::new(plan.neural.senses());
         let to_body = Handoff::new(plan.neural.drives());
         let halves = body.steps_in_halves() && plan.body.senses_final_after_step1();
@@ -570,14 +579,37 @@ impl Loop {
         self.neural_thread_ticks += neural_ticks;
         self.parallel_steps += self.done - start_done;
         match outcome {
-            Ok(true) => self.sequential(neural, body, plan),
-            Ok(false) => Ok(()),
+            Ok(stalled) => Ok(stalled),
             // the neural thread may have run the next interval before it saw the stop
             Err(CosimError::Interrupted { .. }) => Err(CosimError::Interrupted {
                 t: self.done as f64 * neural.dt(),
             }),
             Err(e) => Err(e),
         }
+    }
+
+    /// The run on two threads ([`Loop::parallel`]). When the threads stall, the run goes on with
+    /// one thread for a while and then tries two again: the i-th time for
+    /// [`ONE_THREAD_FIRST`]·2^i, and after [`TWO_THREAD_TRIES`] tries on one thread to the end. So
+    /// a moment's disturbance of a shared machine does not cost the rest of the run, and a machine
+    /// that stays busy costs a stall budget only a few times. The numbers are the same either way.
+    fn two_threads<N: NeuralSide>(
+        &mut self,
+        neural: &mut N,
+        body: &mut Body,
+        plan: &Plan<N::Var>,
+    ) -> Result<(), CosimError> {
+        for retry in 0..=TWO_THREAD_TRIES {
+            if !self.parallel(neural, body, plan)? {
+                return Ok(());
+            }
+            let one_thread = (retry < TWO_THREAD_TRIES).then(|| ONE_THREAD_FIRST * (1 << retry));
+            self.sequential(neural, body, plan, one_thread)?;
+            if self.done >= self.nsteps {
+                return Ok(());
+            }
+        }
+        Ok(())
     }
 
     /// The body thread's part of [`Loop::parallel`]. Round n: (`mj_step1` in lockstep with
@@ -961,6 +993,13 @@ fn stall_time(waited: Duration, work: Duration) -> Duration {
         Duration::ZERO
     }
 }
+
+/// After the threads stalled for the first time, the run stays on one thread this long before it
+/// tries two again (twice as long after each further stall; see [`Loop::two_threads`]).
+const ONE_THREAD_FIRST: Duration = Duration::from_millis(50);
+
+/// How often a run whose threads stalled goes back to two threads.
+const TWO_THREAD_TRIES: u32 = 5;
 
 /// A wait longer than the partner's work by this much is a stall.
 const STALL: Duration = Duration::from_millis(1);
