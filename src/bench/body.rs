@@ -230,7 +230,7 @@ pub fn closed_loop<N: NeuralSide>(
     let mut alone_skip = Body::load(&lockstep.link.mjcf).map_err(|e| e.to_string())?;
 
     let (mut lock_traces, mut lock_split) = (Traces::default(), TimeSplit::default());
-    // repetitions whose threads stalled and went on with one (a busy machine)
+    // repetitions whose threads stalled, so that some steps ran on one thread (a busy machine)
     let (mut lock_fell_back, mut multi_fell_back) = (0usize, 0usize);
     let (mut one_traces, mut one_split) = (Traces::default(), TimeSplit::default());
     let (mut multi_traces, mut multi_split) = (Traces::default(), TimeSplit::default());
@@ -301,7 +301,7 @@ pub fn closed_loop<N: NeuralSide>(
         };
         let stalled = match fell_back {
             0 => String::new(),
-            n => format!("; in {n} of {reps} the threads stalled and the run went on with one"),
+            n => format!("; in {n} of {reps} the threads stalled and some steps ran on one"),
         };
         format!("{}{stalled}", paired.spread(inverse))
     };
