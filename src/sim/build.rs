@@ -441,7 +441,7 @@ impl Simulation {
         let mut named: BTreeMap<String, Target> = BTreeMap::new();
         for (i, p) in model.points.iter().enumerate() {
             let key = format!("point[{i}].at");
-            let (_, node) = locate(file, &key, &p.at, &cable, &section_names)?;
+            let (_, node) = locate(file, &key, &p.at, &cable)?;
             let m = mech_index[&p.mechanism];
             let instance = add_instance(
                 &mut sets[m],
@@ -782,8 +782,7 @@ impl Simulation {
         threshold: Option<f64>,
     ) -> Result<Source, ModelError> {
         if parse_location(text).is_some() {
-            let names: Vec<String> = self.cable.sections.iter().map(|s| s.name.clone()).collect();
-            let (_, node) = locate(file, key, text, &self.cable, &names)?;
+            let (_, node) = locate(file, key, text, &self.cable)?;
             return Ok(Source::Voltage {
                 node,
                 threshold: threshold.unwrap_or(10.0),
@@ -826,8 +825,7 @@ impl Simulation {
         if let Some(close) = text.find(')')
             && let Some(mech) = text[close + 1..].strip_prefix('.')
         {
-            let names: Vec<String> = self.cable.sections.iter().map(|s| s.name.clone()).collect();
-            let (si, _) = locate(file, key, &text[..=close], &self.cable, &names)?;
+            let (si, _) = locate(file, key, &text[..=close], &self.cable)?;
             let loc = parse_location(&text[..=close])
                 .and_then(Result::ok)
                 .map(|l| l.x)
@@ -891,12 +889,7 @@ impl Simulation {
                 Some(Err(e)) => return Err(e),
                 None => return Err(format!("expected `section(x)` before `.{rest}` in `{r}`")),
             };
-            let Some(si) = self
-                .cable
-                .sections
-                .iter()
-                .position(|s| s.name == loc.section)
-            else {
+            let Some(si) = self.cable.section_named(&loc.section) else {
                 let names: Vec<String> =
                     self.cable.sections.iter().map(|s| s.name.clone()).collect();
                 return Err(unknown("section", &loc.section, &names));
@@ -1030,13 +1023,7 @@ impl Simulation {
 }
 
 /// `sec(x)` → (section index, node) for a point process or a voltage.
-fn locate(
-    file: &Path,
-    key: &str,
-    text: &str,
-    cable: &Cable,
-    names: &[String],
-) -> Result<(usize, u32), ModelError> {
+fn locate(file: &Path, key: &str, text: &str, cable: &Cable) -> Result<(usize, u32), ModelError> {
     let loc = match parse_location(text) {
         Some(Ok(l)) => l,
         Some(Err(e)) => return Err(ModelError::new(file, key, e)),
@@ -1048,11 +1035,12 @@ fn locate(
             ));
         }
     };
-    let Some(si) = cable.sections.iter().position(|s| s.name == loc.section) else {
+    let Some(si) = cable.section_named(&loc.section) else {
+        let names: Vec<String> = cable.sections.iter().map(|s| s.name.clone()).collect();
         return Err(ModelError::new(
             file,
             key,
-            unknown("section", &loc.section, names),
+            unknown("section", &loc.section, &names),
         ));
     };
     Ok((si, cable.sections[si].node_at(loc.x)))

@@ -77,6 +77,9 @@ pub struct Cable {
     /// Per node: whether its parent has other children too (false for roots). Filled by `build`;
     /// left empty, [`Cable::assemble_and_solve`] makes its two steps one after the other.
     pub has_sibling: Vec<bool>,
+    /// Section index by name, for the model file's references (thousands of NetCons and point
+    /// processes in a network each name one).
+    pub by_name: std::collections::HashMap<String, u32>,
 }
 
 /// Trees at least this many nodes deep are eliminated towards their centre by [`Cable::solve`].
@@ -333,6 +336,9 @@ impl Cable {
             .map(|s| s.expect("every section was placed"))
             .collect();
         cable.elimination = Elimination::plan(&cable, REROOT_DEPTH);
+        cable.by_name = (cable.sections.iter().enumerate())
+            .map(|(i, s)| (s.name.clone(), i as u32))
+            .collect();
         let mut children = vec![0u32; count];
         for &p in &cable.parent[cable.roots..] {
             children[p as usize] += 1;
@@ -341,6 +347,11 @@ impl Cable {
             .map(|i| i >= cable.roots && children[cable.parent[i] as usize] > 1)
             .collect();
         Ok(cable)
+    }
+
+    /// The index of the section called `name`.
+    pub fn section_named(&self, name: &str) -> Option<usize> {
+        self.by_name.get(name).map(|&i| i as usize)
     }
 
     pub fn len(&self) -> usize {
