@@ -102,6 +102,17 @@ unsafe impl NeuralSide for Fake {
     fn tstop(&self) -> f64 {
         self.tstop
     }
+    /// One trace, the extensor's L as each step saw it (the first sample repeated at t = 0).
+    fn traces(&self) -> sinew::out::Traces {
+        let first = self.seen_l1.first().copied().unwrap_or(0.0);
+        let mut column = vec![first];
+        column.extend(&self.seen_l1);
+        sinew::out::Traces {
+            names: vec!["fake_L1".into()],
+            t: (0..=self.steps).map(|i| i as f64 * self.dt).collect(),
+            columns: vec![column],
+        }
+    }
 }
 
 const FILE: &str = "models/openloop_hh/link.toml";
@@ -298,6 +309,8 @@ fn errors_name_the_file_line_and_what_exists() {
         format!("{head}[[sense]]\nto = \"ext(0.5).yt.L\"\n"),
         // a bad target
         format!("{head}[[sense]]\njoint = \"hip\"\nto = 3\n"),
+        // the clock is not a sense's to write
+        format!("{head}[[sense]]\njoint = \"hip\"\nto = \"t\"\n"),
         // an unknown joint
         format!("{head}[[record]]\nname = \"knee\"\njoint = \"knee\"\n"),
         // sign and clamp
@@ -352,11 +365,13 @@ fn run_linked_with_writes_the_outputs() {
         .to_string();
     assert_eq!(
         header,
-        "t,hip,extensor_length,flexor_length,extensor_m_ctrl"
+        "t,fake_L1,hip,extensor_length,flexor_length,extensor_m_ctrl"
     );
-    // without [analysis] the figure still shows the body: a panel per kind of recorded quantity
+    // without [analysis] the figure still shows the body: a panel per kind of recorded quantity,
+    // after the neural traces' panels
     let svg = std::fs::read_to_string(out.join("figure.svg")).unwrap();
     for label in [
+        "fake_L1",
         "joint position",
         "tendon length",
         "actuator ctrl",
@@ -645,21 +660,27 @@ fn stalled_threads_go_on_with_one_thread_and_the_same_numbers() {
 #[test]
 fn after_a_stall_the_run_goes_back_to_two_threads_with_the_same_numbers() {
     let dir = tempfile::tempdir().unwrap();
-    for (every, tstop) in [(1usize, 5000.0), (4, 5000.01)] {
+    for (every, tstop) in [(1usize, 5000.0), (4, 5000.05)] {
         let parsed = multi_rate_link(dir.path(), every);
         let mut runs = Vec::new();
-        for (threads, slow) in [(1usize, 0..0), (2, 100..120)] {
+        // L1 is written once per interval: 20 slow writes of 2 ms, past the stall budget
+        let slow = 100..100 + 20 * every as u64;
+        for (threads, slow) in [(1usize, 0..0), (2, slow)] {
             let mut fake = Fake::new(0.025, tstop);
             fake.slow_steps = slow;
             runs.push(run_fake(&parsed, &mut fake, threads).unwrap());
         }
         let (steps, split) = (runs[1].summary.steps, &runs[1].summary.time_split);
         assert!(
+            every == 1 || steps % every as u64 != 0,
+            "every {every}: a final incomplete interval"
+        );
+        assert!(
             split.steps_on_two_threads < steps,
             "every {every}: the threads stalled: {split:?}"
         );
         assert!(
-            split.steps_on_two_threads > 120,
+            split.steps_on_two_threads > 100 + 20 * every as u64,
             "every {every}: two threads again after the stall: {split:?}"
         );
         for name in &runs[0].traces.names {

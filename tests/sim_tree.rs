@@ -94,6 +94,7 @@ fn check(options: SimOptions, label: &str) {
     let mut sim =
         Simulation::from_model_file_with(&file, options).unwrap_or_else(|e| panic!("{e}"));
     sim.run().unwrap();
+    assert_eq!(sim.counters().resting_steps, 0, "hh and pas carry current");
     let tr = sim.traces();
     for (t, values) in NEURON {
         let i = tr.t.iter().position(|&x| (x - t).abs() < 1e-9).unwrap();
@@ -204,11 +205,24 @@ fn a_cell_without_currents_rests_until_disturbed() {
     for &r in &refs {
         assert_eq!(sim.get(r).to_bits(), (-65.0f64).to_bits());
     }
+    assert_eq!(
+        sim.counters().resting_steps,
+        40,
+        "every step skipped the matrix"
+    );
     sim.set(refs[1], -20.0);
     sim.step().unwrap();
+    assert_eq!(
+        sim.counters().resting_steps,
+        40,
+        "a disturbed cell is not at rest"
+    );
     let after: Vec<f64> = refs.iter().map(|&r| sim.get(r)).collect();
     assert!(after[1] < -20.0, "the disturbed node relaxes: {after:?}");
-    assert!(after[0] > -65.0 && after[2] > -65.0, "its neighbours follow: {after:?}");
+    assert!(
+        after[0] > -65.0 && after[2] > -65.0,
+        "its neighbours follow: {after:?}"
+    );
     for _ in 0..100 {
         sim.step().unwrap();
     }

@@ -145,7 +145,9 @@ impl<N: NeuralSide> Coupled<N> {
             Body::from_xml_string(&scale_timestep(&xml, every as f64)?, &label)
                 .map_err(|e| e.to_string())?
         };
-        parsed.file.coupling.mujoco_every = Some(toml::Spanned::new(0..0, every));
+        // keep the place of the file's own mujoco_every (if any) for errors
+        let span = (parsed.file.coupling.mujoco_every.as_ref()).map_or(0..0, |k| k.span());
+        parsed.file.coupling.mujoco_every = Some(toml::Spanned::new(span, every));
         let link = parsed
             .resolve(&mut body, &neural)
             .map_err(|e| e.to_string())?;

@@ -1005,8 +1005,9 @@ const TWO_THREAD_TRIES: u32 = 5;
 const STALL: Duration = Duration::from_millis(1);
 
 /// The figure's panels for the body's traces when `[analysis]` does not choose them: one panel per
-/// kind of quantity (joint positions, tendon lengths, …, in the order first recorded), then the
-/// actuator controls `ctrl` (the default records' `<actuator>_ctrl` columns).
+/// kind of quantity (joint positions, tendon lengths, …, in the order first recorded; each sensor,
+/// whose units depend on its type, on a panel of its own), then the actuator controls `ctrl` (the
+/// default records' `<actuator>_ctrl` columns).
 fn body_panels(records: &[Record], ctrl: Vec<String>) -> Vec<PanelSpec> {
     let mut panels: Vec<PanelSpec> = Vec::new();
     for r in records {
@@ -1016,7 +1017,7 @@ fn body_panels(records: &[Record], ctrl: Vec<String>) -> Vec<PanelSpec> {
             Probe::JointPosition(_) => "joint position",
             Probe::JointVelocity(_) => "joint velocity",
             Probe::ActuatorForce(_) => "actuator force",
-            Probe::Sensor(_) => "sensor",
+            Probe::Sensor(_) => r.name.as_str(),
         };
         match panels.iter_mut().find(|p| p.y_label == label) {
             Some(p) => p.columns.push(r.name.clone()),
@@ -1082,16 +1083,27 @@ pub fn run_linked_with<N: NeuralSide>(
         result.summary.extra.extend(a.summarize(&result.traces));
         a.add_derived_traces(&mut result.traces);
         figure = a.figure_spec(&opts.figure.title);
-    } else if link.records.is_empty() {
-        let ctrl = link
-            .drives
-            .iter()
-            .map(|d| format!("{}_ctrl", d.actuator_name));
-        figure
-            .panels
-            .extend(body_panels(&default_records(&body), ctrl.collect()));
     } else {
-        figure.panels.extend(body_panels(&link.records, Vec::new()));
+        let body = if link.records.is_empty() {
+            let ctrl = link
+                .drives
+                .iter()
+                .map(|d| format!("{}_ctrl", d.actuator_name));
+            body_panels(&default_records(&body), ctrl.collect())
+        } else {
+            body_panels(&link.records, Vec::new())
+        };
+        if figure.panels.is_empty() {
+            // no panels means one per trace: keep that for the neural traces
+            let of_body = |name: &String| body.iter().any(|p| p.columns.contains(name));
+            figure.panels = (result.traces.names.iter().filter(|n| !of_body(n)))
+                .map(|name| PanelSpec {
+                    y_label: name.clone(),
+                    columns: vec![name.clone()],
+                })
+                .collect();
+        }
+        figure.panels.extend(body);
     }
     result.summary.extra.insert(
         "mjcf".into(),

@@ -588,6 +588,13 @@ impl ParsedLink {
             let target_names = self.target_names(i, s)?;
             let mut targets = Vec::new();
             for t in &target_names {
+                if t.trim() == "t" {
+                    // writing it would move the neural simulator's clock
+                    return self.err_at(
+                        s.to.span(),
+                        format!("{what}: `t` is the simulation time and cannot be written by a sense; name a mechanism variable, e.g. \"extensor(0.5).yt_muscle.L\""),
+                    );
+                }
                 targets.push(self.neural_var(neural, t, s.to.span(), &what)?);
             }
             senses.push(Sense {

@@ -77,6 +77,10 @@ pub struct Cable {
     /// Per node: whether its parent has other children too (false for roots). Filled by `build`;
     /// left empty, [`Cable::assemble_and_solve`] makes its two steps one after the other.
     pub has_sibling: Vec<bool>,
+    /// Whether every tree has a membrane node with cm > 0 (filled by `build`): its matrix then has
+    /// finite, non-zero pivots whatever the axial terms. Without, a cell's matrix can be singular
+    /// (all cm = 0), its Δv NaN, and [`Cable::at_rest`] must not claim it keeps its v.
+    pub capacitive: bool,
     /// Section index by name, for the model file's references (thousands of NetCons and point
     /// processes in a network each name one).
     pub by_name: std::collections::HashMap<String, u32>,
@@ -336,6 +340,7 @@ impl Cable {
             .map(|s| s.expect("every section was placed"))
             .collect();
         cable.elimination = Elimination::plan(&cable, REROOT_DEPTH);
+        cable.capacitive = cable.every_tree_has_capacitance();
         cable.by_name = (cable.sections.iter().enumerate())
             .map(|(i, s)| (s.name.clone(), i as u32))
             .collect();
@@ -347,6 +352,25 @@ impl Cable {
             .map(|i| i >= cable.roots && children[cable.parent[i] as usize] > 1)
             .collect();
         Ok(cable)
+    }
+
+    /// Whether every root's tree has a membrane node with cm > 0 (parents come before children,
+    /// so one pass finds each node's root).
+    fn every_tree_has_capacitance(&self) -> bool {
+        let n = self.len();
+        let mut root = vec![0usize; n];
+        let mut capacitive = vec![false; n];
+        for i in 0..n {
+            root[i] = if i < self.roots {
+                i
+            } else {
+                root[self.parent[i] as usize]
+            };
+            if self.membrane[i] && self.cm[i] > 0.0 {
+                capacitive[root[i]] = true;
+            }
+        }
+        capacitive[..self.roots.min(n)].iter().all(|&c| c)
     }
 
     /// The index of the section called `name`.
@@ -453,8 +477,9 @@ impl Cable {
     }
 
     /// Whether the step's matrix would leave every v as it is, given that no membrane current was
-    /// added (rhs and d all +0.0 before [`Cable::assemble_and_solve`]): every node has its parent's
-    /// v and the roots' v are finite and not ±0. Then every axial term (v_parent − v)·g is ±0, so
+    /// added (rhs and d all +0.0 before [`Cable::assemble_and_solve`]): every tree has capacitance
+    /// (so every pivot of the elimination is finite and non-zero), every node has its parent's v,
+    /// and the roots' v are finite and not ±0. Then every axial term (v_parent − v)·g is ±0, so
     /// every rhs stays +0.0 through the elimination and every Δv is ±0, and v + ±0 is v bit for
     /// bit (not so for v = −0.0, hence the roots' test). The one difference left is in d, which is
     /// never read before the next step zeroes it. Costs one comparison per node.
@@ -468,7 +493,7 @@ impl Cable {
         for i in roots..n {
             differ |= u32::from(v[parent[i] as usize] != v[i]);
         }
-        roots_ok && differ == 0
+        self.capacitive && roots_ok && differ == 0
     }
 
     /// Hines elimination; rhs becomes Δv.
@@ -704,9 +729,12 @@ mod tests {
                 c.rhs.fill(0.0);
                 c.d.fill(0.0);
                 c.assemble_and_solve(40.0);
+                // v += Δv, and v += 2Δv under second order
                 for (i, v0) in before.iter().enumerate() {
-                    let v = c.v[i] + 2.0 * c.rhs[i];
-                    assert_eq!(v.to_bits(), v0.to_bits(), "node {i}");
+                    for factor in [1.0, 2.0] {
+                        let v = c.v[i] + factor * c.rhs[i];
+                        assert_eq!(v.to_bits(), v0.to_bits(), "node {i}");
+                    }
                 }
             }
             let mut c = Cable::build(&sections).unwrap();
@@ -720,6 +748,12 @@ mod tests {
             c.v.fill(f64::NAN);
             assert!(!c.at_rest(), "NaN");
         }
+        // without capacitance the matrix is singular: the full path gives NaN, so no rest
+        let mut no_cm = geom("a", 1, None);
+        no_cm.cm = 0.0;
+        let mut c = Cable::build(&[no_cm, geom("b", 2, None)]).unwrap();
+        c.v.fill(-65.0);
+        assert!(!c.capacitive && !c.at_rest());
     }
 
     #[test]

@@ -172,6 +172,9 @@ impl MechSet {
 #[derive(Clone, Debug, Default)]
 pub struct Counters {
     pub steps: u64,
+    /// Steps whose matrix was skipped because no current flowed and the cells were at rest
+    /// ([`cable::Cable::at_rest`]).
+    pub resting_steps: u64,
     pub kernel_calls: u64,
     /// Indexed by `KernelKind as usize` (grown on first use of a kind).
     kernel_ticks: Vec<u64>,

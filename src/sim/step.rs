@@ -642,7 +642,9 @@ impl Simulation {
         self.currents(t_mid)?;
         // Without any membrane current (mechanisms that only host abstract units, like the closed
         // loop's Morris-Lecar neurons) a cable at rest stays at rest: skip its matrix.
-        if !(self.plan.without_currents() && self.secondorder != 2 && self.cable.at_rest()) {
+        if self.plan.without_currents() && self.secondorder != 2 && self.cable.at_rest() {
+            self.counters.resting_steps += 1;
+        } else {
             self.solve_and_update_v();
         }
         self.t += 0.5 * dt;
