@@ -379,11 +379,19 @@ struct BodySamples {
 impl BodySamples {
     /// The last reading, `times` times (0 in lockstep before `mj_step`: nothing to do).
     fn push(&mut self, times: u64) {
-        if times == 0 {
-            return;
-        }
-        for (c, &x) in self.cols.iter_mut().zip(&self.row) {
-            c.extend(std::iter::repeat_n(x, times as usize));
+        match times {
+            0 => {}
+            // lockstep: every step, so the plain push
+            1 => {
+                for (c, &x) in self.cols.iter_mut().zip(&self.row) {
+                    c.push(x);
+                }
+            }
+            _ => {
+                for (c, &x) in self.cols.iter_mut().zip(&self.row) {
+                    c.extend(std::iter::repeat_n(x, times as usize));
+                }
+            }
         }
     }
 }
