@@ -1092,7 +1092,7 @@ pub fn run_linked_with<N: NeuralSide>(
         a.add_derived_traces(&mut result.traces);
         figure = a.figure_spec(&opts.figure.title);
     } else {
-        let body = if link.records.is_empty() {
+        let of_the_body = if link.records.is_empty() {
             let ctrl = link
                 .drives
                 .iter()
@@ -1103,7 +1103,7 @@ pub fn run_linked_with<N: NeuralSide>(
         };
         if figure.panels.is_empty() {
             // no panels means one per trace: keep that for the neural traces
-            let of_body = |name: &String| body.iter().any(|p| p.columns.contains(name));
+            let of_body = |name: &String| of_the_body.iter().any(|p| p.columns.contains(name));
             figure.panels = (result.traces.names.iter().filter(|n| !of_body(n)))
                 .map(|name| PanelSpec {
                     y_label: name.clone(),
@@ -1111,7 +1111,7 @@ pub fn run_linked_with<N: NeuralSide>(
                 })
                 .collect();
         }
-        figure.panels.extend(body);
+        figure.panels.extend(of_the_body);
     }
     result.summary.extra.insert(
         "mjcf".into(),
