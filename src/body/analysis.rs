@@ -408,9 +408,86 @@ impl Analysis {
     }
 }
 
+/// The results of [`Analysis::summarize`] in lines for the terminal, e.g.
+/// `spikes: n1 3, n2 3` / `extensor peak 0.229 N at 6511.2 ms; flexor peak 0.375 N at 8430.3 ms` /
+/// `hip -0.384 rad (8504.5 ms) … 0.121 rad (6589.6 ms)` / `cycle 3554.8 ms, CV 0.023 %, 3 crossings`.
+/// Entries the summary lacks (or without a value) are left out.
+pub fn results_lines(summary: &serde_json::Map<String, Value>) -> Vec<String> {
+    let num = |v: &Value, key: &str| v.get(key).and_then(Value::as_f64);
+    let mut lines = Vec::new();
+    if let Some(Value::Object(spikes)) = summary.get("spikes") {
+        let each: Vec<String> = spikes.iter().map(|(n, c)| format!("{n} {c}")).collect();
+        lines.push(format!("spikes: {}", each.join(", ")));
+    }
+    if let Some(Value::Object(muscles)) = summary.get("muscles") {
+        let each: Vec<String> = (muscles.iter())
+            .filter_map(|(n, m)| {
+                let (f, t) = (num(m, "peak_force_N")?, num(m, "peak_time_ms")?);
+                Some(format!("{n} peak {f:.3} N at {t:.1} ms"))
+            })
+            .collect();
+        if !each.is_empty() {
+            lines.push(each.join("; "));
+        }
+    }
+    if let Some(Value::Object(joints)) = summary.get("joint") {
+        for (n, j) in joints {
+            let (Some(lo), Some(tlo), Some(hi), Some(thi)) = (
+                num(j, "min_rad"),
+                num(j, "min_time_ms"),
+                num(j, "max_rad"),
+                num(j, "max_time_ms"),
+            ) else {
+                continue;
+            };
+            lines.push(format!(
+                "{n} {lo:.3} rad ({tlo:.1} ms) … {hi:.3} rad ({thi:.1} ms)"
+            ));
+        }
+    }
+    if let Some(c) = summary.get("cycle") {
+        let count = c.get("count").and_then(Value::as_u64).unwrap_or(0);
+        match (num(c, "period_ms"), num(c, "cv")) {
+            (Some(p), Some(cv)) => lines.push(format!(
+                "cycle {p:.1} ms, CV {:.3} %, {count} crossings",
+                100.0 * cv
+            )),
+            _ => lines.push(format!("cycle: {count} crossings, too few for a period")),
+        }
+    }
+    lines
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn results_lines_read_the_summary() {
+        let s = json!({
+            "spikes": {"n1": 3, "n2": 2},
+            "muscles": {"extensor": {"peak_force_N": 0.2289, "peak_time_ms": 6511.2},
+                        "flexor": {"peak_force_N": null, "peak_time_ms": null}},
+            "joint": {"hip": {"min_rad": -0.3839, "min_time_ms": 8504.5,
+                              "max_rad": 0.1211, "max_time_ms": 6589.6}},
+            "cycle": {"period_ms": 3554.77, "cv": 0.000233, "count": 3},
+        });
+        let lines = results_lines(s.as_object().unwrap());
+        assert_eq!(
+            lines,
+            [
+                "spikes: n1 3, n2 2",
+                "extensor peak 0.229 N at 6511.2 ms",
+                "hip -0.384 rad (8504.5 ms) … 0.121 rad (6589.6 ms)",
+                "cycle 3554.8 ms, CV 0.023 %, 3 crossings",
+            ]
+        );
+        let none = json!({"cycle": {"period_ms": null, "cv": null, "count": 1}});
+        assert_eq!(
+            results_lines(none.as_object().unwrap()),
+            ["cycle: 1 crossings, too few for a period"]
+        );
+    }
 
     #[test]
     fn crossings_are_interpolated_and_only_upward() {

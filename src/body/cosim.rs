@@ -1119,6 +1119,9 @@ pub fn run_linked_with<N: NeuralSide>(
     );
     if !opts.quiet {
         eprintln!("{}", result.summary.time_split_line());
+        for line in super::analysis::results_lines(&result.summary.extra) {
+            eprintln!("  {line}");
+        }
     }
     if let Some(dir) = out_dir {
         out::write_run(
@@ -1128,6 +1131,9 @@ pub fn run_linked_with<N: NeuralSide>(
             &result.summary.to_json(),
             &figure,
         )?;
+        if !opts.quiet {
+            eprintln!("wrote {}", dir.display());
+        }
     }
     Ok(result)
 }
