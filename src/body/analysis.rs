@@ -415,6 +415,21 @@ impl Analysis {
 pub fn results_lines(summary: &serde_json::Map<String, Value>) -> Vec<String> {
     let num = |v: &Value, key: &str| v.get(key).and_then(Value::as_f64);
     let mut lines = Vec::new();
+    if let Some([Some(start), Some(end)]) = summary
+        .get("analysis_window_ms")
+        .and_then(Value::as_array)
+        .map(|w| {
+            [
+                w.first().and_then(Value::as_f64),
+                w.get(1).and_then(Value::as_f64),
+            ]
+        })
+        && start >= end
+    {
+        lines.push(format!(
+            "the analysis starts at {start:.1} ms, after the run's end ({end:.1} ms): no peaks or ranges"
+        ));
+    }
     if let Some(Value::Object(spikes)) = summary.get("spikes") {
         let each: Vec<String> = spikes.iter().map(|(n, c)| format!("{n} {c}")).collect();
         lines.push(format!("spikes: {}", each.join(", ")));
@@ -486,6 +501,11 @@ mod tests {
         assert_eq!(
             results_lines(none.as_object().unwrap()),
             ["cycle: 1 crossings, too few for a period"]
+        );
+        let short = json!({"analysis_window_ms": [640.0, 300.0]});
+        assert_eq!(
+            results_lines(short.as_object().unwrap()),
+            ["the analysis starts at 640.0 ms, after the run's end (300.0 ms): no peaks or ranges"]
         );
     }
 
