@@ -309,6 +309,13 @@ fn errors_name_the_file_line_and_what_exists() {
         format!("{head}[[sense]]\nto = \"ext(0.5).yt.L\"\n"),
         // a bad target
         format!("{head}[[sense]]\njoint = \"hip\"\nto = 3\n"),
+        // one control per actuator
+        format!(
+            "{head}[[drive]]\nfrom = \"ext.F\"\nactuator = \"extensor_m\"\n[[drive]]\nfrom = \"flx.F\"\nactuator = \"extensor_m\"\n"
+        ),
+        // record names: not `t`, not a neural trace's
+        format!("{head}[[record]]\nname = \"t\"\njoint = \"hip\"\n"),
+        format!("{head}[[record]]\nname = \"fake_L1\"\njoint = \"hip\"\n"),
         // the clock is not a sense's to write
         format!("{head}[[sense]]\njoint = \"hip\"\nto = \"t\"\n"),
         // an unknown joint
@@ -450,12 +457,23 @@ to = "flx(0.5).yt.L"
     LinkFile::parse(&text, &path).unwrap()
 }
 
+/// Runs of the loop in this file take turns: the stall tests need the machine's two CPUs for
+/// their own two threads (another test's run beside them makes stalls of its own).
+static ONE_RUN_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn one_run_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    ONE_RUN_AT_A_TIME
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
 /// One run of `fake` on a fresh body of `parsed`, on `threads` threads.
 fn run_fake(
     parsed: &sinew::body::link::ParsedLink,
     fake: &mut Fake,
     threads: usize,
 ) -> Result<cosim::CosimResult, cosim::CosimError> {
+    let _turn = one_run_at_a_time();
     let mut body = body_for(parsed);
     let link = parsed.resolve(&mut body, &*fake).unwrap();
     cosim::cosimulate(
@@ -600,6 +618,7 @@ fn the_closed_loop_model_is_the_same_on_one_and_two_threads() {
     let mut columns = Vec::new();
     for threads in [1usize, 2] {
         let mut sim = sinew::sim::Simulation::from_model_file(&model.join("model.toml")).unwrap();
+        let _turn = one_run_at_a_time();
         let res = cosim::run_linked_with(
             &mut sim,
             model,
@@ -660,7 +679,8 @@ fn stalled_threads_go_on_with_one_thread_and_the_same_numbers() {
 #[test]
 fn after_a_stall_the_run_goes_back_to_two_threads_with_the_same_numbers() {
     let dir = tempfile::tempdir().unwrap();
-    for (every, tstop) in [(1usize, 5000.0), (4, 5000.05)] {
+    // long enough for the 50 ms on one thread and more (the fake's steps cost next to nothing)
+    for (every, tstop) in [(1usize, 5000.0), (4, 20000.05)] {
         let parsed = multi_rate_link(dir.path(), every);
         let mut runs = Vec::new();
         // L1 is written once per interval: 20 slow writes of 2 ms, past the stall budget

@@ -290,6 +290,22 @@ pub fn cosimulate<N: NeuralSide>(
     } else {
         Vec::new()
     };
+    // the body's columns join the neural ones in one table: names must be unique, and not `t`
+    // (a linking file's own records were checked with their place in it; these are the defaults)
+    let neural_traces = neural.traces().names;
+    let body_columns = (records.iter().map(|r| &r.name)).chain(ctrl_names.iter().map(|(n, _)| n));
+    for name in body_columns {
+        if name == "t" || neural_traces.contains(name) {
+            return Err(CosimError::Neural(format!(
+                "the body's recording `{name}` (with no [[record]] in link.toml every joint, tendon length and driven actuator's control is recorded) has the name of {}; rename that, or list the body's records in link.toml",
+                if name == "t" {
+                    "the time column".to_string()
+                } else {
+                    "a recording of the neural model (model.toml [[record]])".to_string()
+                }
+            )));
+        }
+    }
     let ctrl_ids: Vec<usize> = ctrl_names.iter().map(|(_, a)| *a).collect();
     let plan = Plan::new(neural, body, link, &records, &ctrl_ids)?;
 
@@ -335,11 +351,6 @@ pub fn cosimulate<N: NeuralSide>(
         .map(|r| r.name.clone())
         .chain(ctrl_names.iter().map(|(n, _)| n.clone()));
     for (name, col) in names.zip(body_cols) {
-        if traces.names.contains(&name) {
-            return Err(CosimError::Neural(format!(
-                "the body recording `{name}` has the same name as a neural recording; rename one of them"
-            )));
-        }
         let col = if every_step {
             col
         } else {

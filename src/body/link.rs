@@ -559,6 +559,19 @@ impl ParsedLink {
                     );
                 }
             };
+            if let Some(j) = drives
+                .iter()
+                .position(|x: &Drive<N::Var>| x.actuator == actuator)
+            {
+                return self.err_at(
+                    d.actuator.span(),
+                    format!(
+                        "{what}: actuator `{}` is already driven by drive #{}; an actuator has one control (add the two values in a mechanism if both should act)",
+                        d.actuator.get_ref(),
+                        j + 1
+                    ),
+                );
+            }
             drives.push(Drive {
                 from: d.from.get_ref().clone(),
                 var,
@@ -605,6 +618,7 @@ impl ParsedLink {
             });
         }
         let mut records = Vec::new();
+        let neural_traces = neural.traces().names;
         for (i, r) in f.records.iter().enumerate() {
             let what = format!("record #{} (`{}`)", i + 1, r.name.get_ref());
             let fields = SourceFields {
@@ -623,6 +637,18 @@ impl ParsedLink {
                 return self.err_at(
                     r.name.span(),
                     format!("{what}: a second record with this name"),
+                );
+            }
+            if r.name.get_ref() == "t" {
+                return self.err_at(
+                    r.name.span(),
+                    format!("{what}: `t` is the time column of the traces; choose another name"),
+                );
+            }
+            if neural_traces.contains(r.name.get_ref()) {
+                return self.err_at(
+                    r.name.span(),
+                    format!("{what}: the neural model records a trace of this name too (a [[record]] of model.toml); rename one of them"),
                 );
             }
             records.push(Record {
