@@ -470,10 +470,13 @@ impl Loop {
 
     /// Runs `f` (a MuJoCo call), counting its time as MuJoCo's.
     #[inline]
-    fn time_mujoco(&mut self, f: impl FnOnce()) {
+    /// Returns the clock's reading at the end, for a timing that follows right after.
+    fn time_mujoco(&mut self, f: impl FnOnce()) -> u64 {
         let t = self.clock.now();
         f();
-        self.mujoco_ticks += self.clock.now().saturating_sub(t);
+        let end = self.clock.now();
+        self.mujoco_ticks += end.saturating_sub(t);
+        end
     }
 
     /// `mj_step` and the body samples of an interval of `len` steps (see [`Loop::sample_after_step`]).
@@ -654,11 +657,13 @@ impl Loop {
             let (len, stepped) = self.interval();
             // lockstep: no reading before the step, so its first half need not wait for the drives
             let step1_first = halves && stepped && len == 1;
-            if step1_first {
+            // the wait starts where the first half ends (one clock reading less per step)
+            let t = if step1_first {
                 to_body.prefetch(round - 1);
-                self.time_mujoco(|| body.step1());
-            }
-            let t = self.clock.now();
+                self.time_mujoco(|| body.step1())
+            } else {
+                self.clock.now()
+            };
             let waited = to_body.wait(round - 1);
             self.wait_ticks += self.clock.now().saturating_sub(t);
             if let Some(e) = to_body.failure() {

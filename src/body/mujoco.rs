@@ -446,6 +446,15 @@ impl Body {
     /// than it computed. `step` is the number of the `mj_step` (from 1), for the message.
     pub fn check_stable(&self, step: u64) -> Result<(), BodyError> {
         let warnings = &self.data.ffi().warning;
+        // every step: the four counters first, the messages only when one has counted
+        let counted = |k: mjtWarning| warnings[k as usize].number > 0;
+        if !(counted(mjtWarning::mjWARN_BADQPOS)
+            || counted(mjtWarning::mjWARN_BADQVEL)
+            || counted(mjtWarning::mjWARN_BADQACC)
+            || counted(mjtWarning::mjWARN_BADCTRL))
+        {
+            return Ok(());
+        }
         let kinds = [
             (mjtWarning::mjWARN_BADQPOS, "joint position", "dof", true),
             (mjtWarning::mjWARN_BADQVEL, "joint velocity", "dof", true),
