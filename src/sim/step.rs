@@ -372,7 +372,14 @@ impl KernelPlan {
     /// Whether no mechanism adds membrane current (none has a Current kernel, which is where
     /// BREAKPOINT currents and electrode currents go): rhs and d stay +0.0 until the matrix.
     pub(crate) fn without_currents(&self) -> bool {
-        self.kinds_in_use & (1 << KernelKind::Current as usize) == 0
+        !self.in_use(KernelKind::Current)
+    }
+
+    /// Whether some mechanism runs kernel kind `kind` (kinds past bit 63 are taken as in use).
+    #[inline(always)]
+    fn in_use(&self, kind: KernelKind) -> bool {
+        let k = kind as usize;
+        k >= 64 || self.kinds_in_use & (1 << k) != 0
     }
 
     /// Models with at most this many voltages and STATE values get the one-loop finiteness check.
@@ -456,8 +463,7 @@ impl Simulation {
     /// made in line: most kinds have none in most models.
     #[inline(always)]
     fn all(&mut self, kind: KernelKind, t: f64) -> Result<(), SimError> {
-        let k = kind as usize;
-        if k < 64 && self.plan.kinds_in_use & (1 << k) == 0 {
+        if !self.plan.in_use(kind) {
             return Ok(());
         }
         self.run_all(kind, t)
