@@ -143,8 +143,9 @@ fn sensors_are_read_by_name() {
     );
 }
 
-/// The hip angle after every step of a pull-release-pull protocol on both muscles.
-fn hip_trajectory(b: &mut Body, steps: usize) -> Vec<u64> {
+/// The hip angle after every step of a pull-release-pull protocol on both muscles; `halves`: each
+/// step as `mj_step1`, the controls, `mj_step2` (as the co-simulation steps).
+fn hip_trajectory(b: &mut Body, steps: usize, halves: bool) -> Vec<u64> {
     let (ext, flx) = (
         b.id(ObjectKind::Actuator, "extensor_m").unwrap(),
         b.id(ObjectKind::Actuator, "flexor_m").unwrap(),
@@ -155,9 +156,16 @@ fn hip_trajectory(b: &mut Body, steps: usize) -> Vec<u64> {
     (0..steps)
         .map(|i| {
             let phase = (i / 20_000) % 2 == 0;
+            if halves {
+                b.step1();
+            }
             b.set_ctrl(ext, if phase { 0.4 } else { 0.0 });
-            b.set_ctrl(flx, if phase { 0.0 } else { 1.0 });
-            b.step();
+            b.set_ctrl(flx, if phase { 0.0 } else { 2.0 });
+            if halves {
+                b.step2();
+            } else {
+                b.step();
+            }
             b.read(hip).to_bits()
         })
         .collect()
@@ -167,14 +175,33 @@ fn hip_trajectory(b: &mut Body, steps: usize) -> Vec<u64> {
 fn collision_detection_is_skipped_only_where_nothing_can_collide_and_changes_nothing() {
     // the leg's geoms are visual only (contype = conaffinity = 0) and nothing has friction loss:
     // both skipped, and the motion is the same bit for bit as with MuJoCo's collision detection
-    // and friction-loss constraints on, up to the joint limit (-1.07 rad)
+    // and friction-loss constraints on, up to the joint limit (-1.07 rad) and back, with
+    // MuJoCo's constraint stage skipped while the hip is clear of its limits
     let closed = Path::new("models/rat_hindlimb/rat_hindlimb_closedloop.xml");
     let mut fast = Body::load(closed).unwrap();
     let mut plain = Body::load_as_compiled(closed).unwrap();
     assert!(fast.collisions_skipped() && fast.frictionloss_skipped());
+    assert!(fast.constraints_skipped_while_clear());
     assert!(!plain.collisions_skipped() && !plain.frictionloss_skipped());
-    let a = hip_trajectory(&mut fast, 80_000);
-    assert_eq!(a, hip_trajectory(&mut plain, 80_000));
+    assert!(!plain.constraints_skipped_while_clear());
+    let a = hip_trajectory(&mut fast, 80_000, false);
+    assert_eq!(a, hip_trajectory(&mut plain, 80_000, false));
+    let mut halves = Body::load(closed).unwrap();
+    assert_eq!(a, hip_trajectory(&mut halves, 80_000, true));
+    // the constraint stage ran while the hip was at its limit (the positions steps start from)
+    let at_limit = a[..a.len() - 1]
+        .iter()
+        .filter(|&&x| f64::from_bits(x) <= -1.072665)
+        .count() as u64;
+    let skipped = fast.constraint_free_steps();
+    assert!(
+        at_limit > 1000,
+        "the hip was at its limit for {at_limit} steps"
+    );
+    assert!(
+        skipped > 40_000 && skipped <= 80_000 - at_limit,
+        "{skipped} steps without constraints, {at_limit} at the limit"
+    );
     let widest = a
         .iter()
         .map(|&x| f64::from_bits(x).abs())
@@ -201,9 +228,20 @@ fn collision_detection_is_skipped_only_where_nothing_can_collide_and_changes_not
             .unwrap()
             .collisions_skipped()
     );
+    // a joint limit is the only constraint a model may have for the constraint stage to be skipped
+    let xml = r#"<mujoco><worldbody><body><joint type="hinge" range="-1 1"/>
+      <geom type="sphere" size="0.05" contype="0" conaffinity="0"/></body>
+      <body pos="1 0 0"><joint name="b" type="hinge"/><geom type="sphere" size="0.05" contype="0" conaffinity="0"/></body></worldbody>
+      <equality><joint joint1="b"/></equality></mujoco>"#;
+    assert!(
+        !Body::from_xml_string(xml, "equality.xml")
+            .unwrap()
+            .constraints_skipped_while_clear()
+    );
     // a joint with friction loss keeps its friction-loss constraint
     let xml = r#"<mujoco><worldbody><body><joint type="hinge" frictionloss="0.1"/>
       <geom type="sphere" size="0.05" contype="0" conaffinity="0"/></body></worldbody></mujoco>"#;
     let rough = Body::from_xml_string(xml, "rough.xml").unwrap();
     assert!(rough.collisions_skipped() && !rough.frictionloss_skipped());
+    assert!(!rough.constraints_skipped_while_clear());
 }

@@ -9,8 +9,9 @@
 //! 4. MuJoCo alone: the same MJCF as MuJoCo compiles it, stepped 400 000 times with nothing else
 //!    (the baseline of the target for 1.);
 //! 5. MuJoCo alone as sinew loads it: the same, with collision detection and friction-loss
-//!    constraints skipped because the leg's geoms cannot collide and nothing has friction loss
-//!    (`Body::load`; the same numbers, see tests/body_mujoco.rs);
+//!    constraints skipped because the leg's geoms cannot collide and nothing has friction loss, and
+//!    the constraint stage skipped while the hip is clear of its limits (`Body::load`; the same
+//!    numbers, see tests/body_mujoco.rs);
 //! 6. the Python re-creation of the paper's loop, bench/peer/run_peer.py (NEURON 9.0.2 + MuJoCo 3.17.0).
 //!
 //! All six report loop time only (no start-up, no file output). The multi-rate run's hip angle is
@@ -280,20 +281,12 @@ pub fn closed_loop<N: NeuralSide>(
         median(&t[4]),
         median(&t[5]),
     );
-    let skipped = match (
-        alone_skip.collisions_skipped(),
-        alone_skip.frictionloss_skipped(),
-    ) {
-        (true, true) => {
-            "sinew skips MuJoCo's collision detection and friction-loss constraints here (no geom can collide, nothing has friction loss; same numbers)"
-        }
-        (true, false) => {
-            "sinew skips MuJoCo's collision detection here (no geom can collide; same numbers)"
-        }
-        (false, true) => {
-            "sinew skips MuJoCo's friction-loss constraints here (nothing has friction loss; same numbers)"
-        }
-        (false, false) => "MuJoCo's every stage on",
+    let skipped = match alone_skip.skipped_stages().as_slice() {
+        [] => "MuJoCo's every stage on".to_string(),
+        stages => format!(
+            "sinew skips MuJoCo's {} here (same numbers)",
+            stages.join(", ")
+        ),
     };
     // how far single repetitions went (round r of each side), and any that fell back to one thread
     let spread = |sinew: &[f64], peer: &[f64], inverse: bool, fell_back: usize| {

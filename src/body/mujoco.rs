@@ -97,6 +97,35 @@ pub struct Body {
     collisions_skipped: bool,
     /// Whether `mj_step` skips friction-loss constraints (see [`Body::skip_absent_frictionloss`]).
     frictionloss_skipped: bool,
+    /// The limited joints, when a joint limit is the only constraint the model can make: `mj_step`
+    /// then skips the constraint stage while every joint is clear of its limits (see
+    /// [`Body::skip_constraints_while_clear`]).
+    limits: Option<JointLimits>,
+    /// Steps taken with the constraint stage skipped.
+    constraint_free_steps: u64,
+}
+
+/// The limited hinge and slide joints of a model: where each reads its position and MuJoCo's
+/// numbers for its limit (`jnt_range`, `jnt_margin`).
+#[derive(Debug, Clone, Default)]
+struct JointLimits {
+    qpos_adr: Vec<usize>,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    margin: Vec<f64>,
+}
+
+impl JointLimits {
+    /// Whether no joint would get a limit constraint at these positions. MuJoCo makes one when
+    /// `qpos - lower` or `upper - qpos` is below the margin; this asks for both to be above it (a
+    /// NaN position counts as at a limit), so it never skips a constraint MuJoCo would make.
+    #[inline]
+    fn all_clear(&self, qpos: &[f64]) -> bool {
+        (0..self.qpos_adr.len()).all(|j| {
+            let q = qpos[self.qpos_adr[j]];
+            q - self.lower[j] > self.margin[j] && self.upper[j] - q > self.margin[j]
+        })
+    }
 }
 
 impl Body {
@@ -147,6 +176,8 @@ impl Body {
             path: path.to_path_buf(),
             collisions_skipped: false,
             frictionloss_skipped: false,
+            limits: None,
+            constraint_free_steps: 0,
         })
     }
 
@@ -156,6 +187,104 @@ impl Body {
     fn skip_idle_stages(&mut self) {
         self.skip_impossible_collisions();
         self.skip_absent_frictionloss();
+        self.limits = self.limits_if_only_constraint();
+    }
+
+    /// The model's limited joints, when joint limits are the only constraints it can ever make:
+    /// no contact (impossible or disabled), no friction loss, no equality, no flex, no limited
+    /// tendon, only hinge and slide joints limited, and no option that works on the constraints'
+    /// islands. Then, while every joint is clear of its limits, MuJoCo's constraint stage would make
+    /// no row and leave the unconstrained acceleration as it is, and skipping it
+    /// (`mjDSBL_CONSTRAINT`, decided before each step from the positions the step starts from)
+    /// changes no number. Not for RK4, whose intermediate stages move the joints. `None` otherwise.
+    fn limits_if_only_constraint(&self) -> Option<JointLimits> {
+        let m = self.model();
+        let opt = m.opt();
+        let off = |bit: MjtDisableBit| opt.disableflags & bit as i32 != 0;
+        let c = m.ffi();
+        let island_enables = MjtEnableBit::mjENBL_SLEEP as i32 | MjtEnableBit::mjENBL_IPC as i32;
+        if off(MjtDisableBit::mjDSBL_CONSTRAINT)
+            || !self.steps_in_halves()
+            || !(self.collisions_skipped || off(MjtDisableBit::mjDSBL_CONTACT))
+            || !(self.frictionloss_skipped || off(MjtDisableBit::mjDSBL_FRICTIONLOSS))
+            || !(c.neq == 0 || off(MjtDisableBit::mjDSBL_EQUALITY))
+            || c.nflex != 0
+            || opt.enableflags & island_enables != 0
+        {
+            return None;
+        }
+        let mut limits = JointLimits::default();
+        if off(MjtDisableBit::mjDSBL_LIMIT) {
+            return Some(limits);
+        }
+        if m.tendon_limited().iter().any(|&l| l) {
+            return None;
+        }
+        let (types, qposadr) = (m.jnt_type(), m.jnt_qposadr());
+        let (range, margin) = (m.jnt_range(), m.jnt_margin());
+        for (j, _) in m.jnt_limited().iter().enumerate().filter(|(_, l)| **l) {
+            if !matches!(types[j], mjtJoint::mjJNT_HINGE | mjtJoint::mjJNT_SLIDE) {
+                return None;
+            }
+            limits.qpos_adr.push(qposadr[j].max(0) as usize);
+            limits.lower.push(range[j][0]);
+            limits.upper.push(range[j][1]);
+            limits.margin.push(margin[j]);
+        }
+        Some(limits)
+    }
+
+    /// Before a step: skips MuJoCo's constraint stage when no joint is near a limit, turns it back on
+    /// otherwise (see [`Body::limits_if_only_constraint`]).
+    #[inline]
+    fn skip_constraints_while_clear(&mut self) {
+        let Some(limits) = &self.limits else {
+            return;
+        };
+        let clear = limits.all_clear(self.data.qpos());
+        let bit = MjtDisableBit::mjDSBL_CONSTRAINT as i32;
+        let opt = self.data.model_opt_mut();
+        if clear {
+            opt.disableflags |= bit;
+        } else {
+            opt.disableflags &= !bit;
+        }
+        self.constraint_free_steps += clear as u64;
+    }
+
+    /// The constraint stage back on, for everything but a step.
+    fn constraints_on(&mut self) {
+        if self.limits.is_some() {
+            self.data.model_opt_mut().disableflags &= !(MjtDisableBit::mjDSBL_CONSTRAINT as i32);
+        }
+    }
+
+    /// What `mj_step` skips in this model and why, for reports ("collision detection (no geom can
+    /// collide)", ...).
+    pub fn skipped_stages(&self) -> Vec<&'static str> {
+        let mut stages = Vec::new();
+        if self.collisions_skipped {
+            stages.push("collision detection (no geom can collide)");
+        }
+        if self.frictionloss_skipped {
+            stages.push("friction-loss constraints (nothing has friction loss)");
+        }
+        if self.limits.is_some() {
+            stages.push(
+                "constraint stage while every joint is clear of its limits (the only constraints)",
+            );
+        }
+        stages
+    }
+
+    /// Whether `mj_step` skips the constraint stage while every joint is clear of its limits.
+    pub fn constraints_skipped_while_clear(&self) -> bool {
+        self.limits.is_some()
+    }
+
+    /// How many steps skipped the constraint stage (every joint clear of its limits).
+    pub fn constraint_free_steps(&self) -> u64 {
+        self.constraint_free_steps
     }
 
     /// Turns MuJoCo's friction-loss constraints off (`mjDSBL_FRICTIONLOSS`) when no degree of
@@ -421,6 +550,7 @@ impl Body {
     /// `mj_step`: one time step of `timestep()` seconds.
     #[inline]
     pub fn step(&mut self) {
+        self.skip_constraints_while_clear();
         self.data.step();
     }
 
@@ -430,6 +560,7 @@ impl Body {
     /// and implicit integrators; RK4 steps as Euler this way).
     #[inline]
     pub fn step1(&mut self) {
+        self.skip_constraints_while_clear();
         self.data.step1();
     }
 
@@ -482,6 +613,7 @@ impl Body {
 
     /// `mj_forward`: recompute positions, tendon lengths, forces and sensors without advancing time.
     pub fn forward(&mut self) {
+        self.constraints_on();
         self.data.forward();
     }
 
