@@ -62,3 +62,51 @@ fn run_reports_model_errors() {
     assert!(stderr.contains("did you mean `hh`"), "{stderr}");
     assert!(!dir.path().join("out").exists(), "no output on error");
 }
+
+fn sinew_run(model: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_sinew"))
+        .args(["run", "--out"])
+        .arg(out)
+        .arg(model)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn a_linked_run_needs_a_stop_time_too() {
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/openloop_hh");
+    let dir = tempfile::tempdir().unwrap();
+    for bad in ["0", "-5", "nan", "inf"] {
+        let out = dir.path().join(format!("out{bad}"));
+        let output = sinew_run(&model, &out, &["--quiet", &format!("--tstop={bad}")]);
+        assert_eq!(output.status.code(), Some(1), "--tstop {bad}");
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(
+            stderr.contains("--tstop") && stderr.contains("expected a stop time > 0 ms"),
+            "{stderr}"
+        );
+        assert!(!out.exists(), "no output for --tstop {bad}");
+    }
+}
+
+#[test]
+fn an_output_folder_that_cannot_be_written_is_refused_before_the_run() {
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/closedloop_cpg");
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("afile");
+    std::fs::write(&file, "keep me").unwrap();
+    for out in [file.clone(), file.join("sub/folder")] {
+        let output = sinew_run(&model, &out, &[]);
+        assert_eq!(output.status.code(), Some(1));
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(
+            stderr.contains("--out") && stderr.contains("afile is not a folder"),
+            "{stderr}"
+        );
+        // refused before the run, which would have printed its time split
+        assert!(!stderr.contains("MuJoCo"), "{stderr}");
+    }
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "keep me");
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+}

@@ -69,6 +69,17 @@ fn run_model(args: &RunArgs) -> Result<(), String> {
     if let Some(t) = args.tstop {
         sim.set_tstop(t);
     }
+    if sim.tstop().is_nan() || sim.tstop() <= 0.0 || sim.tstop().is_infinite() {
+        return Err(match args.tstop {
+            Some(t) => format!("--tstop {t}: expected a stop time > 0 ms"),
+            None => format!(
+                "{}: `simulation.tstop`: expected a stop time > 0 ms (or pass --tstop)",
+                file.display()
+            ),
+        });
+    }
+    // before the run, not after it: a long run must not end in "cannot create output folder"
+    out::atomic::check_output_folder(&args.out).map_err(|e| format!("--out: {e}"))?;
     if dir.join("link.toml").is_file() && file.file_name().is_some_and(|n| n == "model.toml") {
         let opts = crate::body::RunOptions {
             quiet: args.quiet,
@@ -81,12 +92,6 @@ fn run_model(args: &RunArgs) -> Result<(), String> {
         crate::body::cosim::run_linked_with(&mut sim, &dir, Some(&args.out), &opts)
             .map_err(|e| e.to_string())?;
         return Ok(());
-    }
-    if sim.tstop().is_nan() || sim.tstop() <= 0.0 {
-        return Err(format!(
-            "{}: `simulation.tstop`: expected a stop time > 0 ms (or pass --tstop)",
-            file.display()
-        ));
     }
     out::interrupt::install();
     let start = Instant::now();

@@ -16,6 +16,35 @@ pub struct Staging {
     committed: bool,
 }
 
+/// Checks, before a run, that its output can be written to `dir`: `dir` is a folder (or does not
+/// exist yet and its nearest existing ancestor is a folder) in which a file can be created. Creates
+/// nothing that stays: a run refused here, or one that fails later, leaves no new folder behind.
+pub fn check_output_folder(dir: &Path) -> io::Result<()> {
+    let cannot = |why: String| {
+        io::Error::new(
+            io::ErrorKind::InvalidInput,
+            format!("cannot write output to {}: {why}", dir.display()),
+        )
+    };
+    // the folder itself, or the nearest ancestor that exists (`a/b/c` with only `a` there: `a`)
+    let mut existing = dir;
+    while !existing.as_os_str().is_empty() && fs::symlink_metadata(existing).is_err() {
+        existing = existing.parent().unwrap_or(Path::new(""));
+    }
+    let existing = if existing.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        existing
+    };
+    if !fs::metadata(existing).is_ok_and(|m| m.is_dir()) {
+        return Err(cannot(format!("{} is not a folder", existing.display())));
+    }
+    let probe = existing.join(format!(".sinew-write-check-{}", std::process::id()));
+    fs::File::create(&probe).map_err(|e| cannot(format!("{}: {e}", existing.display())))?;
+    let _ = fs::remove_file(&probe);
+    Ok(())
+}
+
 impl Staging {
     /// Creates `dir` (and its parents) if needed.
     pub fn new(dir: &Path) -> io::Result<Staging> {

@@ -23,7 +23,7 @@ use crate::mech::Executable;
 use crate::mech::ir::{IonField, KernelKind, MechanismKind};
 use std::collections::BTreeMap;
 use std::fmt;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::ptr::NonNull;
 use std::time::Duration;
 
@@ -444,13 +444,8 @@ impl Simulation {
                 },
             );
         }
-        let title = self
-            .file
-            .parent()
-            .and_then(|p| p.file_name())
-            .map(|n| n.to_string_lossy().into_owned());
         crate::out::FigureSpec {
-            title: title.unwrap_or_default(),
+            title: figure_title(&self.file),
             panels,
         }
     }
@@ -580,5 +575,47 @@ unsafe impl crate::body::NeuralSide for Simulation {
 
     fn spikes(&self) -> Vec<crate::out::Spike> {
         Simulation::spikes(self)
+    }
+}
+
+/// The figure's title for a model file: its folder's name for a model.toml (`models/x/model.toml`
+/// and `./model.toml` run in models/x both give "x"), else the file's name without `.toml`.
+fn figure_title(file: &Path) -> String {
+    let is_model_toml = file.file_name().is_some_and(|n| n == "model.toml");
+    let folder = || {
+        let parent = file.parent().filter(|p| !p.as_os_str().is_empty());
+        let parent = parent.unwrap_or(Path::new("."));
+        let named = |p: &Path| p.file_name().map(|n| n.to_string_lossy().into_owned());
+        named(parent).or_else(|| {
+            std::fs::canonicalize(parent)
+                .ok()
+                .as_deref()
+                .and_then(named)
+        })
+    };
+    let stem = || file.file_stem().map(|n| n.to_string_lossy().into_owned());
+    let title = if is_model_toml {
+        folder().or_else(stem)
+    } else {
+        stem()
+    };
+    title.unwrap_or_default()
+}
+
+#[cfg(test)]
+mod title_tests {
+    use super::figure_title;
+    use std::path::Path;
+
+    #[test]
+    fn the_figure_is_titled_after_the_model_folder_or_file() {
+        assert_eq!(figure_title(Path::new("models/x/model.toml")), "x");
+        assert_eq!(figure_title(Path::new("models/x/variant.toml")), "variant");
+        // run from inside the folder: its real name
+        let here = std::env::current_dir().unwrap();
+        let name = here.file_name().unwrap().to_string_lossy().into_owned();
+        assert_eq!(figure_title(Path::new("./model.toml")), name);
+        assert_eq!(figure_title(Path::new("model.toml")), name);
+        assert_eq!(figure_title(Path::new("src/../model.toml")), name);
     }
 }
