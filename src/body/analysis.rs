@@ -20,12 +20,13 @@ use crate::out::{FigureSpec, PanelSpec, Traces};
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AnalysisSpec {
-    /// Peaks, extrema and ranges use the samples with t > start_ms (ms); omitted: the whole run.
+    /// Peaks, extrema and ranges use the samples with t > start_ms (ms, ≥ 0); omitted: the whole
+    /// run.
     #[serde(default)]
-    pub start_ms: Option<f64>,
+    pub start_ms: Option<Spanned<f64>>,
     /// The level (mV) whose upward crossings count as spikes (default 0).
     #[serde(default)]
-    pub spike_level: Option<f64>,
+    pub spike_level: Option<Spanned<f64>>,
     #[serde(default, rename = "neuron")]
     pub neurons: Vec<NeuronSpec>,
     #[serde(default, rename = "muscle")]
@@ -43,27 +44,35 @@ pub struct AnalysisSpec {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct NeuronSpec {
-    pub name: String,
+    pub name: Spanned<String>,
     pub trace: Spanned<String>,
 }
 
 /// `[[analysis.muscle]]`: a muscle and the trace column of its force; `scale` converts the column to
 /// the pulling tension in N (1 for a force in N that is positive while pulling; −3e-3 for a force
-/// in mN that is negative while pulling).
+/// in mN that is negative while pulling). With a scale other than 1 the run gains the column
+/// `<name>_pull` (the tension in N).
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MuscleSpec {
-    pub name: String,
+    pub name: Spanned<String>,
     pub force: Spanned<String>,
-    #[serde(default = "one")]
-    pub scale: f64,
+    /// Default 1.
+    #[serde(default)]
+    pub scale: Option<Spanned<f64>>,
+}
+
+impl MuscleSpec {
+    pub fn scale(&self) -> f64 {
+        self.scale.as_ref().map_or(1.0, |s| *s.get_ref())
+    }
 }
 
 /// `[[analysis.joint]]`: a joint and the trace column of its angle (rad).
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct JointSpec {
-    pub name: String,
+    pub name: Spanned<String>,
     pub trace: Spanned<String>,
 }
 
@@ -74,13 +83,13 @@ pub struct JointSpec {
 pub struct CycleSpec {
     pub neuron: Spanned<String>,
     #[serde(default)]
-    pub after_ms: f64,
+    pub after_ms: Option<Spanned<f64>>,
     #[serde(default)]
-    pub level: f64,
+    pub level: Option<Spanned<f64>>,
 }
 
-fn one() -> f64 {
-    1.0
+fn value_or(x: &Option<Spanned<f64>>, default: f64) -> f64 {
+    x.as_ref().map_or(default, |v| *v.get_ref())
 }
 
 /// The analysis with its names checked against the run's trace columns.
@@ -99,6 +108,92 @@ pub struct Analysis {
 }
 
 impl AnalysisSpec {
+    /// Checks what needs no trace columns: every number is finite, `start_ms` is not negative, a
+    /// muscle's `scale` is not 0, and no name is given twice in a list. Errors name the linking
+    /// file, line and column.
+    pub fn check_shape(&self, file: &Path, text: &str) -> Result<(), LinkError> {
+        let err = |span: std::ops::Range<usize>, message: String| {
+            Err(LinkError {
+                file: file.to_path_buf(),
+                line_col: Some(line_col(text, span.start)),
+                message,
+            })
+        };
+        let finite = |what: &str, x: &Option<Spanned<f64>>| match x {
+            Some(v) if !v.get_ref().is_finite() => err(
+                v.span(),
+                format!("{what} must be a finite number, not {}", v.get_ref()),
+            ),
+            _ => Ok(()),
+        };
+        finite("[analysis] start_ms", &self.start_ms)?;
+        if let Some(s) = &self.start_ms
+            && *s.get_ref() < 0.0
+        {
+            return err(
+                s.span(),
+                format!(
+                    "[analysis] start_ms must be 0 or more (ms from the run's start), not {}",
+                    s.get_ref()
+                ),
+            );
+        }
+        finite("[analysis] spike_level", &self.spike_level)?;
+        if let Some(c) = &self.cycle {
+            finite("[analysis.cycle] after_ms", &c.after_ms)?;
+            finite("[analysis.cycle] level", &c.level)?;
+        }
+        for (i, m) in self.muscles.iter().enumerate() {
+            if let Some(s) = &m.scale
+                && (!s.get_ref().is_finite() || *s.get_ref() == 0.0)
+            {
+                return err(
+                    s.span(),
+                    format!(
+                        "[[analysis.muscle]] #{}: scale must be a finite number other than 0, not {}",
+                        i + 1,
+                        s.get_ref()
+                    ),
+                );
+            }
+        }
+        // each list's names key the summary's entries: a second one would replace the first
+        let lists: [(&str, Vec<&Spanned<String>>); 4] = [
+            (
+                "[[analysis.neuron]]",
+                self.neurons.iter().map(|n| &n.name).collect(),
+            ),
+            (
+                "[[analysis.muscle]]",
+                self.muscles.iter().map(|m| &m.name).collect(),
+            ),
+            (
+                "[[analysis.joint]]",
+                self.joints.iter().map(|j| &j.name).collect(),
+            ),
+            ("[analysis] ranges", self.ranges.iter().collect()),
+        ];
+        for (list, names) in lists {
+            for (i, n) in names.iter().enumerate() {
+                if let Some(j) = names[..i].iter().position(|m| m.get_ref() == n.get_ref()) {
+                    let (entry, noun) = if list.starts_with("[[") {
+                        (format!("{list} #{}", i + 1), format!("{list} #{}", j + 1))
+                    } else {
+                        (list.to_string(), format!("entry {}", j + 1))
+                    };
+                    return err(
+                        n.span(),
+                        format!(
+                            "{entry}: `{}` is already named by {noun}; each name may appear once (the summary keys its entries by name)",
+                            n.get_ref()
+                        ),
+                    );
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Checks every name against `columns` (the trace columns the run will write); errors name the
     /// linking file, line and column and list the columns that exist.
     pub fn resolve(
@@ -107,6 +202,7 @@ impl AnalysisSpec {
         text: &str,
         columns: &[String],
     ) -> Result<Analysis, LinkError> {
+        self.check_shape(file, text)?;
         let err = |span: std::ops::Range<usize>, message: String| LinkError {
             file: file.to_path_buf(),
             line_col: Some(line_col(text, span.start)),
@@ -129,28 +225,34 @@ impl AnalysisSpec {
         };
         let mut neurons = Vec::new();
         for (i, n) in self.neurons.iter().enumerate() {
-            let what = format!("[[analysis.neuron]] #{} (`{}`) trace", i + 1, n.name);
-            neurons.push((n.name.clone(), column(&what, &n.trace)?));
+            let name = n.name.get_ref();
+            let what = format!("[[analysis.neuron]] #{} (`{name}`) trace", i + 1);
+            neurons.push((name.clone(), column(&what, &n.trace)?));
         }
         let mut muscles = Vec::new();
         for (i, m) in self.muscles.iter().enumerate() {
-            let what = format!("[[analysis.muscle]] #{} (`{}`) force", i + 1, m.name);
-            if !m.scale.is_finite() || m.scale == 0.0 {
-                return Err(err(
-                    m.force.span(),
-                    format!(
-                        "[[analysis.muscle]] #{}: scale must be a finite number other than 0, not {}",
-                        i + 1,
-                        m.scale
-                    ),
-                ));
+            let name = m.name.get_ref();
+            let what = format!("[[analysis.muscle]] #{} (`{name}`) force", i + 1);
+            let scale = m.scale();
+            if scale != 1.0 {
+                let derived = Analysis::tension_column(name);
+                if columns.contains(&derived) {
+                    return Err(err(
+                        m.name.span(),
+                        format!(
+                            "[[analysis.muscle]] #{} (`{name}`): with scale = {scale} the run gains the column `{derived}` (the pulling tension in N), but a trace column of that name exists already (a [[record]] of link.toml or model.toml, or a default body record); rename the muscle or that record",
+                            i + 1
+                        ),
+                    ));
+                }
             }
-            muscles.push((m.name.clone(), column(&what, &m.force)?, m.scale));
+            muscles.push((name.clone(), column(&what, &m.force)?, scale));
         }
         let mut joints = Vec::new();
         for (i, j) in self.joints.iter().enumerate() {
-            let what = format!("[[analysis.joint]] #{} (`{}`) trace", i + 1, j.name);
-            joints.push((j.name.clone(), column(&what, &j.trace)?));
+            let name = j.name.get_ref();
+            let what = format!("[[analysis.joint]] #{} (`{name}`) trace", i + 1);
+            joints.push((name.clone(), column(&what, &j.trace)?));
         }
         let cycle = match &self.cycle {
             None => None,
@@ -170,7 +272,11 @@ impl AnalysisSpec {
                         ),
                     ));
                 };
-                Some((col.clone(), c.after_ms, c.level))
+                Some((
+                    col.clone(),
+                    value_or(&c.after_ms, 0.0),
+                    value_or(&c.level, 0.0),
+                ))
             }
         };
         let mut ranges = Vec::new();
@@ -178,8 +284,8 @@ impl AnalysisSpec {
             ranges.push(column("[analysis] ranges", r)?);
         }
         Ok(Analysis {
-            start_ms: self.start_ms,
-            spike_level: self.spike_level.unwrap_or(0.0),
+            start_ms: self.start_ms.as_ref().map(|s| *s.get_ref()),
+            spike_level: value_or(&self.spike_level, 0.0),
             neurons,
             muscles,
             joints,

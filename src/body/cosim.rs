@@ -17,7 +17,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use super::clock::{self, Ticks};
-use super::link::{Link, LinkError, LinkFile, Mapped, Record};
+use super::link::{Link, LinkError, LinkFile, Mapped, Reading, Record};
 use super::mujoco::{Body, BodyError, ObjectKind, Probe};
 use super::plan::{BodyOps, NeuralOps, Plan};
 use crate::out::{self, FigureSpec, PanelSpec, Spike, Traces};
@@ -31,9 +31,9 @@ use crate::out::{self, FigureSpec, PanelSpec, Spike, Traces};
 /// stay valid, fixed and unaliased by Rust references for as long as the implementor lives, and
 /// `get`/`set` of that variable must be plain loads and stores there. The loop writes through it.
 /// Implementors that keep the default `address` (always `None`) have nothing to uphold.
-pub unsafe trait NeuralSide: Send {
-    /// A resolved variable reference.
-    type Var: Copy + Send;
+pub unsafe trait NeuralSide: Send + 'static {
+    /// A resolved variable reference (two references to one variable compare equal).
+    type Var: Copy + Send + PartialEq + 'static;
     /// Resolves a variable reference such as `extensor_force.F`; the error says what exists.
     fn resolve(&self, name: &str) -> Result<Self::Var, String>;
     /// Names to suggest from when `resolve` fails (optional).
@@ -236,7 +236,7 @@ pub struct CosimResult {
 /// (`<actuator>_ctrl`).
 pub fn default_records(body: &Body) -> Vec<Record> {
     let plain = |probe| Mapped {
-        probe,
+        read: Reading::Probe(probe),
         scale: 1.0,
         offset: 0.0,
         reference: 0.0,
@@ -1035,13 +1035,14 @@ const STALL: Duration = Duration::from_millis(1);
 fn body_panels(records: &[Record], ctrl: Vec<String>) -> Vec<PanelSpec> {
     let mut panels: Vec<PanelSpec> = Vec::new();
     for r in records {
-        let label = match r.source.probe {
-            Probe::TendonLength(_) => "tendon length",
-            Probe::TendonVelocity(_) => "tendon velocity",
-            Probe::JointPosition(_) => "joint position",
-            Probe::JointVelocity(_) => "joint velocity",
-            Probe::ActuatorForce(_) => "actuator force",
-            Probe::Sensor(_) => r.name.as_str(),
+        let label = match r.source.read {
+            Reading::Probe(Probe::TendonLength(_)) => "tendon length",
+            Reading::Probe(Probe::TendonVelocity(_)) => "tendon velocity",
+            Reading::Probe(Probe::JointPosition(_)) => "joint position",
+            Reading::Probe(Probe::JointVelocity(_)) => "joint velocity",
+            Reading::Probe(Probe::ActuatorForce(_)) => "actuator force",
+            Reading::Probe(Probe::Sensor(_)) => r.name.as_str(),
+            Reading::Ctrl { .. } => "actuator ctrl",
         };
         match panels.iter_mut().find(|p| p.y_label == label) {
             Some(p) => p.columns.push(r.name.clone()),
@@ -1060,6 +1061,74 @@ fn body_panels(records: &[Record], ctrl: Vec<String>) -> Vec<PanelSpec> {
     panels
 }
 
+/// The body's columns when the linking file has no `[[record]]`: [`default_records`], then
+/// `<actuator>_ctrl` of every driven actuator.
+fn default_columns<V>(body: &Body, link: &Link<V>) -> Vec<String> {
+    let mut names: Vec<String> = default_records(body).into_iter().map(|r| r.name).collect();
+    names.extend(
+        link.drives
+            .iter()
+            .map(|d| format!("{}_ctrl", d.actuator_name)),
+    );
+    names
+}
+
+/// The error for a default body record (`name`) whose name the neural model's recordings (or the
+/// time column) already take: at the model.toml `[[record]]` of that name when it is found there,
+/// else at the linking file.
+fn default_record_clash(
+    parsed: &super::link::ParsedLink,
+    model_dir: &Path,
+    name: &str,
+) -> LinkError {
+    let why = format!(
+        "{} has no [[record]], so the run records every joint of {} (named after it), every tendon length (`<tendon>_length`) and every driven actuator's control (`<actuator>_ctrl`)",
+        parsed.path.display(),
+        parsed.mjcf_path().display()
+    );
+    if name == "t" {
+        return LinkError {
+            file: parsed.path.clone(),
+            line_col: None,
+            message: format!(
+                "{why}; one of them would be `t`, the time column: list the body's records in the linking file ([[record]])"
+            ),
+        };
+    }
+    #[derive(serde::Deserialize)]
+    struct Model {
+        #[serde(default)]
+        record: Vec<ModelRecord>,
+    }
+    #[derive(serde::Deserialize)]
+    struct ModelRecord {
+        name: toml::Spanned<String>,
+    }
+    let model_file = model_dir.join("model.toml");
+    let found = std::fs::read_to_string(&model_file).ok().and_then(|text| {
+        let m: Model = toml::from_str(&text).ok()?;
+        let r = m.record.into_iter().find(|r| r.name.get_ref() == name)?;
+        Some(super::link::line_col(&text, r.name.span().start))
+    });
+    let message = format!(
+        "[[record]] `{name}` of the neural model has the name of a body recording: {why}; rename this record, or list the body's records in the linking file"
+    );
+    match found {
+        Some(line_col) => LinkError {
+            file: model_file,
+            line_col: Some(line_col),
+            message,
+        },
+        None => LinkError {
+            file: parsed.path.clone(),
+            line_col: None,
+            message: format!(
+                "the body recording `{name}` has the name of a recording of the neural model: {why}; rename that recording, or list the body's records in the linking file"
+            ),
+        },
+    }
+}
+
 /// Loads `model_dir/link.toml` and its MJCF, resolves the links against `neural`, runs the loop and,
 /// when `out` is given, writes the run's files there (all or nothing).
 pub fn run_linked_with<N: NeuralSide>(
@@ -1069,35 +1138,25 @@ pub fn run_linked_with<N: NeuralSide>(
     opts: &RunOptions,
 ) -> Result<CosimResult, CosimError> {
     let parsed = LinkFile::load(&model_dir.join("link.toml"))?;
-    let mut body = Body::load(&parsed.mjcf_path()).map_err(|e| match e {
-        BodyError::Load { path, message } => CosimError::Link(LinkError {
-            file: parsed.path.clone(),
-            line_col: None,
-            message: format!(
-                "mjcf = \"{}\": cannot load {}: {message}",
-                parsed.file.mjcf.get_ref(),
-                path.display()
-            ),
-        }),
-        other => CosimError::Body(other),
-    })?;
+    let mut body = parsed.load_body()?;
     let link = parsed.resolve(&mut body, neural)?;
+    for w in &link.warnings {
+        eprintln!("{w}");
+    }
+    let mut columns = neural.traces().names;
+    if link.records.is_empty() {
+        // the default body records: their names must not be taken by the neural model's
+        let defaults = default_columns(&body, &link);
+        if let Some(name) = defaults.iter().find(|n| *n == "t" || columns.contains(n)) {
+            return Err(default_record_clash(&parsed, model_dir, name).into());
+        }
+        columns.extend(defaults);
+    } else {
+        columns.extend(link.records.iter().map(|r| r.name.clone()));
+    }
     // `[analysis]`: its names are checked against the columns the run will write, before the run
     let analysis = match &parsed.file.analysis {
-        Some(spec) => {
-            let mut columns = neural.traces().names;
-            if link.records.is_empty() {
-                columns.extend(default_records(&body).into_iter().map(|r| r.name));
-                columns.extend(
-                    link.drives
-                        .iter()
-                        .map(|d| format!("{}_ctrl", d.actuator_name)),
-                );
-            } else {
-                columns.extend(link.records.iter().map(|r| r.name.clone()));
-            }
-            Some(spec.resolve(&parsed.path, &parsed.text, &columns)?)
-        }
+        Some(spec) => Some(spec.resolve(&parsed.path, &parsed.text, &columns)?),
         None => None,
     };
     out::interrupt::install();

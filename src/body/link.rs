@@ -5,6 +5,7 @@
 //! Parsing ([`LinkFile::parse`]) only checks the file's shape; [`LinkFile::resolve`] then looks every
 //! name up in the loaded body and the neural simulation and checks the time steps agree.
 
+use std::any::Any;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
@@ -34,8 +35,9 @@ impl fmt::Display for LinkError {
 
 impl std::error::Error for LinkError {}
 
-fn default_one() -> f64 {
-    1.0
+/// A number given in the file, or `default` when it is not.
+fn number(x: &Option<Spanned<f64>>, default: f64) -> f64 {
+    x.as_ref().map_or(default, |v| *v.get_ref())
 }
 
 /// The file as written.
@@ -48,10 +50,12 @@ pub struct LinkFile {
     pub coupling: CouplingSpec,
     #[serde(default, rename = "drive")]
     pub drives: Vec<DriveSpec>,
+    /// Each entry's span is its `[[sense]]` header.
     #[serde(default, rename = "sense")]
-    pub senses: Vec<SenseSpec>,
+    pub senses: Vec<Spanned<SenseSpec>>,
+    /// Each entry's span is its `[[record]]` header.
     #[serde(default, rename = "record")]
-    pub records: Vec<RecordSpec>,
+    pub records: Vec<Spanned<RecordSpec>>,
     /// The model-level summary and figure (`[analysis]`, see [`super::analysis`]).
     #[serde(default)]
     pub analysis: Option<super::analysis::AnalysisSpec>,
@@ -92,14 +96,37 @@ pub struct DriveSpec {
     /// A mechanism variable reference, e.g. `extensor_force.F` or `extensor(0.5).yt_muscle.F`.
     pub from: Spanned<String>,
     pub actuator: Spanned<String>,
-    #[serde(default = "default_one")]
-    pub scale: f64,
+    /// Default 1.
     #[serde(default)]
-    pub offset: f64,
-    #[serde(default = "default_one")]
-    pub sign: f64,
+    pub scale: Option<Spanned<f64>>,
+    /// Default 0.
     #[serde(default)]
-    pub clamp: Option<Spanned<[f64; 2]>>,
+    pub offset: Option<Spanned<f64>>,
+    /// 1 (default) or -1.
+    #[serde(default)]
+    pub sign: Option<Spanned<f64>>,
+    /// `[lo, hi]`: exactly two numbers (checked by [`LinkFile::parse`]).
+    #[serde(default)]
+    pub clamp: Option<Spanned<Vec<f64>>>,
+}
+
+impl DriveSpec {
+    pub fn scale(&self) -> f64 {
+        number(&self.scale, 1.0)
+    }
+    pub fn offset(&self) -> f64 {
+        number(&self.offset, 0.0)
+    }
+    pub fn sign(&self) -> f64 {
+        number(&self.sign, 1.0)
+    }
+    /// `(lo, hi)`, once [`LinkFile::parse`] has checked the list has two numbers.
+    pub fn clamp(&self) -> Option<(f64, f64)> {
+        match self.clamp.as_ref().map(|c| c.get_ref().as_slice()) {
+            Some(&[lo, hi]) => Some((lo, hi)),
+            _ => None,
+        }
+    }
 }
 
 /// `variable = scale · (quantity − reference) + offset`, written into every variable of `to`.
@@ -115,18 +142,20 @@ pub struct SenseSpec {
     #[serde(default)]
     pub sensor: Option<Spanned<String>>,
     /// tendon: `length` (default) or `velocity`; joint: `angle` (default) or `velocity`;
-    /// actuator: `force`; sensor: not used.
+    /// actuator: `force`; sensor: `value` (the default and only one).
     #[serde(default)]
     pub quantity: Option<Spanned<String>>,
-    /// Which scalar of a multi-dimensional sensor (0-based, default 0).
+    /// Which scalar of a multi-dimensional sensor (0-based, default 0); only for a sensor.
     #[serde(default)]
-    pub index: usize,
+    pub index: Option<Spanned<usize>>,
     /// One variable reference or a list of them.
     pub to: Spanned<toml::Value>,
-    #[serde(default = "default_one")]
-    pub scale: f64,
+    /// Default 1.
     #[serde(default)]
-    pub offset: f64,
+    pub scale: Option<Spanned<f64>>,
+    /// Default 0.
+    #[serde(default)]
+    pub offset: Option<Spanned<f64>>,
     /// Subtract the quantity's value at the initial configuration (after `mj_forward`).
     #[serde(default)]
     pub reference: bool,
@@ -146,14 +175,17 @@ pub struct RecordSpec {
     pub actuator: Option<Spanned<String>>,
     #[serde(default)]
     pub sensor: Option<Spanned<String>>,
+    /// As for a sense, and for an actuator also `ctrl` (the control MuJoCo applied).
     #[serde(default)]
     pub quantity: Option<Spanned<String>>,
     #[serde(default)]
-    pub index: usize,
-    #[serde(default = "default_one")]
-    pub scale: f64,
+    pub index: Option<Spanned<usize>>,
+    /// Default 1.
     #[serde(default)]
-    pub offset: f64,
+    pub scale: Option<Spanned<f64>>,
+    /// Default 0.
+    #[serde(default)]
+    pub offset: Option<Spanned<f64>>,
     #[serde(default)]
     pub reference: bool,
 }
@@ -183,10 +215,50 @@ impl<V> Drive<V> {
     }
 }
 
+/// What a sense or record reads from the body.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Reading {
+    /// A tendon length or velocity, joint angle or velocity, actuator force or sensor value.
+    Probe(Probe),
+    /// The control actuator `actuator` acts with in a step: `mjData.ctrl` (what the drive wrote),
+    /// clipped to the actuator's ctrlrange when it is ctrllimited (`range`), as MuJoCo clips it
+    /// when it computes the actuator's force. MuJoCo leaves `mjData.ctrl` itself unclipped.
+    Ctrl {
+        actuator: usize,
+        range: Option<(f64, f64)>,
+    },
+}
+
+/// `x` clipped to `[lo, hi]` the way MuJoCo clips a control: below `lo` gives `lo`, above `hi`
+/// gives `hi`, anything else (NaN too) is kept. Never panics.
+#[inline(always)]
+pub(crate) fn clip(x: f64, lo: f64, hi: f64) -> f64 {
+    if x < lo {
+        lo
+    } else if x > hi {
+        hi
+    } else {
+        x
+    }
+}
+
+impl Reading {
+    #[inline]
+    pub fn read(&self, body: &Body) -> f64 {
+        match *self {
+            Reading::Probe(p) => body.read(p),
+            Reading::Ctrl { actuator, range } => {
+                let c = body.ctrl(actuator);
+                range.map_or(c, |(lo, hi)| clip(c, lo, hi))
+            }
+        }
+    }
+}
+
 /// A body quantity mapped linearly: `scale · (read − reference) + offset`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Mapped {
-    pub probe: Probe,
+    pub read: Reading,
     pub scale: f64,
     pub offset: f64,
     /// 0 unless `reference = true`, then the quantity at the initial configuration.
@@ -196,7 +268,7 @@ pub struct Mapped {
 impl Mapped {
     #[inline]
     pub fn value(&self, body: &Body) -> f64 {
-        self.scale * (body.read(self.probe) - self.reference) + self.offset
+        self.scale * (self.read.read(body) - self.reference) + self.offset
     }
 }
 
@@ -226,6 +298,9 @@ pub struct Link<V> {
     pub drives: Vec<Drive<V>>,
     pub senses: Vec<Sense<V>>,
     pub records: Vec<Record>,
+    /// Things that are allowed but probably not meant, each `file:line:col: warning: …`; the run
+    /// prints them once, before it starts.
+    pub warnings: Vec<String>,
 }
 
 /// 1-based (line, column) of a byte offset.
@@ -274,38 +349,287 @@ impl LinkFile {
 
 /// Which body quantity a `[[sense]]` or `[[record]]` entry reads, before lookup.
 struct SourceFields<'a> {
+    /// The entry's table header (`[[sense]]`), for the mistakes that have no value to point at.
+    header: std::ops::Range<usize>,
     tendon: &'a Option<Spanned<String>>,
     joint: &'a Option<Spanned<String>>,
     actuator: &'a Option<Spanned<String>>,
     sensor: &'a Option<Spanned<String>>,
     quantity: &'a Option<Spanned<String>>,
-    index: usize,
-    scale: f64,
-    offset: f64,
+    index: &'a Option<Spanned<usize>>,
+    scale: &'a Option<Spanned<f64>>,
+    offset: &'a Option<Spanned<f64>>,
     reference: bool,
+    /// A `[[record]]` (which may also read an actuator's `ctrl`), not a `[[sense]]`.
+    record: bool,
+}
+
+impl<'a> SourceFields<'a> {
+    fn of_sense(s: &'a Spanned<SenseSpec>) -> SourceFields<'a> {
+        let (header, s) = (s.span(), s.get_ref());
+        SourceFields {
+            header,
+            tendon: &s.tendon,
+            joint: &s.joint,
+            actuator: &s.actuator,
+            sensor: &s.sensor,
+            quantity: &s.quantity,
+            index: &s.index,
+            scale: &s.scale,
+            offset: &s.offset,
+            reference: s.reference,
+            record: false,
+        }
+    }
+
+    fn of_record(r: &'a Spanned<RecordSpec>) -> SourceFields<'a> {
+        let (header, r) = (r.span(), r.get_ref());
+        SourceFields {
+            header,
+            tendon: &r.tendon,
+            joint: &r.joint,
+            actuator: &r.actuator,
+            sensor: &r.sensor,
+            quantity: &r.quantity,
+            index: &r.index,
+            scale: &r.scale,
+            offset: &r.offset,
+            reference: r.reference,
+            record: true,
+        }
+    }
+}
+
+/// "a tendon", "an actuator".
+fn with_article(noun: &str) -> String {
+    let an = noun.starts_with(['a', 'e', 'i', 'o', 'u']);
+    format!("{} {noun}", if an { "an" } else { "a" })
+}
+
+/// `` `a` or `b` ``.
+fn either(words: &[&str]) -> String {
+    let quoted: Vec<String> = words.iter().map(|w| format!("`{w}`")).collect();
+    quoted.join(" or ")
+}
+
+/// What the neural model itself writes into a variable every step, so that a sense's value there
+/// does not last.
+enum Overwritten {
+    /// `i<ion>` at a place: the simulator sums it afresh from the mechanisms every step.
+    IonCurrent { ion: String },
+    /// An ASSIGNED variable (or a mechanism's own ion current) that one of the mechanism's
+    /// per-step blocks assigns on every path through it.
+    ByMechanism {
+        mechanism: String,
+        block: &'static str,
+    },
+}
+
+/// Whether the neural side overwrites `var` every step. Only the simulator's own variables are
+/// known (the tests' fakes have none): this looks at the mechanism's kernels (`crate::mech::ir`).
+fn overwritten<N: NeuralSide>(neural: &N, var: N::Var) -> Option<Overwritten> {
+    use crate::mech::ir::{IonField, KernelKind, VarClass};
+    use crate::sim::{Simulation, VarRef};
+    let sim = (neural as &dyn Any).downcast_ref::<Simulation>()?;
+    match *(&var as &dyn Any).downcast_ref::<VarRef>()? {
+        VarRef::Ion {
+            ion,
+            field: IonField::I,
+            ..
+        } => Some(Overwritten::IonCurrent {
+            ion: sim.ions.get(ion as usize)?.name.clone(),
+        }),
+        VarRef::Column { mech, column, .. } => {
+            let ir = sim.mechs.get(mech as usize)?.exe.ir();
+            let class = ir.columns.get(column as usize)?.class;
+            if !matches!(class, VarClass::Assigned | VarClass::IonCurrent) {
+                return None;
+            }
+            let blocks = [
+                (KernelKind::BeforeBreakpoint, "BEFORE BREAKPOINT"),
+                (KernelKind::Current, "BREAKPOINT"),
+                (KernelKind::State, "BREAKPOINT (or a block it SOLVEs)"),
+                (KernelKind::AfterSolve, "AFTER SOLVE"),
+                (KernelKind::BeforeStep, "BEFORE STEP"),
+            ];
+            let (_, block) = blocks.into_iter().find(|(kind, _)| {
+                ir.kernel(*kind)
+                    .is_some_and(|k| always_writes(ir, &k.body, column, 0))
+            })?;
+            Some(Overwritten::ByMechanism {
+                mechanism: ir.name.clone(),
+                block,
+            })
+        }
+        _ => None,
+    }
+}
+
+/// Whether running `stmts` to their end assigns column `col` on every path (writes inside an `if`
+/// count only when both branches make them; loops, which may run no time, do not count; calls are
+/// followed a few levels deep). A `false` may be a miss, a `true` is certain.
+fn always_writes(
+    ir: &crate::mech::ir::Mechanism,
+    stmts: &[crate::mech::ir::Stmt],
+    col: u32,
+    depth: u32,
+) -> bool {
+    use crate::mech::ir::{Place, Stmt};
+    if depth > 8 {
+        return false;
+    }
+    for s in stmts {
+        match s {
+            Stmt::Assign(place, e) => {
+                if *place == Place::Column(col) || expr_always_writes(ir, e, col, depth) {
+                    return true;
+                }
+            }
+            Stmt::Eval(e) => {
+                if expr_always_writes(ir, e, col, depth) {
+                    return true;
+                }
+            }
+            Stmt::If {
+                cond,
+                then,
+                otherwise,
+            } => {
+                if expr_always_writes(ir, cond, col, depth)
+                    || (always_writes(ir, then, col, depth)
+                        && always_writes(ir, otherwise, col, depth))
+                {
+                    return true;
+                }
+                if returns(then) || returns(otherwise) {
+                    return false;
+                }
+            }
+            Stmt::While { cond, body } => {
+                if expr_always_writes(ir, cond, col, depth) {
+                    return true;
+                }
+                if returns(body) {
+                    return false;
+                }
+            }
+            Stmt::SolveDense { .. } => {}
+            Stmt::Return => return false,
+        }
+    }
+    false
+}
+
+fn returns(stmts: &[crate::mech::ir::Stmt]) -> bool {
+    use crate::mech::ir::Stmt;
+    stmts.iter().any(|s| match s {
+        Stmt::Return => true,
+        Stmt::If {
+            then, otherwise, ..
+        } => returns(then) || returns(otherwise),
+        Stmt::While { body, .. } => returns(body),
+        _ => false,
+    })
+}
+
+/// Whether evaluating `e` always calls a function that always assigns column `col`.
+fn expr_always_writes(
+    ir: &crate::mech::ir::Mechanism,
+    e: &crate::mech::ir::Expr,
+    col: u32,
+    depth: u32,
+) -> bool {
+    use crate::mech::ir::Expr;
+    match e {
+        Expr::Const(_) | Expr::Load(_) => false,
+        Expr::Unary(_, a) => expr_always_writes(ir, a, col, depth),
+        Expr::Binary(_, a, b) => {
+            expr_always_writes(ir, a, col, depth) || expr_always_writes(ir, b, col, depth)
+        }
+        Expr::Math(_, args) | Expr::Runtime(_, args) => {
+            args.iter().any(|a| expr_always_writes(ir, a, col, depth))
+        }
+        Expr::Call(f, args) => {
+            args.iter().any(|a| expr_always_writes(ir, a, col, depth))
+                || ir
+                    .functions
+                    .get(*f as usize)
+                    .is_some_and(|f| always_writes(ir, &f.body, col, depth + 1))
+        }
+        // only the condition is evaluated every time
+        Expr::Select(c, _, _) => expr_always_writes(ir, c, col, depth),
+    }
 }
 
 impl ParsedLink {
     fn err_at<T>(&self, span: std::ops::Range<usize>, message: String) -> Result<T, LinkError> {
-        Err(LinkError {
+        Err(self.error_at(span, message))
+    }
+
+    fn error_at(&self, span: std::ops::Range<usize>, message: String) -> LinkError {
+        LinkError {
             file: self.path.clone(),
             line_col: Some(line_col(&self.text, span.start)),
             message,
-        })
+        }
     }
 
-    fn err<T>(&self, message: String) -> Result<T, LinkError> {
-        Err(LinkError {
-            file: self.path.clone(),
-            line_col: None,
-            message,
-        })
+    /// `file:line:col: warning: message`.
+    fn warning_at(&self, span: std::ops::Range<usize>, message: String) -> String {
+        let (l, c) = line_col(&self.text, span.start);
+        format!("{}:{l}:{c}: warning: {message}", self.path.display())
     }
 
     /// The MJCF path, relative to the linking file's folder.
     pub fn mjcf_path(&self) -> PathBuf {
         let dir = self.path.parent().unwrap_or(Path::new("."));
         dir.join(self.file.mjcf.get_ref())
+    }
+
+    /// Loads the MJCF the file names; a missing file, a folder or a model MuJoCo refuses is an
+    /// error at the `mjcf` value.
+    pub fn load_body(&self) -> Result<Body, LinkError> {
+        let path = self.mjcf_path();
+        let span = self.file.mjcf.span();
+        let given = self.file.mjcf.get_ref();
+        if path.is_dir() {
+            return self.err_at(
+                span,
+                format!(
+                    "mjcf = \"{given}\": {} is a folder; name the MJCF file (an .xml) in it",
+                    path.display()
+                ),
+            );
+        }
+        if !path.exists() {
+            return self.err_at(
+                span,
+                format!("mjcf = \"{given}\": no such file {} (the path is relative to the linking file's folder)", path.display()),
+            );
+        }
+        Body::load(&path).map_err(|e| {
+            let message = match e {
+                super::mujoco::BodyError::Load { path, message } => {
+                    format!("cannot load {}: {message}", path.display())
+                }
+                other => other.to_string(),
+            };
+            self.error_at(span, format!("mjcf = \"{given}\": {message}"))
+        })
+    }
+
+    /// An error if a number the file gives is NaN or infinite.
+    fn finite(&self, what: &str, key: &str, x: &Option<Spanned<f64>>) -> Result<(), LinkError> {
+        match x {
+            Some(v) if !v.get_ref().is_finite() => self.err_at(
+                v.span(),
+                format!(
+                    "{what}: `{key}` must be a finite number, not {}",
+                    v.get_ref()
+                ),
+            ),
+            _ => Ok(()),
+        }
     }
 
     /// Checks what can be checked without the body and the neural model.
@@ -330,31 +654,55 @@ impl ParsedLink {
             return self.err_at(t.span(), message);
         }
         for (i, d) in f.drives.iter().enumerate() {
-            if d.sign != 1.0 && d.sign != -1.0 {
+            let what = format!("drive #{}", i + 1);
+            self.finite(&what, "scale", &d.scale)?;
+            self.finite(&what, "offset", &d.offset)?;
+            if let Some(sign) = &d.sign
+                && *sign.get_ref() != 1.0
+                && *sign.get_ref() != -1.0
+            {
                 return self.err_at(
-                    d.from.span(),
-                    format!("drive #{}: sign must be 1 or -1, not {}", i + 1, d.sign),
+                    sign.span(),
+                    format!("{what}: sign must be 1 or -1, not {}", sign.get_ref()),
                 );
             }
             if let Some(c) = &d.clamp {
-                let [lo, hi] = *c.get_ref();
-                // NaN bounds fail too
-                if lo
-                    .partial_cmp(&hi)
-                    .is_none_or(|o| o == std::cmp::Ordering::Greater)
-                {
+                let &[lo, hi] = c.get_ref().as_slice() else {
                     return self.err_at(
                         c.span(),
                         format!(
-                            "drive #{}: clamp = [lo, hi] needs lo <= hi, got [{lo}, {hi}]",
-                            i + 1
+                            "{what}: clamp = [lo, hi] takes exactly two numbers, got {}",
+                            c.get_ref().len()
                         ),
+                    );
+                };
+                if !lo.is_finite() || !hi.is_finite() {
+                    return self.err_at(
+                        c.span(),
+                        format!(
+                            "{what}: clamp = [lo, hi] needs two finite numbers, got [{lo}, {hi}]"
+                        ),
+                    );
+                }
+                if lo > hi {
+                    return self.err_at(
+                        c.span(),
+                        format!("{what}: clamp = [lo, hi] needs lo <= hi, got [{lo}, {hi}]"),
                     );
                 }
             }
         }
         for (i, s) in f.senses.iter().enumerate() {
-            self.target_names(i, s)?;
+            let what = format!("sense #{}", i + 1);
+            self.source_kind(&what, &SourceFields::of_sense(s))?;
+            self.target_names(i, s.get_ref())?;
+        }
+        for (i, r) in f.records.iter().enumerate() {
+            let what = format!("record #{} (`{}`)", i + 1, r.get_ref().name.get_ref());
+            self.source_kind(&what, &SourceFields::of_record(r))?;
+        }
+        if let Some(a) = &f.analysis {
+            a.check_shape(&self.path, &self.text)?;
         }
         Ok(())
     }
@@ -382,14 +730,16 @@ impl ParsedLink {
         }
     }
 
-    /// Looks up one body quantity; `what` names the entry in messages (`sense #2`).
-    fn source(
+    /// Which kind of body object an entry reads (`tendon`, …), its name and the quantity, with the
+    /// entry's numbers checked; `what` names the entry in messages (`sense #2`).
+    fn source_kind<'a>(
         &self,
-        body: &Body,
         what: &str,
-        s: &SourceFields,
-    ) -> Result<(String, Probe), LinkError> {
-        let given: Vec<(&str, &Spanned<String>)> = [
+        s: &SourceFields<'a>,
+    ) -> Result<(&'static str, &'a Spanned<String>, &'static str), LinkError> {
+        self.finite(what, "scale", s.scale)?;
+        self.finite(what, "offset", s.offset)?;
+        let given: Vec<(&'static str, &Spanned<String>)> = [
             ("tendon", s.tendon),
             ("joint", s.joint),
             ("actuator", s.actuator),
@@ -401,9 +751,10 @@ impl ParsedLink {
         let (key, name) = match given.as_slice() {
             [one] => *one,
             [] => {
-                return self.err(format!(
-                    "{what}: give one of `tendon`, `joint`, `actuator` or `sensor`"
-                ));
+                return self.err_at(
+                    s.header.clone(),
+                    format!("{what}: give one of `tendon`, `joint`, `actuator` or `sensor` (the body quantity it reads)"),
+                );
             }
             [_, second, ..] => {
                 return self.err_at(
@@ -412,54 +763,72 @@ impl ParsedLink {
                 );
             }
         };
-        let quantity = s
-            .quantity
-            .as_ref()
-            .map(|q| (q.get_ref().as_str(), q.span()));
-        let allowed: &[&str] = match key {
+        if let Some(index) = s.index
+            && key != "sensor"
+        {
+            return self.err_at(
+                index.span(),
+                format!("{what}: `index` picks one value of a multi-dimensional sensor; {} has one value (remove `index`)", with_article(key)),
+            );
+        }
+        let allowed: &[&'static str] = match key {
             "tendon" => &["length", "velocity"],
             "joint" => &["angle", "velocity"],
+            "actuator" if s.record => &["force", "ctrl"],
             "actuator" => &["force"],
             _ => &["value"],
         };
-        let q = match quantity {
-            None => allowed[0],
-            Some((q, span)) => {
-                if !allowed.contains(&q) {
-                    let mut msg = format!(
-                        "{what}: a {key} has no quantity `{q}`; use {}",
-                        allowed
-                            .iter()
-                            .map(|a| format!("`{a}`"))
-                            .collect::<Vec<_>>()
-                            .join(" or ")
-                    );
-                    if let Some(c) = names::closest(q, allowed.iter().copied()) {
-                        msg = format!(
-                            "{what}: a {key} has no quantity `{q}`; did you mean `{c}`? (use {})",
-                            allowed
-                                .iter()
-                                .map(|a| format!("`{a}`"))
-                                .collect::<Vec<_>>()
-                                .join(" or ")
-                        );
-                    }
-                    return self.err_at(span, msg);
-                }
-                q
-            }
+        let Some(q) = s.quantity else {
+            return Ok((key, name, allowed[0]));
         };
+        let (q, span) = (q.get_ref().as_str(), q.span());
+        if let Some(&known) = allowed.iter().find(|a| **a == q) {
+            return Ok((key, name, known));
+        }
+        if key == "actuator" && q == "ctrl" {
+            return self.err_at(
+                span,
+                format!("{what}: a sense cannot read an actuator's `ctrl` (the drives write it from the neural side); sense its `force`, or record the control with a [[record]]"),
+            );
+        }
+        let noun = with_article(key);
+        let msg = match names::closest(q, allowed.iter().copied()) {
+            Some(c) => format!(
+                "{what}: {noun} has no quantity `{q}`; did you mean `{c}`? (use {})",
+                either(allowed)
+            ),
+            None => format!(
+                "{what}: {noun} has no quantity `{q}`; use {}",
+                either(allowed)
+            ),
+        };
+        self.err_at(span, msg)
+    }
+
+    /// Looks up one body quantity; `what` names the entry in messages (`sense #2`).
+    fn source(
+        &self,
+        body: &Body,
+        what: &str,
+        s: &SourceFields,
+    ) -> Result<(String, Reading), LinkError> {
+        let (key, name, q) = self.source_kind(what, s)?;
         let n = name.get_ref().as_str();
-        let probe = match (key, q) {
-            ("tendon", "length") => body.tendon_length_probe(n),
-            ("tendon", _) => body.tendon_velocity_probe(n),
-            ("joint", "angle") => body.joint_position_probe(n),
-            ("joint", _) => body.joint_velocity_probe(n),
-            ("actuator", _) => body.actuator_force_probe(n),
-            _ => body.sensor_probe(n, s.index),
+        let index = s.index.as_ref().map_or(0, |i| *i.get_ref());
+        let reading = match (key, q) {
+            ("tendon", "length") => body.tendon_length_probe(n).map(Reading::Probe),
+            ("tendon", _) => body.tendon_velocity_probe(n).map(Reading::Probe),
+            ("joint", "angle") => body.joint_position_probe(n).map(Reading::Probe),
+            ("joint", _) => body.joint_velocity_probe(n).map(Reading::Probe),
+            ("actuator", "ctrl") => body.id(ObjectKind::Actuator, n).map(|a| Reading::Ctrl {
+                actuator: a,
+                range: body.ctrl_range(a),
+            }),
+            ("actuator", _) => body.actuator_force_probe(n).map(Reading::Probe),
+            _ => body.sensor_probe(n, index).map(Reading::Probe),
         };
-        match probe {
-            Ok(p) => Ok((format!("{key} {n} {q}"), p)),
+        match reading {
+            Ok(r) => Ok((format!("{key} {n} {q}"), r)),
             Err(e) => self.err_at(
                 name.span(),
                 format!("{what}: {e} (in {})", body.path().display()),
@@ -473,21 +842,21 @@ impl ParsedLink {
         what: &str,
         s: &SourceFields,
     ) -> Result<(String, Mapped), LinkError> {
-        let (label, probe) = self.source(body, what, s)?;
+        let (label, read) = self.source(body, what, s)?;
         // the reference configuration: the model's initial state, after mj_forward
         let reference = if s.reference {
             body.reset();
             body.forward();
-            body.read(probe)
+            read.read(body)
         } else {
             0.0
         };
         Ok((
             label,
             Mapped {
-                probe,
-                scale: s.scale,
-                offset: s.offset,
+                read,
+                scale: number(s.scale, 1.0),
+                offset: number(s.offset, 0.0),
                 reference,
             },
         ))
@@ -546,6 +915,7 @@ impl ParsedLink {
                 format!("{how}, but {} has <option timestep=\"{have:e}\"> (s); change the MJCF's timestep, the model's dt or [coupling] mujoco_every", body.path().display()),
             );
         }
+        let mut warnings = Vec::new();
         let mut drives = Vec::new();
         for (i, d) in f.drives.iter().enumerate() {
             let what = format!("drive #{}", i + 1);
@@ -572,32 +942,37 @@ impl ParsedLink {
                     ),
                 );
             }
+            if let (Some(c), Some((lo, hi)), Some((rlo, rhi))) =
+                (&d.clamp, d.clamp(), body.ctrl_range(actuator))
+                && (lo < rlo || hi > rhi)
+            {
+                warnings.push(self.warning_at(
+                    c.span(),
+                    format!(
+                        "{what}: clamp = [{lo}, {hi}] is wider than actuator `{}`'s ctrlrange [{rlo}, {rhi}] in {} (ctrllimited): MuJoCo clips the control to [{rlo}, {rhi}] before it acts, so controls beyond it act as the range's ends",
+                        d.actuator.get_ref(),
+                        body.path().display()
+                    ),
+                ));
+            }
             drives.push(Drive {
                 from: d.from.get_ref().clone(),
                 var,
                 actuator_name: d.actuator.get_ref().clone(),
                 actuator,
-                scale: d.scale,
-                offset: d.offset,
-                sign: d.sign,
-                clamp: d.clamp.as_ref().map(|c| (c.get_ref()[0], c.get_ref()[1])),
+                scale: d.scale(),
+                offset: d.offset(),
+                sign: d.sign(),
+                clamp: d.clamp(),
             });
         }
         let mut senses = Vec::new();
-        for (i, s) in f.senses.iter().enumerate() {
+        // every variable a sense writes: (variable, which sense, its name there)
+        let mut written: Vec<(N::Var, usize, String)> = Vec::new();
+        for (i, spanned) in f.senses.iter().enumerate() {
+            let s = spanned.get_ref();
             let what = format!("sense #{}", i + 1);
-            let fields = SourceFields {
-                tendon: &s.tendon,
-                joint: &s.joint,
-                actuator: &s.actuator,
-                sensor: &s.sensor,
-                quantity: &s.quantity,
-                index: s.index,
-                scale: s.scale,
-                offset: s.offset,
-                reference: s.reference,
-            };
-            let (label, source) = self.mapped(body, &what, &fields)?;
+            let (label, source) = self.mapped(body, &what, &SourceFields::of_sense(spanned))?;
             let target_names = self.target_names(i, s)?;
             let mut targets = Vec::new();
             for t in &target_names {
@@ -608,7 +983,39 @@ impl ParsedLink {
                         format!("{what}: `t` is the simulation time and cannot be written by a sense; name a mechanism variable, e.g. \"extensor(0.5).yt_muscle.L\""),
                     );
                 }
-                targets.push(self.neural_var(neural, t, s.to.span(), &what)?);
+                let var = self.neural_var(neural, t, s.to.span(), &what)?;
+                if let Some((_, j, earlier)) = written.iter().find(|(v, j, _)| *v == var && *j != i)
+                {
+                    let same = if earlier == t {
+                        String::new()
+                    } else {
+                        format!(" (as `{earlier}`)")
+                    };
+                    return self.err_at(
+                        s.to.span(),
+                        format!(
+                            "{what}: `{t}` is already written by sense #{}{same}; a variable holds one sensed value (add the two quantities in a mechanism if both should act)",
+                            j + 1
+                        ),
+                    );
+                }
+                match overwritten(neural, var) {
+                    Some(Overwritten::IonCurrent { ion }) => {
+                        return self.err_at(
+                            s.to.span(),
+                            format!("{what}: `{t}` is the total {ion} current there, which the simulator sums afresh from the mechanisms that write i{ion} every step, so a sensed value would be overwritten before anything reads it; write the quantity into a mechanism's PARAMETER and let that mechanism use it"),
+                        );
+                    }
+                    Some(Overwritten::ByMechanism { mechanism, block }) => {
+                        warnings.push(self.warning_at(
+                            s.to.span(),
+                            format!("{what}: `{t}` is assigned by {mechanism}'s {block} every step, so the sensed value is overwritten within each step (only statements that run before that assignment see it); sense into a PARAMETER (declared RANGE) instead"),
+                        ));
+                    }
+                    None => {}
+                }
+                written.push((var, i, t.clone()));
+                targets.push(var);
             }
             senses.push(Sense {
                 label,
@@ -619,20 +1026,10 @@ impl ParsedLink {
         }
         let mut records = Vec::new();
         let neural_traces = neural.traces().names;
-        for (i, r) in f.records.iter().enumerate() {
+        for (i, spanned) in f.records.iter().enumerate() {
+            let r = spanned.get_ref();
             let what = format!("record #{} (`{}`)", i + 1, r.name.get_ref());
-            let fields = SourceFields {
-                tendon: &r.tendon,
-                joint: &r.joint,
-                actuator: &r.actuator,
-                sensor: &r.sensor,
-                quantity: &r.quantity,
-                index: r.index,
-                scale: r.scale,
-                offset: r.offset,
-                reference: r.reference,
-            };
-            let (_, source) = self.mapped(body, &what, &fields)?;
+            let (_, source) = self.mapped(body, &what, &SourceFields::of_record(spanned))?;
             if records.iter().any(|x: &Record| x.name == *r.name.get_ref()) {
                 return self.err_at(
                     r.name.span(),
@@ -669,6 +1066,7 @@ impl ParsedLink {
             drives,
             senses,
             records,
+            warnings,
         })
     }
 }

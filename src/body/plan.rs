@@ -16,7 +16,7 @@ use std::ops::Range;
 use std::ptr::NonNull;
 
 use super::cosim::{CosimError, NeuralSide};
-use super::link::{Drive, Link, Mapped, Record};
+use super::link::{Drive, Link, Mapped, Reading, Record, clip};
 use super::mujoco::{Body, BodyError};
 
 /// A number at a fixed address.
@@ -119,6 +119,24 @@ impl MappedOp {
     }
 }
 
+/// A recorded body quantity: a [`MappedOp`] whose reading is first clipped to `[lo, hi]` (an
+/// actuator's ctrlrange for a `ctrl` record, ±∞ otherwise, where [`clip`] returns its input as it
+/// is, NaN and −0 included).
+#[derive(Debug, Clone, Copy)]
+struct RecordOp {
+    op: MappedOp,
+    lo: f64,
+    hi: f64,
+}
+
+impl RecordOp {
+    #[inline(always)]
+    fn value(&self) -> f64 {
+        let m = &self.op;
+        m.scale * (clip(m.at.get(), self.lo, self.hi) - m.reference) + m.offset
+    }
+}
+
 /// The neural half of the coupling path: the variables the drives read and the senses write.
 ///
 /// The two halves exist so the parallel loop can keep each on the thread of its own simulator:
@@ -173,7 +191,7 @@ pub struct BodyOps {
     /// Each sense's body quantity, sense after sense.
     sense_source: Vec<MappedOp>,
     /// The body recordings, in column order: the mapped records, then the raw actuator controls.
-    records: Vec<MappedOp>,
+    records: Vec<RecordOp>,
     ctrls: Vec<Slot>,
     /// Whether every sensed quantity is final after `mj_step1` ([`Body::final_after_step1`]).
     senses_final_after_step1: bool,
@@ -232,12 +250,39 @@ fn no_address(what: &str) -> CosimError {
     )))
 }
 
+/// A sensed quantity (a sense never reads a control: the linking file refuses that).
 fn mapped(body: &Body, m: &Mapped, what: &str) -> Result<MappedOp, CosimError> {
+    let Reading::Probe(probe) = m.read else {
+        return Err(CosimError::Body(BodyError::Unsupported(format!(
+            "{what}: a sense cannot read an actuator's control"
+        ))));
+    };
     Ok(MappedOp {
-        at: Slot(body.address(m.probe).ok_or_else(|| no_address(what))?),
+        at: Slot(body.address(probe).ok_or_else(|| no_address(what))?),
         scale: m.scale,
         reference: m.reference,
         offset: m.offset,
+    })
+}
+
+/// A recorded quantity: a body quantity, or a control as MuJoCo clips it ([`Reading::Ctrl`]).
+fn recorded(body: &mut Body, m: &Mapped, what: &str) -> Result<RecordOp, CosimError> {
+    let (at, (lo, hi)) = match m.read {
+        Reading::Probe(probe) => (body.address(probe), (f64::NEG_INFINITY, f64::INFINITY)),
+        Reading::Ctrl { actuator, range } => (
+            body.ctrl_address(actuator),
+            range.unwrap_or((f64::NEG_INFINITY, f64::INFINITY)),
+        ),
+    };
+    Ok(RecordOp {
+        op: MappedOp {
+            at: Slot(at.ok_or_else(|| no_address(what))?),
+            scale: m.scale,
+            reference: m.reference,
+            offset: m.offset,
+        },
+        lo,
+        hi,
     })
 }
 
@@ -268,10 +313,10 @@ impl<V: Copy> Plan<V> {
             sense_source: Vec::with_capacity(link.senses.len()),
             records: Vec::with_capacity(records.len()),
             ctrls: Vec::with_capacity(ctrls.len()),
-            senses_final_after_step1: link
-                .senses
-                .iter()
-                .all(|s| body.final_after_step1(s.source.probe)),
+            senses_final_after_step1: link.senses.iter().all(|s| match s.source.read {
+                Reading::Probe(p) => body.final_after_step1(p),
+                Reading::Ctrl { .. } => true,
+            }),
         };
         for d in &link.drives {
             n.drive_from.push(NeuralSlot::new(neural, d.var));
@@ -286,7 +331,7 @@ impl<V: Copy> Plan<V> {
             b.sense_source.push(mapped(body, &s.source, &s.label)?);
         }
         for r in records {
-            b.records.push(mapped(body, &r.source, &r.name)?);
+            b.records.push(recorded(body, &r.source, &r.name)?);
         }
         for &a in ctrls {
             let at = body

@@ -1,0 +1,479 @@
+//! The checks of link.toml that refuse (or warn about) mistakes before a run: each error names the
+//! file, the line and column and what was expected. The models are small: one hh neuron, one
+//! section with a probe mechanism (PARAMETERs a, b and an ASSIGNED `out` its BREAKPOINT sets) and
+//! a one-joint arm.
+
+use sinew::body::cosim::{self, RunOptions};
+use sinew::body::link::{Link, LinkFile};
+use sinew::sim::{Simulation, VarRef};
+use std::path::{Path, PathBuf};
+
+const MODEL: &str = r#"[simulation]
+tstop = 5
+dt = 0.025
+mechanisms = ["."]
+
+[[section]]
+name = "n1"
+[section.insert.hh]
+
+[[section]]
+name = "pr"
+[section.insert.probe]
+
+[[point]]
+name = "stim"
+mechanism = "IClamp"
+at = "n1(0.5)"
+params = { del = 0, dur = 5, amp = 10 }
+
+[[record]]
+name = "v"
+var = "n1(0.5).v"
+"#;
+
+const PROBE: &str = "NEURON {
+  SUFFIX probe
+  RANGE a, b, out
+}
+PARAMETER {
+  a = 0
+  b = 0
+}
+ASSIGNED { out }
+BREAKPOINT { out = a + b }
+";
+
+const ARM: &str = r#"<mujoco model="arm">
+  <compiler angle="radian" autolimits="true"/>
+  <option timestep="2.5e-5" gravity="0 0 -9.81"/>
+  <worldbody>
+    <body name="upper">
+      <joint name="shoulder" type="hinge" axis="0 1 0" damping="0.05"/>
+      <geom type="capsule" fromto="0 0 0 0 0 -0.3" size="0.01" mass="1"/>
+      <site name="hand" pos="0 0 -0.3"/>
+    </body>
+  </worldbody>
+  <tendon>
+    <fixed name="fix">
+      <joint joint="shoulder" coef="1"/>
+    </fixed>
+  </tendon>
+  <actuator>
+    <motor name="m" joint="shoulder" ctrlrange="-1 1"/>
+    <motor name="free" joint="shoulder"/>
+  </actuator>
+  <sensor>
+    <jointpos name="s_sh" joint="shoulder"/>
+    <framepos name="s_hand" objtype="site" objname="hand"/>
+  </sensor>
+</mujoco>
+"#;
+
+/// A model folder with `link` as its link.toml (and `model` as its model.toml).
+fn folder(model: &str, link: &str) -> tempfile::TempDir {
+    let dir = tempfile::tempdir().unwrap();
+    for (name, text) in [
+        ("model.toml", model),
+        ("probe.mod", PROBE),
+        ("arm.xml", ARM),
+        ("link.toml", link),
+    ] {
+        std::fs::write(dir.path().join(name), text).unwrap();
+    }
+    dir
+}
+
+fn neural(dir: &Path) -> Simulation {
+    Simulation::from_model_file(&dir.join("model.toml")).unwrap()
+}
+
+fn opts() -> RunOptions {
+    RunOptions {
+        quiet: true,
+        tstop: Some(1.0),
+        ..RunOptions::default()
+    }
+}
+
+/// The error of a run of `link` with the default model, with the folder's path cut to `DIR`.
+fn run_err_with(model: &str, link: &str) -> String {
+    let dir = folder(model, link);
+    let mut sim = neural(dir.path());
+    let e = match cosim::run_linked_with(&mut sim, dir.path(), None, &opts()) {
+        Err(e) => e.to_string(),
+        Ok(_) => "(no error)".to_string(),
+    };
+    e.replace(&dir.path().display().to_string(), "DIR")
+}
+
+fn run_err(link: &str) -> String {
+    run_err_with(MODEL, link)
+}
+
+/// The resolved link (its warnings, …) of `link` with the default model.
+fn resolved(link: &str) -> (tempfile::TempDir, Link<VarRef>) {
+    let dir = folder(MODEL, link);
+    let sim = neural(dir.path());
+    let parsed = LinkFile::load(&dir.path().join("link.toml")).unwrap();
+    let mut body = parsed.load_body().unwrap();
+    let link = parsed.resolve(&mut body, &sim).unwrap();
+    (dir, link)
+}
+
+/// The error of parsing `text` alone (the checks that need neither body nor model).
+fn parse_err(text: &str) -> String {
+    match LinkFile::parse(text, Path::new("link.toml")) {
+        Err(e) => e.to_string(),
+        Ok(_) => "(no error)".to_string(),
+    }
+}
+
+const HEAD: &str = "mjcf = \"arm.xml\"\n";
+
+#[test]
+fn a_derived_pull_column_may_not_take_an_existing_name() {
+    let analysis = "[analysis]\n[[analysis.muscle]]\nname = \"m\"\nforce = \"v\"\nscale = 2\n";
+    // a link record
+    let link = format!("{HEAD}[[record]]\nname = \"m_pull\"\njoint = \"shoulder\"\n{analysis}");
+    let e = run_err(&link);
+    assert!(
+        e.starts_with("DIR/link.toml:7:8: [[analysis.muscle]] #1 (`m`)"),
+        "{e}"
+    );
+    assert!(
+        e.contains("`m_pull`") && e.contains("exists already"),
+        "{e}"
+    );
+    // a model record
+    let model = format!("{MODEL}[[record]]\nname = \"m_pull\"\nvar = \"pr(0.5).probe.a\"\n");
+    let link = format!("{HEAD}[[record]]\nname = \"sh\"\njoint = \"shoulder\"\n{analysis}");
+    let e = run_err_with(&model, &link);
+    assert!(e.starts_with("DIR/link.toml:7:8:"), "{e}");
+    // without a scale there is no derived column, so no clash
+    let link = format!(
+        "{HEAD}[[record]]\nname = \"m_pull\"\njoint = \"shoulder\"\n[analysis]\n[[analysis.muscle]]\nname = \"m\"\nforce = \"v\"\n"
+    );
+    assert_eq!(run_err(&link), "(no error)");
+}
+
+#[test]
+fn analysis_names_are_given_once() {
+    let neurons = format!(
+        "{HEAD}[analysis]\n[[analysis.neuron]]\nname = \"mn\"\ntrace = \"v\"\n[[analysis.neuron]]\nname = \"mn\"\ntrace = \"w\"\n"
+    );
+    let e = parse_err(&neurons);
+    assert!(
+        e.starts_with(
+            "link.toml:7:8: [[analysis.neuron]] #2: `mn` is already named by [[analysis.neuron]] #1"
+        ),
+        "{e}"
+    );
+    let muscles = format!(
+        "{HEAD}[analysis]\n[[analysis.muscle]]\nname = \"b\"\nforce = \"F\"\n[[analysis.muscle]]\nname = \"b\"\nforce = \"G\"\n"
+    );
+    assert!(parse_err(&muscles).starts_with("link.toml:7:8: [[analysis.muscle]] #2"));
+    let joints = format!(
+        "{HEAD}[analysis]\n[[analysis.joint]]\nname = \"sh\"\ntrace = \"a\"\n[[analysis.joint]]\nname = \"sh\"\ntrace = \"b\"\n"
+    );
+    assert!(parse_err(&joints).starts_with("link.toml:7:8: [[analysis.joint]] #2"));
+    let ranges = format!("{HEAD}[analysis]\nranges = [\"a\", \"b\", \"a\"]\n");
+    let e = parse_err(&ranges);
+    assert!(
+        e.starts_with("link.toml:3:21: [analysis] ranges: `a` is already named by entry 1"),
+        "{e}"
+    );
+}
+
+#[test]
+fn two_senses_may_not_write_one_variable() {
+    let link = format!(
+        "{HEAD}[[sense]]\njoint = \"shoulder\"\nto = \"pr(0.5).probe.a\"\n[[sense]]\ntendon = \"fix\"\nto = \"pr(0.5).probe.a\"\n"
+    );
+    let e = run_err(&link);
+    assert_eq!(
+        e,
+        "DIR/link.toml:7:6: sense #2: `pr(0.5).probe.a` is already written by sense #1; a variable holds one sensed value (add the two quantities in a mechanism if both should act)"
+    );
+    // the same variable under NEURON's other spelling
+    let link = format!(
+        "{HEAD}[[sense]]\njoint = \"shoulder\"\nto = \"pr(0.5).probe.a\"\n[[sense]]\ntendon = \"fix\"\nto = [\"pr(0.5).probe.b\", \"pr(0.5).a_probe\"]\n"
+    );
+    let e = run_err(&link);
+    assert!(
+        e.contains("`pr(0.5).a_probe` is already written by sense #1 (as `pr(0.5).probe.a`)"),
+        "{e}"
+    );
+    // different variables are fine
+    let link = format!(
+        "{HEAD}[[sense]]\njoint = \"shoulder\"\nto = \"pr(0.5).probe.a\"\n[[sense]]\ntendon = \"fix\"\nto = \"pr(0.5).probe.b\"\n"
+    );
+    assert_eq!(run_err(&link), "(no error)");
+}
+
+#[test]
+fn clamp_takes_exactly_two_finite_numbers() {
+    let drive = format!("{HEAD}[[drive]]\nfrom = \"n1(0.5).v\"\nactuator = \"m\"\n");
+    let e = parse_err(&format!("{drive}clamp = [0, 1, 2]\n"));
+    assert_eq!(
+        e,
+        "link.toml:5:9: drive #1: clamp = [lo, hi] takes exactly two numbers, got 3"
+    );
+    assert!(parse_err(&format!("{drive}clamp = [0]\n")).contains("got 1"));
+    let e = parse_err(&format!("{drive}clamp = [0, inf]\n"));
+    assert!(
+        e.starts_with("link.toml:5:9: drive #1: clamp = [lo, hi] needs two finite numbers"),
+        "{e}"
+    );
+    assert_eq!(parse_err(&format!("{drive}clamp = [0, 1]\n")), "(no error)");
+}
+
+#[test]
+fn numbers_must_be_finite() {
+    let drive = format!("{HEAD}[[drive]]\nfrom = \"n1(0.5).v\"\nactuator = \"m\"\n");
+    assert_eq!(
+        parse_err(&format!("{drive}scale = nan\n")),
+        "link.toml:5:9: drive #1: `scale` must be a finite number, not NaN"
+    );
+    assert_eq!(
+        parse_err(&format!("{drive}offset = -inf\n")),
+        "link.toml:5:10: drive #1: `offset` must be a finite number, not -inf"
+    );
+    assert!(
+        parse_err(&format!("{drive}sign = nan\n"))
+            .starts_with("link.toml:5:8: drive #1: sign must be 1 or -1")
+    );
+    let sense = format!("{HEAD}[[sense]]\njoint = \"shoulder\"\nto = \"pr(0.5).probe.a\"\n");
+    assert_eq!(
+        parse_err(&format!("{sense}scale = inf\n")),
+        "link.toml:5:9: sense #1: `scale` must be a finite number, not inf"
+    );
+    let record = format!("{HEAD}[[record]]\nname = \"q\"\njoint = \"shoulder\"\n");
+    assert_eq!(
+        parse_err(&format!("{record}offset = nan\n")),
+        "link.toml:5:10: record #1 (`q`): `offset` must be a finite number, not NaN"
+    );
+    let e = parse_err(&format!("{HEAD}[analysis]\nspike_level = nan\n"));
+    assert!(
+        e.starts_with("link.toml:3:15: [analysis] spike_level must be a finite number"),
+        "{e}"
+    );
+    let e = parse_err(&format!(
+        "{HEAD}[analysis]\n[[analysis.muscle]]\nname = \"b\"\nforce = \"F\"\nscale = inf\n"
+    ));
+    assert!(
+        e.starts_with(
+            "link.toml:6:9: [[analysis.muscle]] #1: scale must be a finite number other than 0"
+        ),
+        "{e}"
+    );
+    let e = parse_err(&format!(
+        "{HEAD}[analysis]\n[analysis.cycle]\nneuron = \"a\"\nafter_ms = inf\n"
+    ));
+    assert!(
+        e.starts_with("link.toml:5:12: [analysis.cycle] after_ms must be a finite number"),
+        "{e}"
+    );
+}
+
+#[test]
+fn analysis_start_is_not_negative() {
+    assert_eq!(
+        parse_err(&format!("{HEAD}[analysis]\nstart_ms = -5\n")),
+        "link.toml:3:12: [analysis] start_ms must be 0 or more (ms from the run's start), not -5"
+    );
+    assert_eq!(
+        parse_err(&format!("{HEAD}[analysis]\nstart_ms = 0\n")),
+        "(no error)"
+    );
+}
+
+#[test]
+fn file_level_mistakes_have_a_place() {
+    let rest = "[[record]]\nname = \"sh\"\njoint = \"shoulder\"\n";
+    let e = run_err(&format!("mjcf = \"nope.xml\"\n{rest}"));
+    assert!(
+        e.starts_with("DIR/link.toml:1:8: mjcf = \"nope.xml\": no such file DIR/nope.xml"),
+        "{e}"
+    );
+    let e = run_err(&format!("mjcf = \".\"\n{rest}"));
+    assert!(
+        e.starts_with("DIR/link.toml:1:8: mjcf = \".\": DIR/. is a folder"),
+        "{e}"
+    );
+    // a file MuJoCo refuses
+    let e = run_err(&format!("mjcf = \"model.toml\"\n{rest}"));
+    assert!(
+        e.starts_with("DIR/link.toml:1:8: mjcf = \"model.toml\": cannot load"),
+        "{e}"
+    );
+    // no source: the [[sense]] table
+    let e = run_err(&format!("{HEAD}\n[[sense]]\nto = \"pr(0.5).probe.a\"\n"));
+    assert_eq!(
+        e,
+        "DIR/link.toml:3:1: sense #1: give one of `tendon`, `joint`, `actuator` or `sensor` (the body quantity it reads)"
+    );
+    let e = run_err(&format!("{HEAD}[[record]]\nname = \"q\"\n"));
+    assert!(
+        e.starts_with("DIR/link.toml:2:1: record #1 (`q`): give one of"),
+        "{e}"
+    );
+    // a default body record (no [[record]]) named like a model.toml record: at the model's record
+    let model = format!("{MODEL}\n[[record]]\nname = \"shoulder\"\nvar = \"pr(0.5).probe.a\"\n");
+    let e = run_err_with(&model, HEAD);
+    assert!(
+        e.starts_with("DIR/model.toml:25:8: [[record]] `shoulder` of the neural model has the name of a body recording: DIR/link.toml has no [[record]], so the run records every joint of DIR/arm.xml"),
+        "{e}"
+    );
+    let model = format!("{MODEL}\n[[record]]\nname = \"m_ctrl\"\nvar = \"pr(0.5).probe.a\"\n");
+    let e = run_err_with(
+        &model,
+        &format!("{HEAD}[[drive]]\nfrom = \"n1(0.5).v\"\nactuator = \"m\"\n"),
+    );
+    assert!(
+        e.starts_with("DIR/model.toml:25:8: [[record]] `m_ctrl`"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_sensor_reads_its_value() {
+    let sense =
+        format!("{HEAD}[[sense]]\nsensor = \"s_hand\"\nindex = 2\nto = \"pr(0.5).probe.a\"\n");
+    assert_eq!(
+        run_err(&format!("{sense}quantity = \"value\"\n")),
+        "(no error)"
+    );
+    assert_eq!(run_err(&sense), "(no error)");
+    let e = run_err(&format!("{sense}quantity = \"force\"\n"));
+    assert_eq!(
+        e,
+        "DIR/link.toml:6:12: sense #1: a sensor has no quantity `force`; use `value`"
+    );
+}
+
+#[test]
+fn index_is_only_for_a_sensor() {
+    for (key, name) in [("tendon", "fix"), ("joint", "shoulder"), ("actuator", "m")] {
+        let link =
+            format!("{HEAD}[[sense]]\n{key} = \"{name}\"\nindex = 1\nto = \"pr(0.5).probe.a\"\n");
+        let e = run_err(&link);
+        let noun = if key == "actuator" {
+            "an actuator"
+        } else {
+            &format!("a {key}")
+        };
+        assert_eq!(
+            e,
+            format!(
+                "DIR/link.toml:4:9: sense #1: `index` picks one value of a multi-dimensional sensor; {noun} has one value (remove `index`)"
+            )
+        );
+    }
+    let e = run_err(&format!(
+        "{HEAD}[[record]]\nname = \"q\"\njoint = \"shoulder\"\nindex = 0\n"
+    ));
+    assert!(
+        e.starts_with("DIR/link.toml:5:9: record #1 (`q`): `index`"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_sense_may_not_write_an_ion_current() {
+    let e = run_err(&format!(
+        "{HEAD}[[sense]]\njoint = \"shoulder\"\nto = \"n1(0.5).ina\"\n"
+    ));
+    assert!(
+        e.starts_with("DIR/link.toml:4:6: sense #1: `n1(0.5).ina` is the total na current there, which the simulator sums afresh from the mechanisms that write ina every step"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_sense_into_an_assigned_variable_the_breakpoint_sets_is_warned_about() {
+    let (dir, link) = resolved(&format!(
+        "{HEAD}[[sense]]\njoint = \"shoulder\"\nto = \"pr(0.5).probe.out\"\n"
+    ));
+    let file = dir.path().join("link.toml").display().to_string();
+    assert_eq!(
+        link.warnings,
+        [format!(
+            "{file}:4:6: warning: sense #1: `pr(0.5).probe.out` is assigned by probe's BREAKPOINT (or a block it SOLVEs) every step, so the sensed value is overwritten within each step (only statements that run before that assignment see it); sense into a PARAMETER (declared RANGE) instead"
+        )]
+    );
+    // hh's m is a STATE, its gnabar a PARAMETER: no warning; its gna (ASSIGNED, set in BREAKPOINT)
+    // is warned about
+    let (_dir, link) = resolved(&format!(
+        "{HEAD}[[sense]]\njoint = \"shoulder\"\nto = [\"n1(0.5).hh.m\", \"n1(0.5).hh.gnabar\", \"pr(0.5).probe.a\"]\n"
+    ));
+    assert!(link.warnings.is_empty(), "{:?}", link.warnings);
+    let (_dir, link) = resolved(&format!(
+        "{HEAD}[[sense]]\njoint = \"shoulder\"\nto = \"n1(0.5).hh.gna\"\n"
+    ));
+    assert_eq!(link.warnings.len(), 1, "{:?}", link.warnings);
+    assert!(
+        link.warnings[0].contains("assigned by hh's"),
+        "{:?}",
+        link.warnings
+    );
+}
+
+#[test]
+fn an_actuators_ctrl_is_recorded_as_mujoco_clips_it() {
+    // v is about -65 mV at rest and rises when the neuron fires: scale it to controls beyond ±1
+    let link = format!(
+        "{HEAD}[[drive]]\nfrom = \"n1(0.5).v\"\nactuator = \"m\"\nscale = 0.05\n[[drive]]\nfrom = \"n1(0.5).v\"\nactuator = \"free\"\nscale = 0.05\n[[record]]\nname = \"m_used\"\nactuator = \"m\"\nquantity = \"ctrl\"\n[[record]]\nname = \"free_used\"\nactuator = \"free\"\nquantity = \"ctrl\"\n[[record]]\nname = \"m_force\"\nactuator = \"m\"\n"
+    );
+    let dir = folder(MODEL, &link);
+    let mut sim = neural(dir.path());
+    let r = cosim::run_linked_with(&mut sim, dir.path(), None, &opts()).unwrap();
+    let col = |n: &str| r.traces.column(n).unwrap().to_vec();
+    let (v, used, free, force) = (col("v"), col("m_used"), col("free_used"), col("m_force"));
+    assert!(free.iter().any(|&c| c < -1.0), "{free:?}");
+    // the sample after step i shows the control of step i: the drive's value from v before it
+    for i in 1..v.len() {
+        let want = 0.05 * v[i - 1];
+        assert_eq!(free[i], want, "step {i}");
+        assert_eq!(used[i], want.clamp(-1.0, 1.0), "step {i}");
+        // a motor's force is its (clipped) control: what MuJoCo acted with
+        assert_eq!(force[i], used[i], "step {i}");
+    }
+    // "an actuator", and ctrl is for records only
+    let e = run_err(&format!(
+        "{HEAD}[[record]]\nname = \"q\"\nactuator = \"m\"\nquantity = \"ctlr\"\n"
+    ));
+    assert_eq!(
+        e,
+        "DIR/link.toml:5:12: record #1 (`q`): an actuator has no quantity `ctlr`; did you mean `ctrl`? (use `force` or `ctrl`)"
+    );
+    let e = run_err(&format!(
+        "{HEAD}[[sense]]\nactuator = \"m\"\nquantity = \"ctrl\"\nto = \"pr(0.5).probe.a\"\n"
+    ));
+    assert!(
+        e.starts_with("DIR/link.toml:4:12: sense #1: a sense cannot read an actuator's `ctrl`"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_clamp_wider_than_the_ctrlrange_is_warned_about() {
+    let drive = format!("{HEAD}[[drive]]\nfrom = \"n1(0.5).v\"\nactuator = \"m\"\n");
+    let (dir, link) = resolved(&format!("{drive}clamp = [-2, 0.5]\n"));
+    let file = dir.path().join("link.toml").display().to_string();
+    let mjcf: PathBuf = dir.path().join("arm.xml");
+    assert_eq!(
+        link.warnings,
+        [format!(
+            "{file}:5:9: warning: drive #1: clamp = [-2, 0.5] is wider than actuator `m`'s ctrlrange [-1, 1] in {} (ctrllimited): MuJoCo clips the control to [-1, 1] before it acts, so controls beyond it act as the range's ends",
+            mjcf.display()
+        )]
+    );
+    let (_dir, link) = resolved(&format!("{drive}clamp = [-1, 0.5]\n"));
+    assert!(link.warnings.is_empty());
+    // an actuator without a ctrlrange takes any clamp
+    let (_dir, link) = resolved(&format!(
+        "{HEAD}[[drive]]\nfrom = \"n1(0.5).v\"\nactuator = \"free\"\nclamp = [-9, 9]\n"
+    ));
+    assert!(link.warnings.is_empty());
+}
