@@ -245,3 +245,21 @@ fn collision_detection_is_skipped_only_where_nothing_can_collide_and_changes_not
     assert!(rough.collisions_skipped() && !rough.frictionloss_skipped());
     assert!(!rough.constraints_skipped_while_clear());
 }
+
+#[test]
+fn an_mjcf_that_does_not_load_gets_mujocos_whole_message() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("broken.xml");
+    std::fs::write(
+        &file,
+        "<mujoco>\n  <worldbody>\n    <body name=\"b\">\n      <geom size=\"0.1\"/>\n  </worldbody>\n</mujoco>\n",
+    )
+    .unwrap();
+    let err = match Body::load(&file) {
+        Err(e) => e.to_string(),
+        Ok(_) => panic!("a mismatched element loaded"),
+    };
+    // past mujoco-rs's 99 characters: the line and the element's name
+    assert!(err.contains("broken.xml"), "{err}");
+    assert!(err.contains("Line number=3: XMLElement name=body"), "{err}");
+}

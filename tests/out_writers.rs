@@ -239,6 +239,9 @@ fn figure_ticks_are_round_and_inside_the_range() {
         ticks,
         vec![0.0, 100.0, 200.0, 300.0, 400.0, 500.0, 600.0, 700.0]
     );
+    // t ends a rounding error short of tstop (as NEURON's does): the last tick stays
+    let ticks = out::figure::nice_ticks(0.0, 299.9999999998641, 6);
+    assert_eq!(ticks.last(), Some(&300.0));
     assert_eq!(out::figure::tick_label(0.025, &[0.0, 0.025]), "0.025");
     assert_eq!(out::figure::tick_label(300.0, &[0.0, 100.0]), "300");
 }

@@ -35,7 +35,8 @@ fn build(text: &str) -> Result<Simulation, String> {
         library: sim_support::library(),
         ..SimOptions::default()
     };
-    Simulation::from_model(&f, &m, options).map_err(|e| e.to_string())
+    // as Simulation::from_model_file does: the key's line and column in the text
+    Simulation::from_model(&f, &m, options).map_err(|e| e.at_key_in(text).to_string())
 }
 
 fn error(text: &str) -> String {
@@ -51,7 +52,10 @@ fn error(text: &str) -> String {
 #[test]
 fn unknown_mechanism_suggests_and_lists() {
     let e = error(&BASE.replace("[section.insert.hh]", "[section.insert.hhh]"));
-    assert!(e.contains("`section[0].insert.hhh`"), "{e}");
+    assert!(
+        e.contains("inline.toml:9:17: `section[0].insert.hhh`"),
+        "{e}"
+    );
     assert!(e.contains("did you mean `hh`"), "{e}");
     assert!(
         e.contains("pas") && e.contains("ExpSyn"),
@@ -62,7 +66,10 @@ fn unknown_mechanism_suggests_and_lists() {
 #[test]
 fn unknown_parameter_suggests_and_lists() {
     let e = error(&BASE.replace("[section.insert.hh]", "[section.insert.hh]\ngnbar = 0.2"));
-    assert!(e.contains("`section[0].insert.hh.gnbar`"), "{e}");
+    assert!(
+        e.contains("inline.toml:10:9: `section[0].insert.hh.gnbar`"),
+        "{e}"
+    );
     assert!(e.contains("did you mean `gnabar`"), "{e}");
     assert!(e.contains("gkbar"), "{e}");
 }
@@ -71,7 +78,7 @@ fn unknown_parameter_suggests_and_lists() {
 fn unknown_section_and_bad_location() {
     let e = error(&BASE.replace("at = \"soma(0.5)\"", "at = \"som(0.5)\""));
     assert!(
-        e.contains("`point[0].at`") && e.contains("did you mean `soma`"),
+        e.contains("inline.toml:14:6: `point[0].at`") && e.contains("did you mean `soma`"),
         "{e}"
     );
     let e = error(&BASE.replace("at = \"soma(0.5)\"", "at = \"soma(1.5)\""));
@@ -81,9 +88,9 @@ fn unknown_section_and_bad_location() {
 #[test]
 fn unknown_keys_name_the_line() {
     let e = error(&BASE.replace("tstop = 5", "tstop = 5\ntsop = 3"));
-    assert!(e.contains("line 4") && e.contains("tsop"), "{e}");
+    assert!(e.contains("inline.toml:4:1: ") && e.contains("tsop"), "{e}");
     let e = error(&BASE.replace("tstop = 5", "tstop = \"five\""));
-    assert!(e.contains("line 3"), "{e}");
+    assert!(e.contains("inline.toml:3:9: "), "{e}");
 }
 
 #[test]
@@ -97,9 +104,10 @@ fn mechanism_of_the_wrong_kind() {
 
 #[test]
 fn bad_values() {
+    let e = error(&BASE.replace("tstop = 5", "tstop = 5\nsecondorder = 1"));
     assert!(
-        error(&BASE.replace("tstop = 5", "tstop = 5\nsecondorder = 1"))
-            .contains("simulation.secondorder")
+        e.contains("inline.toml:4:15: `simulation.secondorder`"),
+        "{e}"
     );
     assert!(error(&BASE.replace("diam = 10", "diam = -1")).contains("section[0].diam"));
     assert!(

@@ -138,7 +138,7 @@ impl Body {
         if !path.is_file() {
             return Err(err("no such file".into()));
         }
-        let model = MjModel::from_xml(path).map_err(|e| err(e.to_string().trim().to_string()))?;
+        let model = MjModel::from_xml(path).map_err(|e| err(load_error(path, e)))?;
         let mut body = Body::from_model(model, path)?;
         body.skip_idle_stages();
         Ok(body)
@@ -149,7 +149,7 @@ impl Body {
     pub fn load_as_compiled(path: &Path) -> Result<Body, BodyError> {
         let model = MjModel::from_xml(path).map_err(|e| BodyError::Load {
             path: path.to_path_buf(),
-            message: e.to_string().trim().to_string(),
+            message: load_error(path, e),
         })?;
         Body::from_model(model, path)
     }
@@ -636,6 +636,38 @@ impl Body {
 /// Sends MuJoCo's warnings to stderr only. MuJoCo's own handler also appends them to
 /// `MUJOCO_LOG.TXT` in the current directory, which would leave a stray file wherever a run was
 /// started; sinew turns the warnings that matter into errors of its own ([`Body::check_stable`]).
+/// MuJoCo's whole message for an MJCF file that does not load. mujoco-rs keeps only its first 99
+/// characters (an XML error loses the element's name), so the file is given to `mj_loadXML` once
+/// more with room for the whole message.
+fn load_error(path: &Path, error: MjModelError) -> String {
+    let short = error.to_string().trim().to_string();
+    let Some(c_path) = path.to_str().and_then(|p| std::ffi::CString::new(p).ok()) else {
+        return short;
+    };
+    let mut message = vec![0 as std::os::raw::c_char; 4096];
+    // SAFETY: a NUL-terminated path, no VFS, and a buffer of the size given; a model that loads
+    // this time after all is freed at once
+    let model = unsafe {
+        mujoco_rs::mujoco_c::mj_loadXML(
+            c_path.as_ptr(),
+            std::ptr::null(),
+            message.as_mut_ptr(),
+            message.len() as std::os::raw::c_int,
+        )
+    };
+    if !model.is_null() {
+        // SAFETY: the model MuJoCo just made, used nowhere else
+        unsafe { mujoco_rs::mujoco_c::mj_deleteModel(model) };
+        return short;
+    }
+    // SAFETY: MuJoCo writes a NUL-terminated message into the buffer (zeroed beforehand)
+    let whole = unsafe { std::ffi::CStr::from_ptr(message.as_ptr()) };
+    match whole.to_string_lossy().trim() {
+        "" => short,
+        whole => whole.to_string(),
+    }
+}
+
 fn warnings_to_stderr() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {

@@ -651,8 +651,11 @@ pub fn nice_ticks(lo: f64, hi: f64, target: usize) -> Vec<f64> {
         .map(|m| m * mag)
         .find(|s| *s >= raw)
         .unwrap_or(10.0 * mag);
-    let first = (lo / step).ceil() as i64;
-    let last = (hi / step).floor() as i64;
+    // a range that ends a rounding error short of a tick keeps it (t ends at 299.9999999998641
+    // for tstop 300, as NEURON's t does)
+    let slack = 1e-9;
+    let first = (lo / step - slack).ceil() as i64;
+    let last = (hi / step + slack).floor() as i64;
     (first..=last)
         .map(|i| i as f64 * step)
         .map(|v| if v.abs() < step * 1e-9 { 0.0 } else { v })

@@ -154,8 +154,10 @@ impl Simulation {
         } else {
             path.to_path_buf()
         };
-        let model = model::load(&file)?;
-        Simulation::from_model(&file, &model, options)
+        let text = model::read(&file)?;
+        let model = model::parse(&file, &text)?;
+        // errors found while building name a key of the file: with its line and column
+        Simulation::from_model(&file, &model, options).map_err(|e| e.at_key_in(&text))
     }
 
     /// Builds from a parsed model; `file` names it in errors and anchors relative paths.

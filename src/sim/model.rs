@@ -13,21 +13,20 @@ pub struct ModelError {
     /// Dotted key path (`section[0].insert.hh.gnabar`), or empty when the whole file is at fault.
     pub key: String,
     pub message: String,
+    /// Line and column (from 1) of the key's value in the file, when known.
+    pub line_col: Option<(usize, usize)>,
 }
 
 impl fmt::Display for ModelError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        if self.key.is_empty() {
-            write!(f, "{}: {}", self.file.display(), self.message)
-        } else {
-            write!(
-                f,
-                "{}: `{}`: {}",
-                self.file.display(),
-                self.key,
-                self.message
-            )
+        write!(f, "{}", self.file.display())?;
+        if let Some((line, col)) = self.line_col {
+            write!(f, ":{line}:{col}")?;
         }
+        if !self.key.is_empty() {
+            write!(f, ": `{}`", self.key)?;
+        }
+        write!(f, ": {}", self.message)
     }
 }
 
@@ -39,8 +38,75 @@ impl ModelError {
             file: file.to_path_buf(),
             key: key.into(),
             message: message.into(),
+            line_col: None,
         }
     }
+
+    /// The error with the place of its key in `text` (the model file's text): the value of
+    /// `section[0].insert.hh.gnabar`, or the name of a table such as `section[0].insert.hhx`; the
+    /// deepest part of the key the file has when the rest is missing.
+    pub fn at_key_in(mut self, text: &str) -> ModelError {
+        if self.line_col.is_none()
+            && !self.key.is_empty()
+            && let Some(offset) = key_offset(text, &self.key)
+        {
+            self.line_col = Some(crate::body::link::line_col(text, offset));
+        }
+        self
+    }
+}
+
+/// One step of a dotted key path: a table key or an array index.
+enum KeyPart<'a> {
+    Name(&'a str),
+    Index(usize),
+}
+
+/// `section[0].insert.hh` → section, [0], insert, hh. None for a path this cannot read.
+fn key_parts(key: &str) -> Option<Vec<KeyPart<'_>>> {
+    let mut parts = Vec::new();
+    for dotted in key.split('.') {
+        let (name, mut rest) = dotted.split_once('[').map_or((dotted, ""), |(n, r)| (n, r));
+        if !name.is_empty() {
+            parts.push(KeyPart::Name(name));
+        }
+        while !rest.is_empty() {
+            let (index, after) = rest.split_once(']')?;
+            parts.push(KeyPart::Index(index.parse().ok()?));
+            rest = after.strip_prefix('[').unwrap_or(after);
+        }
+    }
+    Some(parts)
+}
+
+/// Where the key's value starts in `text` (a scalar or array value), or its name (a table); the
+/// deepest part found when the rest of the path is not in the file.
+fn key_offset(text: &str, key: &str) -> Option<usize> {
+    use toml::de::{DeTable, DeValue};
+    let parts = key_parts(key)?;
+    let root = DeTable::parse(text).ok()?;
+    let root = DeValue::Table(root.into_inner());
+    let mut value = &root;
+    let mut found = None;
+    for part in parts {
+        let next = match (part, value) {
+            (KeyPart::Name(name), DeValue::Table(table)) => {
+                table.get_key_value(name).map(|(k, v)| {
+                    let at = match v.get_ref() {
+                        DeValue::Table(_) => k.span().start,
+                        _ => v.span().start,
+                    };
+                    (at, v)
+                })
+            }
+            (KeyPart::Index(i), DeValue::Array(items)) => items.get(i).map(|v| (v.span().start, v)),
+            _ => None,
+        };
+        let Some((at, v)) = next else { break };
+        found = Some(at);
+        value = v.get_ref();
+    }
+    found
 }
 
 /// The parsed `model.toml`.
@@ -249,30 +315,28 @@ pub struct SpikeSpec {
 
 /// Reads and parses a model file, then checks what can be checked without mechanisms.
 pub fn load(path: &Path) -> Result<ModelFile, ModelError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| ModelError::new(path, "", format!("cannot read the model file: {e}")))?;
-    parse(path, &text)
+    parse(path, &read(path)?)
+}
+
+/// The text of a model file.
+pub fn read(path: &Path) -> Result<String, ModelError> {
+    std::fs::read_to_string(path)
+        .map_err(|e| ModelError::new(path, "", format!("cannot read the model file: {e}")))
 }
 
 /// Parses model-file text (`path` names the file in errors) and checks it.
 pub fn parse(path: &Path, text: &str) -> Result<ModelFile, ModelError> {
     let model: ModelFile = toml::from_str(text).map_err(|e| toml_error(path, text, &e))?;
-    check(path, &model)?;
+    check(path, &model).map_err(|e| e.at_key_in(text))?;
     Ok(model)
 }
 
 fn toml_error(path: &Path, text: &str, e: &toml::de::Error) -> ModelError {
-    let message = e.message().trim().to_string();
-    let place = match e.span() {
-        Some(span) => {
-            let before = &text[..span.start.min(text.len())];
-            let line = before.matches('\n').count() + 1;
-            let col = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
-            format!("line {line}, column {col}: ")
-        }
-        None => String::new(),
-    };
-    ModelError::new(path, "", format!("{place}{message}"))
+    let mut error = ModelError::new(path, "", e.message().trim());
+    error.line_col = e
+        .span()
+        .map(|span| crate::body::link::line_col(text, span.start));
+    error
 }
 
 fn check(path: &Path, m: &ModelFile) -> Result<(), ModelError> {
