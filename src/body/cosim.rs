@@ -31,9 +31,9 @@ use crate::out::{self, FigureSpec, PanelSpec, Spike, Traces};
 /// stay valid, fixed and unaliased by Rust references for as long as the implementor lives, and
 /// `get`/`set` of that variable must be plain loads and stores there. The loop writes through it.
 /// Implementors that keep the default `address` (always `None`) have nothing to uphold.
-pub unsafe trait NeuralSide: Send + 'static {
+pub unsafe trait NeuralSide: Send {
     /// A resolved variable reference (two references to one variable compare equal).
-    type Var: Copy + Send + PartialEq + 'static;
+    type Var: Copy + Send + PartialEq;
     /// Resolves a variable reference such as `extensor_force.F`; the error says what exists.
     fn resolve(&self, name: &str) -> Result<Self::Var, String>;
     /// Names to suggest from when `resolve` fails (optional).
@@ -66,6 +66,24 @@ pub unsafe trait NeuralSide: Send + 'static {
     fn spikes(&self) -> Vec<Spike> {
         Vec::new()
     }
+    /// Whether the neural side itself writes `var` every step, so that a sensed value there would
+    /// not last (link.toml refuses or warns). The default: not known, `None`.
+    fn overwritten_each_step(&self, _var: Self::Var) -> Option<Overwritten> {
+        None
+    }
+}
+
+/// What the neural model itself writes into a variable every step.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Overwritten {
+    /// `i<ion>` at a place: the simulator sums it afresh from the mechanisms every step.
+    IonCurrent { ion: String },
+    /// An ASSIGNED variable (or a mechanism's own ion current) that one of the mechanism's
+    /// per-step blocks (`block`, its NMODL name) assigns on every path through it.
+    ByMechanism {
+        mechanism: String,
+        block: &'static str,
+    },
 }
 
 #[derive(Debug, Clone, Default, PartialEq)]

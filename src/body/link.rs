@@ -5,14 +5,13 @@
 //! Parsing ([`LinkFile::parse`]) only checks the file's shape; [`LinkFile::resolve`] then looks every
 //! name up in the loaded body and the neural simulation and checks the time steps agree.
 
-use std::any::Any;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 use toml::Spanned;
 
-use super::cosim::NeuralSide;
+use super::cosim::{NeuralSide, Overwritten};
 use super::mujoco::{Body, ObjectKind, Probe};
 use super::names;
 
@@ -410,155 +409,6 @@ fn with_article(noun: &str) -> String {
 fn either(words: &[&str]) -> String {
     let quoted: Vec<String> = words.iter().map(|w| format!("`{w}`")).collect();
     quoted.join(" or ")
-}
-
-/// What the neural model itself writes into a variable every step, so that a sense's value there
-/// does not last.
-enum Overwritten {
-    /// `i<ion>` at a place: the simulator sums it afresh from the mechanisms every step.
-    IonCurrent { ion: String },
-    /// An ASSIGNED variable (or a mechanism's own ion current) that one of the mechanism's
-    /// per-step blocks assigns on every path through it.
-    ByMechanism {
-        mechanism: String,
-        block: &'static str,
-    },
-}
-
-/// Whether the neural side overwrites `var` every step. Only the simulator's own variables are
-/// known (the tests' fakes have none): this looks at the mechanism's kernels (`crate::mech::ir`).
-fn overwritten<N: NeuralSide>(neural: &N, var: N::Var) -> Option<Overwritten> {
-    use crate::mech::ir::{IonField, KernelKind, VarClass};
-    use crate::sim::{Simulation, VarRef};
-    let sim = (neural as &dyn Any).downcast_ref::<Simulation>()?;
-    match *(&var as &dyn Any).downcast_ref::<VarRef>()? {
-        VarRef::Ion {
-            ion,
-            field: IonField::I,
-            ..
-        } => Some(Overwritten::IonCurrent {
-            ion: sim.ions.get(ion as usize)?.name.clone(),
-        }),
-        VarRef::Column { mech, column, .. } => {
-            let ir = sim.mechs.get(mech as usize)?.exe.ir();
-            let class = ir.columns.get(column as usize)?.class;
-            if !matches!(class, VarClass::Assigned | VarClass::IonCurrent) {
-                return None;
-            }
-            let blocks = [
-                (KernelKind::BeforeBreakpoint, "BEFORE BREAKPOINT"),
-                (KernelKind::Current, "BREAKPOINT"),
-                (KernelKind::State, "BREAKPOINT (or a block it SOLVEs)"),
-                (KernelKind::AfterSolve, "AFTER SOLVE"),
-                (KernelKind::BeforeStep, "BEFORE STEP"),
-            ];
-            let (_, block) = blocks.into_iter().find(|(kind, _)| {
-                ir.kernel(*kind)
-                    .is_some_and(|k| always_writes(ir, &k.body, column, 0))
-            })?;
-            Some(Overwritten::ByMechanism {
-                mechanism: ir.name.clone(),
-                block,
-            })
-        }
-        _ => None,
-    }
-}
-
-/// Whether running `stmts` to their end assigns column `col` on every path (writes inside an `if`
-/// count only when both branches make them; loops, which may run no time, do not count; calls are
-/// followed a few levels deep). A `false` may be a miss, a `true` is certain.
-fn always_writes(
-    ir: &crate::mech::ir::Mechanism,
-    stmts: &[crate::mech::ir::Stmt],
-    col: u32,
-    depth: u32,
-) -> bool {
-    use crate::mech::ir::{Place, Stmt};
-    if depth > 8 {
-        return false;
-    }
-    for s in stmts {
-        match s {
-            Stmt::Assign(place, e) => {
-                if *place == Place::Column(col) || expr_always_writes(ir, e, col, depth) {
-                    return true;
-                }
-            }
-            Stmt::Eval(e) => {
-                if expr_always_writes(ir, e, col, depth) {
-                    return true;
-                }
-            }
-            Stmt::If {
-                cond,
-                then,
-                otherwise,
-            } => {
-                if expr_always_writes(ir, cond, col, depth)
-                    || (always_writes(ir, then, col, depth)
-                        && always_writes(ir, otherwise, col, depth))
-                {
-                    return true;
-                }
-                if returns(then) || returns(otherwise) {
-                    return false;
-                }
-            }
-            Stmt::While { cond, body } => {
-                if expr_always_writes(ir, cond, col, depth) {
-                    return true;
-                }
-                if returns(body) {
-                    return false;
-                }
-            }
-            Stmt::SolveDense { .. } => {}
-            Stmt::Return => return false,
-        }
-    }
-    false
-}
-
-fn returns(stmts: &[crate::mech::ir::Stmt]) -> bool {
-    use crate::mech::ir::Stmt;
-    stmts.iter().any(|s| match s {
-        Stmt::Return => true,
-        Stmt::If {
-            then, otherwise, ..
-        } => returns(then) || returns(otherwise),
-        Stmt::While { body, .. } => returns(body),
-        _ => false,
-    })
-}
-
-/// Whether evaluating `e` always calls a function that always assigns column `col`.
-fn expr_always_writes(
-    ir: &crate::mech::ir::Mechanism,
-    e: &crate::mech::ir::Expr,
-    col: u32,
-    depth: u32,
-) -> bool {
-    use crate::mech::ir::Expr;
-    match e {
-        Expr::Const(_) | Expr::Load(_) => false,
-        Expr::Unary(_, a) => expr_always_writes(ir, a, col, depth),
-        Expr::Binary(_, a, b) => {
-            expr_always_writes(ir, a, col, depth) || expr_always_writes(ir, b, col, depth)
-        }
-        Expr::Math(_, args) | Expr::Runtime(_, args) => {
-            args.iter().any(|a| expr_always_writes(ir, a, col, depth))
-        }
-        Expr::Call(f, args) => {
-            args.iter().any(|a| expr_always_writes(ir, a, col, depth))
-                || ir
-                    .functions
-                    .get(*f as usize)
-                    .is_some_and(|f| always_writes(ir, &f.body, col, depth + 1))
-        }
-        // only the condition is evaluated every time
-        Expr::Select(c, _, _) => expr_always_writes(ir, c, col, depth),
-    }
 }
 
 impl ParsedLink {
@@ -999,7 +849,7 @@ impl ParsedLink {
                         ),
                     );
                 }
-                match overwritten(neural, var) {
+                match neural.overwritten_each_step(var) {
                     Some(Overwritten::IonCurrent { ion }) => {
                         return self.err_at(
                             s.to.span(),

@@ -12,5 +12,6 @@ pub mod print;
 pub mod runtime;
 pub mod solve;
 pub mod table;
+pub mod writes;
 
 pub use runtime::{Executable, KernelData, Runtime, solve_dense};

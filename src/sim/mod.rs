@@ -527,6 +527,34 @@ unsafe impl Send for Simulation {}
 unsafe impl crate::body::NeuralSide for Simulation {
     type Var = VarRef;
 
+    /// An ion current at a place (summed afresh every step), or an ASSIGNED column a mechanism's
+    /// per-step block assigns on every path ([`crate::mech::ir::Mechanism::assigns_every_step`]).
+    fn overwritten_each_step(&self, var: VarRef) -> Option<crate::body::cosim::Overwritten> {
+        use crate::body::cosim::Overwritten;
+        use crate::mech::ir::{IonField, VarClass};
+        match var {
+            VarRef::Ion {
+                ion,
+                field: IonField::I,
+                ..
+            } => Some(Overwritten::IonCurrent {
+                ion: self.ions.get(ion as usize)?.name.clone(),
+            }),
+            VarRef::Column { mech, column, .. } => {
+                let ir = self.mechs.get(mech as usize)?.exe.ir();
+                let class = ir.columns.get(column as usize)?.class;
+                if !matches!(class, VarClass::Assigned | VarClass::IonCurrent) {
+                    return None;
+                }
+                Some(Overwritten::ByMechanism {
+                    mechanism: ir.name.clone(),
+                    block: ir.assigns_every_step(column)?,
+                })
+            }
+            _ => None,
+        }
+    }
+
     fn resolve(&self, name: &str) -> Result<VarRef, String> {
         Simulation::resolve(self, name)
     }
