@@ -351,7 +351,8 @@ fn run_linked_with_writes_the_outputs() {
     let mut fake = Fake::new(0.025, 5.0);
     let res = cosim::run_linked_with(
         &mut fake,
-        &model,
+        &model.join("model.toml"),
+        &model.join("link.toml"),
         Some(&out),
         &RunOptions {
             quiet: true,
@@ -621,7 +622,8 @@ fn the_closed_loop_model_is_the_same_on_one_and_two_threads() {
         let _turn = one_run_at_a_time();
         let res = cosim::run_linked_with(
             &mut sim,
-            model,
+            &model.join("model.toml"),
+            &model.join("link.toml"),
             None,
             &RunOptions {
                 quiet: true,

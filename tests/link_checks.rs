@@ -100,7 +100,13 @@ fn opts() -> RunOptions {
 fn run_err_with(model: &str, link: &str) -> String {
     let dir = folder(model, link);
     let mut sim = neural(dir.path());
-    let e = match cosim::run_linked_with(&mut sim, dir.path(), None, &opts()) {
+    let e = match cosim::run_linked_with(
+        &mut sim,
+        &dir.path().join("model.toml"),
+        &dir.path().join("link.toml"),
+        None,
+        &opts(),
+    ) {
         Err(e) => e.to_string(),
         Ok(_) => "(no error)".to_string(),
     };
@@ -427,7 +433,14 @@ fn an_actuators_ctrl_is_recorded_as_mujoco_clips_it() {
     );
     let dir = folder(MODEL, &link);
     let mut sim = neural(dir.path());
-    let r = cosim::run_linked_with(&mut sim, dir.path(), None, &opts()).unwrap();
+    let r = cosim::run_linked_with(
+        &mut sim,
+        &dir.path().join("model.toml"),
+        &dir.path().join("link.toml"),
+        None,
+        &opts(),
+    )
+    .unwrap();
     let col = |n: &str| r.traces.column(n).unwrap().to_vec();
     let (v, used, free, force) = (col("v"), col("m_used"), col("free_used"), col("m_force"));
     assert!(free.iter().any(|&c| c < -1.0), "{free:?}");

@@ -110,3 +110,42 @@ fn an_output_folder_that_cannot_be_written_is_refused_before_the_run() {
     assert_eq!(std::fs::read_to_string(&file).unwrap(), "keep me");
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
 }
+
+#[test]
+fn a_model_file_of_another_name_is_linked_only_with_link() {
+    let dir = tempfile::tempdir().unwrap();
+    let variant = dir.path().join("variant.toml");
+    std::fs::write(
+        &variant,
+        "[simulation]\ntstop = 1\n[[section]]\nname = \"soma\"\n[section.insert.hh]\n",
+    )
+    .unwrap();
+    let leg = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("models/rat_hindlimb/rat_hindlimb_closedloop.xml");
+    let link = dir.path().join("link.toml");
+    std::fs::write(&link, format!("mjcf = {:?}\n", leg.display().to_string())).unwrap();
+    let header = |out: &Path| {
+        let csv = std::fs::read_to_string(out.join("traces.csv")).unwrap();
+        csv.lines().next().unwrap().to_string()
+    };
+    // beside variant.toml, link.toml is not used: a note says how to use it
+    let out = dir.path().join("neural");
+    let output = sinew_run(&variant, &out, &[]);
+    assert!(output.status.success());
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        stderr.contains("link.toml is not used") && stderr.contains("--link"),
+        "{stderr}"
+    );
+    assert!(!header(&out).contains("hip"), "{}", header(&out));
+    // with --link: the body's default records (every joint, every tendon length)
+    let out = dir.path().join("linked");
+    let link_arg = format!("--link={}", link.display());
+    let output = sinew_run(&variant, &out, &["--quiet", &link_arg]);
+    assert!(output.status.success(), "{output:?}");
+    assert!(header(&out).contains(",hip,"), "{}", header(&out));
+    // a --link that does not exist
+    let output = sinew_run(&variant, &dir.path().join("x"), &["--link=nope.toml"]);
+    assert_eq!(output.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&output.stderr).contains("--link nope.toml: no such file"));
+}

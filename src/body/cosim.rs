@@ -1096,7 +1096,7 @@ fn default_columns<V>(body: &Body, link: &Link<V>) -> Vec<String> {
 /// else at the linking file.
 fn default_record_clash(
     parsed: &super::link::ParsedLink,
-    model_dir: &Path,
+    model_file: &Path,
     name: &str,
 ) -> LinkError {
     let why = format!(
@@ -1122,8 +1122,7 @@ fn default_record_clash(
     struct ModelRecord {
         name: toml::Spanned<String>,
     }
-    let model_file = model_dir.join("model.toml");
-    let found = std::fs::read_to_string(&model_file).ok().and_then(|text| {
+    let found = std::fs::read_to_string(model_file).ok().and_then(|text| {
         let m: Model = toml::from_str(&text).ok()?;
         let r = m.record.into_iter().find(|r| r.name.get_ref() == name)?;
         Some(super::link::line_col(&text, r.name.span().start))
@@ -1133,7 +1132,7 @@ fn default_record_clash(
     );
     match found {
         Some(line_col) => LinkError {
-            file: model_file,
+            file: model_file.to_path_buf(),
             line_col: Some(line_col),
             message,
         },
@@ -1147,15 +1146,17 @@ fn default_record_clash(
     }
 }
 
-/// Loads `model_dir/link.toml` and its MJCF, resolves the links against `neural`, runs the loop and,
-/// when `out` is given, writes the run's files there (all or nothing).
+/// Loads the linking file `link_file` and its MJCF, resolves the links against `neural` (built
+/// from `model_file`, named in errors), runs the loop and, when `out_dir` is given, writes the
+/// run's files there (all or nothing).
 pub fn run_linked_with<N: NeuralSide>(
     neural: &mut N,
-    model_dir: &Path,
+    model_file: &Path,
+    link_file: &Path,
     out_dir: Option<&Path>,
     opts: &RunOptions,
 ) -> Result<CosimResult, CosimError> {
-    let parsed = LinkFile::load(&model_dir.join("link.toml"))?;
+    let parsed = LinkFile::load(link_file)?;
     let mut body = parsed.load_body()?;
     let link = parsed.resolve(&mut body, neural)?;
     for w in &link.warnings {
@@ -1166,7 +1167,7 @@ pub fn run_linked_with<N: NeuralSide>(
         // the default body records: their names must not be taken by the neural model's
         let defaults = default_columns(&body, &link);
         if let Some(name) = defaults.iter().find(|n| *n == "t" || columns.contains(n)) {
-            return Err(default_record_clash(&parsed, model_dir, name).into());
+            return Err(default_record_clash(&parsed, model_file, name).into());
         }
         columns.extend(defaults);
     } else {
@@ -1237,10 +1238,12 @@ pub fn run_linked(
     out_dir: &Path,
     opts: &RunOptions,
 ) -> Result<Summary, CosimError> {
-    let mut sim = crate::sim::Simulation::from_model_file(&model_dir.join("model.toml"))
+    let model_file = model_dir.join("model.toml");
+    let mut sim = crate::sim::Simulation::from_model_file(&model_file)
         .map_err(|e| CosimError::Neural(e.to_string()))?;
     sim.set_kernel_timing(false);
-    Ok(run_linked_with(&mut sim, model_dir, Some(out_dir), opts)?.summary)
+    let link_file = model_dir.join("link.toml");
+    Ok(run_linked_with(&mut sim, &model_file, &link_file, Some(out_dir), opts)?.summary)
 }
 
 #[cfg(test)]

@@ -1,5 +1,5 @@
 //! `sinew run MODEL --out DIR`: a folder with model.toml (and link.toml for a MuJoCo body, handed to
-//! `crate::body`), or a model.toml file.
+//! `crate::body`), or a model file (`--link FILE` couples any model file to a body).
 
 use crate::out;
 use crate::sim::{Backend, SimOptions, Simulation};
@@ -9,8 +9,14 @@ use std::time::Instant;
 
 #[derive(clap::Args)]
 pub struct RunArgs {
-    /// A model folder (model.toml, and link.toml for a body) or a model.toml file.
+    /// A model folder (model.toml, and link.toml for a body) or a model file (model.toml, or any
+    /// other .toml file such as a variant of it).
     pub model: PathBuf,
+    /// The linking file that couples the model to a MuJoCo body (default: link.toml beside the
+    /// model when the model is a folder or a file named model.toml; a model file of another name
+    /// is linked only with this option).
+    #[arg(long, value_name = "FILE")]
+    pub link: Option<PathBuf>,
     /// Output folder for traces.csv, traces.npy, spikes.csv, summary.json and figure.svg/.png.
     #[arg(long, default_value = "out")]
     pub out: PathBuf,
@@ -80,7 +86,7 @@ fn run_model(args: &RunArgs) -> Result<(), String> {
     }
     // before the run, not after it: a long run must not end in "cannot create output folder"
     out::atomic::check_output_folder(&args.out).map_err(|e| format!("--out: {e}"))?;
-    if dir.join("link.toml").is_file() && file.file_name().is_some_and(|n| n == "model.toml") {
+    if let Some(link) = linking_file(args, &dir, &file)? {
         let opts = crate::body::RunOptions {
             quiet: args.quiet,
             tstop: args.tstop,
@@ -89,7 +95,7 @@ fn run_model(args: &RunArgs) -> Result<(), String> {
         };
         // the loop reports its own time split
         sim.set_kernel_timing(false);
-        crate::body::cosim::run_linked_with(&mut sim, &dir, Some(&args.out), &opts)
+        crate::body::cosim::run_linked_with(&mut sim, &file, &link, Some(&args.out), &opts)
             .map_err(|e| e.to_string())?;
         return Ok(());
     }
@@ -149,4 +155,31 @@ fn run_model(args: &RunArgs) -> Result<(), String> {
         );
     }
     Ok(())
+}
+
+/// The linking file of the run, if any: `--link`, else link.toml beside a model.toml. A link.toml
+/// beside a model file of another name is not used, with a note saying how to use it.
+fn linking_file(args: &RunArgs, dir: &Path, file: &Path) -> Result<Option<PathBuf>, String> {
+    if let Some(link) = &args.link {
+        if !link.is_file() {
+            return Err(format!("--link {}: no such file", link.display()));
+        }
+        return Ok(Some(link.clone()));
+    }
+    let beside = dir.join("link.toml");
+    if !beside.is_file() {
+        return Ok(None);
+    }
+    if file.file_name().is_some_and(|n| n == "model.toml") {
+        return Ok(Some(beside));
+    }
+    if !args.quiet {
+        eprintln!(
+            "note: {} is not used: it goes with model.toml; pass --link {} to couple {} to its body",
+            beside.display(),
+            beside.display(),
+            file.display()
+        );
+    }
+    Ok(None)
 }
