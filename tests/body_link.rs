@@ -380,8 +380,8 @@ fn run_linked_with_writes_the_outputs() {
     let svg = std::fs::read_to_string(out.join("figure.svg")).unwrap();
     for label in [
         "fake_L1",
-        "joint position",
-        "tendon length",
+        "joint position (rad)",
+        "tendon length (m)",
         "actuator ctrl",
         "extensor_length",
         "extensor_m_ctrl",

@@ -354,7 +354,8 @@ impl Analysis {
                 continue;
             }
             if let Some(f) = traces.column(col) {
-                let values = f.iter().map(|x| scale * x).collect();
+                // `+ 0.0`: no force gives 0, not the -0 of a negative scale
+                let values = f.iter().map(|x| scale * x + 0.0).collect();
                 traces.push(derived, values);
             }
         }
@@ -684,6 +685,8 @@ after_ms = 0.1
         assert_eq!(s["cycle"]["period_ms"], json!(2.0));
         a.add_derived_traces(&mut tr);
         assert_eq!(tr.column("m_pull").unwrap()[0], 18.0);
+        // no force, no pull: 0 (not -0, which traces.csv would write as "-0")
+        assert!(tr.column("m_pull").unwrap()[4].is_sign_positive());
         let fig = a.figure_spec("x");
         assert_eq!(fig.panels.len(), 3);
         assert_eq!(fig.panels[1].columns, vec!["m_pull".to_string()]);

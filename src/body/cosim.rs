@@ -1050,22 +1050,31 @@ const STALL: Duration = Duration::from_millis(1);
 /// kind of quantity (joint positions, tendon lengths, …, in the order first recorded; each sensor,
 /// whose units depend on its type, on a panel of its own), then the actuator controls `ctrl` (the
 /// default records' `<actuator>_ctrl` columns).
-fn body_panels(records: &[Record], ctrl: Vec<String>) -> Vec<PanelSpec> {
+fn body_panels(body: &Body, records: &[Record], ctrl: Vec<String>) -> Vec<PanelSpec> {
     let mut panels: Vec<PanelSpec> = Vec::new();
     for r in records {
+        // MuJoCo's own units, unless the record scales or shifts the quantity
+        let native = r.source.scale == 1.0 && r.source.offset == 0.0 && r.source.reference == 0.0;
+        let joint = |what: &str, per_s: &str, p: Probe| match (native, body.joint_is_slide(p)) {
+            (false, _) => what.to_string(),
+            (true, true) => format!("{what} (m{per_s})"),
+            (true, false) => format!("{what} (rad{per_s})"),
+        };
         let label = match r.source.read {
-            Reading::Probe(Probe::TendonLength(_)) => "tendon length",
-            Reading::Probe(Probe::TendonVelocity(_)) => "tendon velocity",
-            Reading::Probe(Probe::JointPosition(_)) => "joint position",
-            Reading::Probe(Probe::JointVelocity(_)) => "joint velocity",
-            Reading::Probe(Probe::ActuatorForce(_)) => "actuator force",
-            Reading::Probe(Probe::Sensor(_)) => r.name.as_str(),
-            Reading::Ctrl { .. } => "actuator ctrl",
+            Reading::Probe(Probe::TendonLength(_)) if native => "tendon length (m)".into(),
+            Reading::Probe(Probe::TendonLength(_)) => "tendon length".into(),
+            Reading::Probe(Probe::TendonVelocity(_)) if native => "tendon velocity (m/s)".into(),
+            Reading::Probe(Probe::TendonVelocity(_)) => "tendon velocity".into(),
+            Reading::Probe(p @ Probe::JointPosition(_)) => joint("joint position", "", p),
+            Reading::Probe(p @ Probe::JointVelocity(_)) => joint("joint velocity", "/s", p),
+            Reading::Probe(Probe::ActuatorForce(_)) => "actuator force".into(),
+            Reading::Probe(Probe::Sensor(_)) => r.name.clone(),
+            Reading::Ctrl { .. } => "actuator ctrl".into(),
         };
         match panels.iter_mut().find(|p| p.y_label == label) {
             Some(p) => p.columns.push(r.name.clone()),
             None => panels.push(PanelSpec {
-                y_label: label.into(),
+                y_label: label,
                 columns: vec![r.name.clone()],
             }),
         }
@@ -1191,9 +1200,9 @@ pub fn run_linked_with<N: NeuralSide>(
                 .drives
                 .iter()
                 .map(|d| format!("{}_ctrl", d.actuator_name));
-            body_panels(&default_records(&body), ctrl.collect())
+            body_panels(&body, &default_records(&body), ctrl.collect())
         } else {
-            body_panels(&link.records, Vec::new())
+            body_panels(&body, &link.records, Vec::new())
         };
         if figure.panels.is_empty() {
             // no panels means one per trace: keep that for the neural traces

@@ -399,6 +399,36 @@ impl<'a> SourceFields<'a> {
     }
 }
 
+/// `models/x/../leg.xml` as `models/leg.xml`: a `..` after a folder name drops both (on the text
+/// alone, so only for a path checked to be the same file; a `..` at the start or after another
+/// `..` stays).
+fn without_dot_dot(path: &Path) -> PathBuf {
+    use std::path::Component;
+    let mut parts: Vec<Component> = Vec::new();
+    for c in path.components() {
+        match (c, parts.last()) {
+            (Component::CurDir, Some(_)) => {}
+            (Component::ParentDir, Some(Component::Normal(_))) => {
+                parts.pop();
+            }
+            _ => parts.push(c),
+        }
+    }
+    if parts.is_empty() {
+        return PathBuf::from(".");
+    }
+    parts.iter().collect()
+}
+
+/// A time in seconds as an MJCF would write it: `2.5e-5`, and `0` (not `0e0`).
+fn seconds(x: f64) -> String {
+    if x == 0.0 {
+        "0".into()
+    } else {
+        format!("{x:e}")
+    }
+}
+
 /// "a tendon", "an actuator".
 fn with_article(noun: &str) -> String {
     let an = noun.starts_with(['a', 'e', 'i', 'o', 'u']);
@@ -433,7 +463,14 @@ impl ParsedLink {
     /// The MJCF path, relative to the linking file's folder.
     pub fn mjcf_path(&self) -> PathBuf {
         let dir = self.path.parent().unwrap_or(Path::new("."));
-        dir.join(self.file.mjcf.get_ref())
+        let joined = dir.join(self.file.mjcf.get_ref());
+        // shorter, for messages and summary.json, when it is the same file (a symlinked folder
+        // before a `..` would make it another)
+        let short = without_dot_dot(&joined);
+        let same = |a: &Path, b: &Path| {
+            std::fs::canonicalize(a).is_ok_and(|a| std::fs::canonicalize(b).is_ok_and(|b| a == b))
+        };
+        if same(&short, &joined) { short } else { joined }
     }
 
     /// Loads the MJCF the file names; a missing file, a folder or a model MuJoCo refuses is an
@@ -745,13 +782,15 @@ impl ParsedLink {
         if (have - want).abs() > 1e-9 * want.abs() {
             let how = if k == 1 {
                 format!(
-                    "lockstep coupling needs MuJoCo's timestep to equal the neural dt ({} ms = {want:e} s)",
-                    neural.dt()
+                    "lockstep coupling needs MuJoCo's timestep to equal the neural dt ({} ms = {} s)",
+                    neural.dt(),
+                    seconds(want)
                 )
             } else {
                 format!(
-                    "mujoco_every = {k} needs MuJoCo's timestep to be {k} × the neural dt ({} ms), i.e. {want:e} s",
-                    neural.dt()
+                    "mujoco_every = {k} needs MuJoCo's timestep to be {k} × the neural dt ({} ms), i.e. {} s",
+                    neural.dt(),
+                    seconds(want)
                 )
             };
             // point at mujoco_every when it was given, else at the MJCF
@@ -762,7 +801,7 @@ impl ParsedLink {
                 .map_or(f.mjcf.span(), |k| k.span());
             return self.err_at(
                 span,
-                format!("{how}, but {} has <option timestep=\"{have:e}\"> (s); change the MJCF's timestep, the model's dt or [coupling] mujoco_every", body.path().display()),
+                format!("{how}, but {} has a timestep of {} s (`<option timestep=…>`, 0.002 when the file gives none); change the MJCF's timestep, the model's dt or [coupling] mujoco_every", body.path().display(), seconds(have)),
             );
         }
         let mut warnings = Vec::new();
@@ -918,5 +957,21 @@ impl ParsedLink {
             records,
             warnings,
         })
+    }
+}
+
+#[cfg(test)]
+mod path_tests {
+    use super::without_dot_dot;
+    use std::path::Path;
+
+    #[test]
+    fn a_folder_then_dot_dot_drops_both() {
+        let p = |s: &str| without_dot_dot(Path::new(s)).display().to_string();
+        assert_eq!(p("models/x/../rat/leg.xml"), "models/rat/leg.xml");
+        assert_eq!(p("./models/./x/leg.xml"), "./models/x/leg.xml");
+        assert_eq!(p("../x/../leg.xml"), "../leg.xml");
+        assert_eq!(p("/a/b/../c.xml"), "/a/c.xml");
+        assert_eq!(p("x/.."), ".");
     }
 }

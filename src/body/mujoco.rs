@@ -468,6 +468,18 @@ impl Body {
         }
     }
 
+    /// Whether a joint probe reads a slide joint (m, m/s) rather than a hinge (rad, rad/s).
+    pub fn joint_is_slide(&self, probe: Probe) -> bool {
+        let m = self.model();
+        let (types, qpos, dof) = (m.jnt_type(), m.jnt_qposadr(), m.jnt_dofadr());
+        let at = |j: usize| match probe {
+            Probe::JointPosition(a) => qpos[j] >= 0 && qpos[j] as usize == a,
+            Probe::JointVelocity(a) => dof[j] >= 0 && dof[j] as usize == a,
+            _ => false,
+        };
+        (0..types.len()).any(|j| at(j) && types[j] == mjtJoint::mjJNT_SLIDE)
+    }
+
     /// Whether [`Body::step1`] then [`Body::step2`] is the same step as [`Body::step`]: true for
     /// every integrator but RK4 (whose `mj_step2` takes an Euler step).
     pub fn steps_in_halves(&self) -> bool {
