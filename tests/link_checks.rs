@@ -304,7 +304,7 @@ fn file_level_mistakes_have_a_place() {
     );
     let e = run_err(&format!("mjcf = \".\"\n{rest}"));
     assert!(
-        e.starts_with("DIR/link.toml:1:8: mjcf = \".\": DIR/. is a folder"),
+        e.starts_with("DIR/link.toml:1:8: mjcf = \".\": DIR is a folder"),
         "{e}"
     );
     // a file MuJoCo refuses
