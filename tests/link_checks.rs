@@ -452,6 +452,29 @@ fn an_actuators_ctrl_is_recorded_as_mujoco_clips_it() {
         // a motor's force is its (clipped) control: what MuJoCo acted with
         assert_eq!(force[i], used[i], "step {i}");
     }
+    // a model that turns MuJoCo's clipping off acts with the control as written: so is the record
+    std::fs::write(
+        dir.path().join("arm.xml"),
+        ARM.replace(
+            r#"gravity="0 0 -9.81"/>"#,
+            r#"gravity="0 0 -9.81"><flag clampctrl="disable"/></option>"#,
+        ),
+    )
+    .unwrap();
+    let mut sim = neural(dir.path());
+    let r = cosim::run_linked_with(
+        &mut sim,
+        &dir.path().join("model.toml"),
+        &dir.path().join("link.toml"),
+        None,
+        &opts(),
+    )
+    .unwrap();
+    let col = |n: &str| r.traces.column(n).unwrap().to_vec();
+    let (used, free, force) = (col("m_used"), col("free_used"), col("m_force"));
+    assert!(used.iter().any(|&c| c < -1.0), "{used:?}");
+    assert_eq!(used, free);
+    assert_eq!(force[1..], used[1..]);
     // "an actuator", and ctrl is for records only
     let e = run_err(&format!(
         "{HEAD}[[record]]\nname = \"q\"\nactuator = \"m\"\nquantity = \"ctlr\"\n"

@@ -221,7 +221,8 @@ pub enum Reading {
     Probe(Probe),
     /// The control actuator `actuator` acts with in a step: `mjData.ctrl` (what the drive wrote),
     /// clipped to the actuator's ctrlrange when it is ctrllimited (`range`), as MuJoCo clips it
-    /// when it computes the actuator's force. MuJoCo leaves `mjData.ctrl` itself unclipped.
+    /// when it computes the actuator's force (unless the model turns clipping off). MuJoCo leaves
+    /// `mjData.ctrl` itself unclipped.
     Ctrl {
         actuator: usize,
         range: Option<(f64, f64)>,

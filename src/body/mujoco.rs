@@ -539,10 +539,12 @@ impl Body {
         self.data.ctrl()[id]
     }
 
-    /// The actuator's control range, if it is limited.
+    /// The range MuJoCo clips the actuator's control to: its ctrlrange when it is ctrllimited and
+    /// the model does not turn clipping off (`<flag clampctrl="disable"/>`), else `None`.
     pub fn ctrl_range(&self, id: usize) -> Option<(f64, f64)> {
         let m = self.model();
-        if m.actuator_ctrllimited()[id] {
+        let clamps = m.opt().disableflags & MjtDisableBit::mjDSBL_CLAMPCTRL as i32 == 0;
+        if clamps && m.actuator_ctrllimited()[id] {
             let r = m.actuator_ctrlrange()[id];
             Some((r[0], r[1]))
         } else {
