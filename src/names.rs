@@ -1,5 +1,6 @@
 //! "Did you mean …?" suggestions for unknown names, shared by every part that reports one (the
-//! checker, the model file, the linking file, the `[analysis]` section).
+//! checker, the model file, the linking file, the `[analysis]` section), and the wording of the two
+//! TOML files' type errors.
 
 /// Edit distance with adjacent transpositions (optimal string alignment): insertions, deletions,
 /// substitutions and swaps of two neighbouring chars cost 1, so `hpi` is one edit from `hip`.
@@ -83,4 +84,23 @@ mod tests {
         assert_eq!(closest("x", ["y"]), None);
         assert_eq!(closest("hip", ["hip"]), None);
     }
+}
+
+/// A TOML deserialisation message in the file's words rather than Rust's: serde says `expected
+/// f64` or `expected u32` for a value of the wrong type.
+pub fn toml_message(message: &str) -> String {
+    let words = [
+        ("expected f64", "expected a number"),
+        ("expected usize", "expected a whole number (0 or more)"),
+        ("expected u64", "expected a whole number (0 or more)"),
+        ("expected u32", "expected a whole number (0 or more)"),
+        ("expected u8", "expected a whole number (0 or more)"),
+        ("expected i64", "expected a whole number"),
+        ("expected i32", "expected a whole number"),
+    ];
+    let mut out = message.trim().to_string();
+    for (rust, file) in words {
+        out = out.replace(rust, file);
+    }
+    out
 }

@@ -91,6 +91,8 @@ fn unknown_keys_name_the_line() {
     assert!(e.contains("inline.toml:4:1: ") && e.contains("tsop"), "{e}");
     let e = error(&BASE.replace("tstop = 5", "tstop = \"five\""));
     assert!(e.contains("inline.toml:3:9: "), "{e}");
+    // in the file's words, not Rust's (`expected f64`)
+    assert!(e.contains("expected a number"), "{e}");
 }
 
 #[test]

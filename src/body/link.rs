@@ -325,7 +325,7 @@ impl LinkFile {
         let file: LinkFile = toml::from_str(text).map_err(|e| LinkError {
             file: path.to_path_buf(),
             line_col: e.span().map(|s| line_col(text, s.start)),
-            message: e.message().trim().to_string(),
+            message: crate::names::toml_message(e.message()),
         })?;
         let parsed = ParsedLink {
             path: path.to_path_buf(),

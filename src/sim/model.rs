@@ -332,7 +332,7 @@ pub fn parse(path: &Path, text: &str) -> Result<ModelFile, ModelError> {
 }
 
 fn toml_error(path: &Path, text: &str, e: &toml::de::Error) -> ModelError {
-    let mut error = ModelError::new(path, "", e.message().trim());
+    let mut error = ModelError::new(path, "", crate::names::toml_message(e.message()));
     error.line_col = e
         .span()
         .map(|span| crate::body::link::line_col(text, span.start));
