@@ -61,6 +61,25 @@ pub fn closest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) ->
     best.map(|(_, c)| c).or(prefixed)
 }
 
+/// A TOML deserialisation message in the file's words rather than Rust's: serde says `expected
+/// f64` or `expected u32` for a value of the wrong type.
+pub fn toml_message(message: &str) -> String {
+    let words = [
+        ("expected f64", "expected a number"),
+        ("expected usize", "expected a whole number (0 or more)"),
+        ("expected u64", "expected a whole number (0 or more)"),
+        ("expected u32", "expected a whole number (0 or more)"),
+        ("expected u8", "expected a whole number (0 or more)"),
+        ("expected i64", "expected a whole number"),
+        ("expected i32", "expected a whole number"),
+    ];
+    let mut out = message.trim().to_string();
+    for (rust, file) in words {
+        out = out.replace(rust, file);
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -84,23 +103,4 @@ mod tests {
         assert_eq!(closest("x", ["y"]), None);
         assert_eq!(closest("hip", ["hip"]), None);
     }
-}
-
-/// A TOML deserialisation message in the file's words rather than Rust's: serde says `expected
-/// f64` or `expected u32` for a value of the wrong type.
-pub fn toml_message(message: &str) -> String {
-    let words = [
-        ("expected f64", "expected a number"),
-        ("expected usize", "expected a whole number (0 or more)"),
-        ("expected u64", "expected a whole number (0 or more)"),
-        ("expected u32", "expected a whole number (0 or more)"),
-        ("expected u8", "expected a whole number (0 or more)"),
-        ("expected i64", "expected a whole number"),
-        ("expected i32", "expected a whole number"),
-    ];
-    let mut out = message.trim().to_string();
-    for (rust, file) in words {
-        out = out.replace(rust, file);
-    }
-    out
 }
