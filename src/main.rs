@@ -27,7 +27,7 @@ enum Command {
     Parse(sinew::cli::check::ParseArgs),
     /// Compile .mod files to machine code and optionally print the kernel IR or the Cranelift IR.
     Compile(sinew::cli::compile::CompileArgs),
-    /// Run a model (a folder with model.toml, and link.toml for a MuJoCo body, or a model.toml file).
+    /// Run a model (a folder with model.toml, and link.toml for a MuJoCo body, or a model file; --link couples any model file to a body).
     Run(sinew::cli::run::RunArgs),
     /// Run the benchmarks and print ratios measured side by side.
     ///

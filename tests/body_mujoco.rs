@@ -263,3 +263,77 @@ fn an_mjcf_that_does_not_load_gets_mujocos_whole_message() {
     assert!(err.contains("broken.xml"), "{err}");
     assert!(err.contains("Line number=3: XMLElement name=body"), "{err}");
 }
+
+#[test]
+fn a_spatial_tendon_is_in_metres_a_fixed_one_is_not() {
+    let leg = leg();
+    assert!(leg.tendon_in_metres(leg.tendon_length_probe("extensor").unwrap()));
+    let xml = r#"<mujoco><worldbody><site name="a"/>
+      <body><joint name="j" type="hinge"/><geom size="0.1" mass="1"/><site name="b" pos="0 0 -0.1"/></body>
+      </worldbody><tendon><fixed name="f"><joint joint="j" coef="1"/></fixed>
+      <spatial name="s"><site site="a"/><site site="b"/></spatial></tendon></mujoco>"#;
+    let b = Body::from_xml_string(xml, "tendons.xml").unwrap();
+    assert!(!b.tendon_in_metres(b.tendon_length_probe("f").unwrap()));
+    assert!(!b.tendon_in_metres(b.tendon_velocity_probe("f").unwrap()));
+    assert!(b.tendon_in_metres(b.tendon_velocity_probe("s").unwrap()));
+}
+
+#[test]
+fn the_constraint_stage_is_skipped_with_the_same_numbers_for_margins_slides_and_implicitfast() {
+    let xml = r#"<mujoco><compiler angle="radian"/><option timestep="0.001" integrator="implicitfast"/>
+      <worldbody>
+        <body><joint name="h" type="hinge" axis="0 1 0" range="-0.3 0.4" margin="0.02" damping="0.1"/>
+          <geom type="capsule" fromto="0 0 0 0 0 -0.3" size="0.02" mass="1" contype="0" conaffinity="0"/>
+          <body pos="0 0 -0.3"><joint name="s" type="slide" axis="1 0 0" range="-0.05 0.05" margin="0.01"/>
+            <geom type="sphere" size="0.03" mass="0.2" contype="0" conaffinity="0"/></body>
+        </body>
+      </worldbody>
+      <actuator><motor name="mh" joint="h"/><motor name="ms" joint="s"/></actuator></mujoco>"#;
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("two_limits.xml");
+    std::fs::write(&file, xml).unwrap();
+    let mut fast = Body::load(&file).unwrap();
+    let mut plain = Body::load_as_compiled(&file).unwrap();
+    assert!(fast.constraints_skipped_while_clear());
+    // both joints pushed into both of their limits and back, 4000 steps
+    let trajectory = |b: &mut Body| {
+        let (h, s) = (
+            b.joint_position_probe("h").unwrap(),
+            b.joint_position_probe("s").unwrap(),
+        );
+        b.forward();
+        let mut out = Vec::new();
+        for i in 0..4000 {
+            let push = if (i / 500) % 2 == 0 { 1.0 } else { -1.0 };
+            b.set_ctrl(0, 3.0 * push);
+            b.set_ctrl(1, -0.5 * push);
+            b.step();
+            out.push((b.read(h).to_bits(), b.read(s).to_bits()));
+        }
+        out
+    };
+    let a = trajectory(&mut fast);
+    assert_eq!(a, trajectory(&mut plain));
+    let (hs, ss): (Vec<f64>, Vec<f64>) = a
+        .iter()
+        .map(|&(h, s)| (f64::from_bits(h), f64::from_bits(s)))
+        .unzip();
+    let reach =
+        |v: &[f64], lo: f64, hi: f64| v.iter().any(|&x| x <= lo) && v.iter().any(|&x| x >= hi);
+    let range = |v: &[f64]| {
+        v.iter()
+            .fold((f64::MAX, f64::MIN), |(a, b), &x| (a.min(x), b.max(x)))
+    };
+    assert!(
+        reach(&hs, -0.3, 0.4),
+        "the hinge went over {:?}",
+        range(&hs)
+    );
+    assert!(
+        reach(&ss, -0.05, 0.05),
+        "the slide went over {:?}",
+        range(&ss)
+    );
+    let skipped = fast.constraint_free_steps();
+    assert!(skipped > 100 && skipped < 3900, "{skipped} steps skipped");
+}

@@ -127,6 +127,22 @@ fn resolved(link: &str) -> (tempfile::TempDir, Link<VarRef>) {
     (dir, link)
 }
 
+/// The outcome of resolving `link` with the default model and `arm` as arm.xml: the warnings, or
+/// the error.
+fn resolved_with_arm(link: &str, arm: &str) -> Result<Vec<String>, String> {
+    let dir = folder(MODEL, link);
+    std::fs::write(dir.path().join("arm.xml"), arm).unwrap();
+    let sim = neural(dir.path());
+    let parsed = LinkFile::load(&dir.path().join("link.toml")).unwrap();
+    let mut body = parsed.load_body().unwrap();
+    match parsed.resolve(&mut body, &sim) {
+        Ok(link) => Ok(link.warnings),
+        Err(e) => Err(e
+            .to_string()
+            .replace(&dir.path().display().to_string(), "DIR")),
+    }
+}
+
 /// The error of parsing `text` alone (the checks that need neither body nor model).
 fn parse_err(text: &str) -> String {
     match LinkFile::parse(text, Path::new("link.toml")) {
@@ -512,4 +528,59 @@ fn a_clamp_wider_than_the_ctrlrange_is_warned_about() {
         "{HEAD}[[drive]]\nfrom = \"n1(0.5).v\"\nactuator = \"free\"\nclamp = [-9, 9]\n"
     ));
     assert!(link.warnings.is_empty());
+}
+
+#[test]
+fn no_clamp_warning_where_mujoco_does_not_clip() {
+    let drive =
+        format!("{HEAD}[[drive]]\nfrom = \"n1(0.5).v\"\nactuator = \"m\"\nclamp = [-2, 0.5]\n");
+    let unclipped = ARM.replace(
+        r#"gravity="0 0 -9.81"/>"#,
+        r#"gravity="0 0 -9.81"><flag clampctrl="disable"/></option>"#,
+    );
+    assert_eq!(resolved_with_arm(&drive, &unclipped), Ok(Vec::new()));
+}
+
+#[test]
+fn a_ctrl_record_of_an_actuator_with_a_delay_is_refused() {
+    let delayed = ARM.replace(
+        r#"<motor name="m" joint="shoulder" ctrlrange="-1 1"/>"#,
+        r#"<motor name="m" joint="shoulder" ctrlrange="-1 1" delay="0.001" nsample="4"/>"#,
+    );
+    let record = format!("{HEAD}[[record]]\nname = \"q\"\nactuator = \"m\"\nquantity = \"ctrl\"\n");
+    assert_eq!(
+        resolved_with_arm(&record, &delayed),
+        Err("DIR/link.toml:4:12: record #1 (`q`): actuator `m` has a delay, so MuJoCo acts with an earlier control than the one in its `ctrl`; record its `force` (what it acted with) instead".to_string())
+    );
+    // its force may be recorded
+    let force = format!("{HEAD}[[record]]\nname = \"q\"\nactuator = \"m\"\n");
+    assert_eq!(resolved_with_arm(&force, &delayed), Ok(Vec::new()));
+}
+
+#[test]
+fn default_body_records_may_not_share_a_name() {
+    // a joint named like a driven actuator's default `<actuator>_ctrl` column
+    let arm = ARM
+        .replace(r#"<joint name="shoulder""#, r#"<joint name="m_ctrl""#)
+        .replace(r#"joint="shoulder""#, r#"joint="m_ctrl""#);
+    let dir = folder(
+        MODEL,
+        &format!("{HEAD}[[drive]]\nfrom = \"n1(0.5).v\"\nactuator = \"m\"\n"),
+    );
+    std::fs::write(dir.path().join("arm.xml"), arm).unwrap();
+    let mut sim = neural(dir.path());
+    let e = match cosim::run_linked_with(
+        &mut sim,
+        &dir.path().join("model.toml"),
+        &dir.path().join("link.toml"),
+        None,
+        &opts(),
+    ) {
+        Err(e) => e.to_string(),
+        Ok(_) => "(no error)".to_string(),
+    };
+    assert!(
+        e.contains("has no [[record]]") && e.contains("two of them would be named `m_ctrl`"),
+        "{e}"
+    );
 }

@@ -83,7 +83,7 @@ fn a_linked_run_needs_a_stop_time_too() {
         assert_eq!(output.status.code(), Some(1), "--tstop {bad}");
         let stderr = String::from_utf8_lossy(&output.stderr);
         assert!(
-            stderr.contains("--tstop") && stderr.contains("expected a stop time > 0 ms"),
+            stderr.contains("--tstop") && stderr.contains("expected a finite stop time > 0 ms"),
             "{stderr}"
         );
         assert!(!out.exists(), "no output for --tstop {bad}");
@@ -104,8 +104,9 @@ fn an_output_folder_that_cannot_be_written_is_refused_before_the_run() {
             stderr.contains("--out") && stderr.contains("afile is not a folder"),
             "{stderr}"
         );
-        // refused before the run, which would have printed its time split
+        // refused before the run, which would have printed its time split: the error alone
         assert!(!stderr.contains("MuJoCo"), "{stderr}");
+        assert_eq!(stderr.lines().count(), 1, "{stderr}");
     }
     assert_eq!(std::fs::read_to_string(&file).unwrap(), "keep me");
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);

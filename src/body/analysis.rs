@@ -13,7 +13,7 @@ use serde::Deserialize;
 use serde_json::{Value, json};
 use toml::Spanned;
 
-use super::link::{LinkError, line_col};
+use super::link::{LinkError, line_col, number};
 use crate::out::{FigureSpec, PanelSpec, Traces};
 
 /// `[analysis]` as written.
@@ -64,7 +64,7 @@ pub struct MuscleSpec {
 
 impl MuscleSpec {
     pub fn scale(&self) -> f64 {
-        self.scale.as_ref().map_or(1.0, |s| *s.get_ref())
+        number(&self.scale, 1.0)
     }
 }
 
@@ -86,10 +86,6 @@ pub struct CycleSpec {
     pub after_ms: Option<Spanned<f64>>,
     #[serde(default)]
     pub level: Option<Spanned<f64>>,
-}
-
-fn value_or(x: &Option<Spanned<f64>>, default: f64) -> f64 {
-    x.as_ref().map_or(default, |v| *v.get_ref())
 }
 
 /// The analysis with its names checked against the run's trace columns.
@@ -272,11 +268,7 @@ impl AnalysisSpec {
                         ),
                     ));
                 };
-                Some((
-                    col.clone(),
-                    value_or(&c.after_ms, 0.0),
-                    value_or(&c.level, 0.0),
-                ))
+                Some((col.clone(), number(&c.after_ms, 0.0), number(&c.level, 0.0)))
             }
         };
         let mut ranges = Vec::new();
@@ -285,7 +277,7 @@ impl AnalysisSpec {
         }
         Ok(Analysis {
             start_ms: self.start_ms.as_ref().map(|s| *s.get_ref()),
-            spike_level: value_or(&self.spike_level, 0.0),
+            spike_level: number(&self.spike_level, 0.0),
             neurons,
             muscles,
             joints,

@@ -1061,9 +1061,13 @@ fn body_panels(body: &Body, records: &[Record], ctrl: Vec<String>) -> Vec<PanelS
             (true, false) => format!("{what} (rad{per_s})"),
         };
         let label = match r.source.read {
-            Reading::Probe(Probe::TendonLength(_)) if native => "tendon length (m)".into(),
+            Reading::Probe(p @ Probe::TendonLength(_)) if native && body.tendon_in_metres(p) => {
+                "tendon length (m)".into()
+            }
             Reading::Probe(Probe::TendonLength(_)) => "tendon length".into(),
-            Reading::Probe(Probe::TendonVelocity(_)) if native => "tendon velocity (m/s)".into(),
+            Reading::Probe(p @ Probe::TendonVelocity(_)) if native && body.tendon_in_metres(p) => {
+                "tendon velocity (m/s)".into()
+            }
             Reading::Probe(Probe::TendonVelocity(_)) => "tendon velocity".into(),
             Reading::Probe(p @ Probe::JointPosition(_)) => joint("joint position", "", p),
             Reading::Probe(p @ Probe::JointVelocity(_)) => joint("joint velocity", "/s", p),
@@ -1100,6 +1104,15 @@ fn default_columns<V>(body: &Body, link: &Link<V>) -> Vec<String> {
     names
 }
 
+/// What a linking file without `[[record]]` records, for messages about those records' names.
+fn default_records_why(parsed: &super::link::ParsedLink) -> String {
+    format!(
+        "{} has no [[record]], so the run records every joint of {} (named after it), every tendon length (`<tendon>_length`) and every driven actuator's control (`<actuator>_ctrl`)",
+        parsed.path.display(),
+        parsed.mjcf_path().display()
+    )
+}
+
 /// The error for a default body record (`name`) whose name the neural model's recordings (or the
 /// time column) already take: at the model.toml `[[record]]` of that name when it is found there,
 /// else at the linking file.
@@ -1108,11 +1121,7 @@ fn default_record_clash(
     model_file: &Path,
     name: &str,
 ) -> LinkError {
-    let why = format!(
-        "{} has no [[record]], so the run records every joint of {} (named after it), every tendon length (`<tendon>_length`) and every driven actuator's control (`<actuator>_ctrl`)",
-        parsed.path.display(),
-        parsed.mjcf_path().display()
-    );
+    let why = default_records_why(parsed);
     if name == "t" {
         return LinkError {
             file: parsed.path.clone(),
@@ -1177,6 +1186,19 @@ pub fn run_linked_with<N: NeuralSide>(
         let defaults = default_columns(&body, &link);
         if let Some(name) = defaults.iter().find(|n| *n == "t" || columns.contains(n)) {
             return Err(default_record_clash(&parsed, model_file, name).into());
+        }
+        // and not each other's (a joint `m_ctrl` beside a driven actuator `m`)
+        let twice = (defaults.iter().enumerate()).find(|(i, n)| defaults[..*i].contains(n));
+        if let Some((_, name)) = twice {
+            return Err(LinkError {
+                file: parsed.path.clone(),
+                line_col: None,
+                message: format!(
+                    "{}, and two of them would be named `{name}`: list the body's records in the linking file ([[record]])",
+                    default_records_why(&parsed)
+                ),
+            }
+            .into());
         }
         columns.extend(defaults);
     } else {

@@ -35,7 +35,7 @@ impl fmt::Display for LinkError {
 impl std::error::Error for LinkError {}
 
 /// A number given in the file, or `default` when it is not.
-fn number(x: &Option<Spanned<f64>>, default: f64) -> f64 {
+pub(crate) fn number(x: &Option<Spanned<f64>>, default: f64) -> f64 {
     x.as_ref().map_or(default, |v| *v.get_ref())
 }
 
@@ -708,10 +708,18 @@ impl ParsedLink {
             ("tendon", _) => body.tendon_velocity_probe(n).map(Reading::Probe),
             ("joint", "angle") => body.joint_position_probe(n).map(Reading::Probe),
             ("joint", _) => body.joint_velocity_probe(n).map(Reading::Probe),
-            ("actuator", "ctrl") => body.id(ObjectKind::Actuator, n).map(|a| Reading::Ctrl {
-                actuator: a,
-                range: body.ctrl_range(a),
-            }),
+            ("actuator", "ctrl") => match body.id(ObjectKind::Actuator, n) {
+                Ok(a) if body.actuator_has_delay(a) => {
+                    return self.err_at(
+                        name.span(),
+                        format!("{what}: actuator `{n}` has a delay, so MuJoCo acts with an earlier control than the one in its `ctrl`; record its `force` (what it acted with) instead"),
+                    );
+                }
+                found => found.map(|a| Reading::Ctrl {
+                    actuator: a,
+                    range: body.ctrl_range(a),
+                }),
+            },
             ("actuator", _) => body.actuator_force_probe(n).map(Reading::Probe),
             _ => body.sensor_probe(n, index).map(Reading::Probe),
         };

@@ -468,6 +468,20 @@ impl Body {
         }
     }
 
+    /// Whether a tendon probe reads a length in metres (m, m/s): a spatial tendon, not a fixed one
+    /// (a fixed tendon's length is a sum of joint positions, so rad over hinges).
+    pub fn tendon_in_metres(&self, probe: Probe) -> bool {
+        let (Probe::TendonLength(i) | Probe::TendonVelocity(i)) = probe else {
+            return false;
+        };
+        let m = self.model();
+        let (adr, num, wraps) = (m.tendon_adr()[i], m.tendon_num()[i], m.wrap_type());
+        let path = adr.max(0) as usize..(adr.max(0) + num.max(0)) as usize;
+        !path
+            .into_iter()
+            .any(|w| wraps.get(w) == Some(&mujoco_rs::mujoco_c::mjtWrap::mjWRAP_JOINT))
+    }
+
     /// Whether a joint probe reads a slide joint (m, m/s) rather than a hinge (rad, rad/s).
     pub fn joint_is_slide(&self, probe: Probe) -> bool {
         let m = self.model();
@@ -537,6 +551,12 @@ impl Body {
 
     pub fn ctrl(&self, id: usize) -> f64 {
         self.data.ctrl()[id]
+    }
+
+    /// Whether MuJoCo acts on the actuator with earlier controls (a `delay`: its history buffer)
+    /// rather than the current `ctrl`.
+    pub fn actuator_has_delay(&self, id: usize) -> bool {
+        self.model().actuator_historyadr()[id] >= 0
     }
 
     /// The range MuJoCo clips the actuator's control to: its ctrlrange when it is ctrllimited and
@@ -647,9 +667,6 @@ impl Body {
     }
 }
 
-/// Sends MuJoCo's warnings to stderr only. MuJoCo's own handler also appends them to
-/// `MUJOCO_LOG.TXT` in the current directory, which would leave a stray file wherever a run was
-/// started; sinew turns the warnings that matter into errors of its own ([`Body::check_stable`]).
 /// MuJoCo's whole message for an MJCF file that does not load. mujoco-rs keeps only its first 99
 /// characters (an XML error loses the element's name), so the file is given to `mj_loadXML` once
 /// more with room for the whole message.
@@ -682,6 +699,9 @@ fn load_error(path: &Path, error: MjModelError) -> String {
     }
 }
 
+/// Sends MuJoCo's warnings to stderr only. MuJoCo's own handler also appends them to
+/// `MUJOCO_LOG.TXT` in the current directory, which would leave a stray file wherever a run was
+/// started; sinew turns the warnings that matter into errors of its own ([`Body::check_stable`]).
 fn warnings_to_stderr() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {

@@ -57,7 +57,7 @@ fn run_model(args: &RunArgs) -> Result<(), String> {
     };
     if !file.is_file() {
         return Err(format!(
-            "`{}` not found (expected a model folder with model.toml, or a model.toml file)",
+            "`{}` not found (expected a model folder with model.toml, or a model file)",
             file.display()
         ));
     }
@@ -77,9 +77,9 @@ fn run_model(args: &RunArgs) -> Result<(), String> {
     }
     if sim.tstop().is_nan() || sim.tstop() <= 0.0 || sim.tstop().is_infinite() {
         return Err(match args.tstop {
-            Some(t) => format!("--tstop {t}: expected a stop time > 0 ms"),
+            Some(t) => format!("--tstop {t}: expected a finite stop time > 0 ms"),
             None => format!(
-                "{}: `simulation.tstop`: expected a stop time > 0 ms (or pass --tstop)",
+                "{}: `simulation.tstop`: expected a finite stop time > 0 ms (or pass --tstop)",
                 file.display()
             ),
         });
@@ -161,6 +161,12 @@ fn run_model(args: &RunArgs) -> Result<(), String> {
 /// beside a model file of another name is not used, with a note saying how to use it.
 fn linking_file(args: &RunArgs, dir: &Path, file: &Path) -> Result<Option<PathBuf>, String> {
     if let Some(link) = &args.link {
+        if link.is_dir() {
+            return Err(format!(
+                "--link {}: is a folder; name the linking file (link.toml) in it",
+                link.display()
+            ));
+        }
         if !link.is_file() {
             return Err(format!("--link {}: no such file", link.display()));
         }
@@ -175,7 +181,7 @@ fn linking_file(args: &RunArgs, dir: &Path, file: &Path) -> Result<Option<PathBu
     }
     if !args.quiet {
         eprintln!(
-            "note: {} is not used: it goes with model.toml; pass --link {} to couple {} to its body",
+            "note: {} is not used: a link.toml beside a model file is used only for a file named model.toml; pass --link {} to couple {} to its body",
             beside.display(),
             beside.display(),
             file.display()

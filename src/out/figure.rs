@@ -639,7 +639,8 @@ pub fn padded_range<'a>(values: impl Iterator<Item = &'a f64>, pad: f64) -> (f64
     (lo - pad * span, hi + pad * span)
 }
 
-/// Round tick positions (1, 2 or 5 times a power of ten apart) inside [lo, hi], about `target` of them.
+/// Round tick positions (1, 2 or 5 times a power of ten apart) inside [lo, hi], about `target` of
+/// them; a tick within 1e-9 of a step outside an end counts as inside (a rounding error short).
 pub fn nice_ticks(lo: f64, hi: f64, target: usize) -> Vec<f64> {
     if !(lo.is_finite() && hi.is_finite()) || hi <= lo {
         return Vec::new();
