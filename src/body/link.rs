@@ -785,6 +785,32 @@ impl ParsedLink {
         neural: &N,
     ) -> Result<Link<N::Var>, LinkError> {
         let f = &self.file;
+        self.check_timestep(body, neural)?;
+        let mut warnings = Vec::new();
+        let drives = self.resolve_drives(body, neural, &mut warnings)?;
+        let senses = self.resolve_senses(body, neural, &mut warnings)?;
+        let records = self.resolve_records(body, neural)?;
+        let k = f.coupling.every();
+        body.reset();
+        Ok(Link {
+            file: self.path.clone(),
+            mjcf: self.mjcf_path(),
+            mujoco_every: k,
+            threads: f
+                .coupling
+                .threads
+                .as_ref()
+                .map_or_else(default_threads, |t| *t.get_ref()),
+            drives,
+            senses,
+            records,
+            warnings,
+        })
+    }
+
+    /// MuJoCo's timestep must be `mujoco_every` neural steps.
+    fn check_timestep<N: NeuralSide>(&self, body: &Body, neural: &N) -> Result<(), LinkError> {
+        let f = &self.file;
         let k = f.coupling.every();
         let want = k as f64 * neural.dt() * 1e-3;
         let have = body.timestep();
@@ -813,7 +839,18 @@ impl ParsedLink {
                 format!("{how}, but {} has a timestep of {} s (`<option timestep=…>`, 0.002 when the file gives none); change the MJCF's timestep, the model's dt or [coupling] mujoco_every", body.path().display(), seconds(have)),
             );
         }
-        let mut warnings = Vec::new();
+        Ok(())
+    }
+
+    /// The drives, each checked against the model and the body (warnings about clamps go to
+    /// `warnings`).
+    fn resolve_drives<N: NeuralSide>(
+        &self,
+        body: &Body,
+        neural: &N,
+        warnings: &mut Vec<String>,
+    ) -> Result<Vec<Drive<N::Var>>, LinkError> {
+        let f = &self.file;
         let mut drives = Vec::new();
         for (i, d) in f.drives.iter().enumerate() {
             let what = format!("drive #{}", i + 1);
@@ -864,6 +901,19 @@ impl ParsedLink {
                 clamp: d.clamp(),
             });
         }
+        Ok(drives)
+    }
+
+    /// The senses, each target variable checked: not `t`, written by one sense only, and not one the
+    /// neural side overwrites every step (an ion current is refused, an ASSIGNED variable warned
+    /// about in `warnings`).
+    fn resolve_senses<N: NeuralSide>(
+        &self,
+        body: &mut Body,
+        neural: &N,
+        warnings: &mut Vec<String>,
+    ) -> Result<Vec<Sense<N::Var>>, LinkError> {
+        let f = &self.file;
         let mut senses = Vec::new();
         // every variable a sense writes: (variable, which sense, its name there)
         let mut written: Vec<(N::Var, usize, String)> = Vec::new();
@@ -922,6 +972,16 @@ impl ParsedLink {
                 target_names,
             });
         }
+        Ok(senses)
+    }
+
+    /// The records, their names new (not `t`, not another record's or a neural trace's).
+    fn resolve_records<N: NeuralSide>(
+        &self,
+        body: &mut Body,
+        neural: &N,
+    ) -> Result<Vec<Record>, LinkError> {
+        let f = &self.file;
         let mut records = Vec::new();
         let neural_traces = neural.traces().names;
         for (i, spanned) in f.records.iter().enumerate() {
@@ -951,21 +1011,7 @@ impl ParsedLink {
                 source,
             });
         }
-        body.reset();
-        Ok(Link {
-            file: self.path.clone(),
-            mjcf: self.mjcf_path(),
-            mujoco_every: k,
-            threads: f
-                .coupling
-                .threads
-                .as_ref()
-                .map_or_else(default_threads, |t| *t.get_ref()),
-            drives,
-            senses,
-            records,
-            warnings,
-        })
+        Ok(records)
     }
 }
 
