@@ -294,7 +294,12 @@ fn kernel_failure(set: &MechSet, call: Call, (instance, code, value): (u64, u32,
             format!("array index {value} out of range")
         }
         c if c == FailCode::NoConvergence as u32 => "Newton iteration did not converge".to_string(),
-        c if c == FailCode::SingularMatrix as u32 => "singular matrix".to_string(),
+        c if c == FailCode::SingularMatrix as u32 => {
+            // the pivot test cannot tell a NaN that reached the matrix from a zero pivot
+            "singular matrix in a linear solve (a zero pivot, or a NaN or infinite entry: often a \
+             state or rate of the mechanism that became NaN or infinite)"
+                .to_string()
+        }
         c if c == FailCode::LoopLimit as u32 => {
             "a while loop exceeded the iteration limit".to_string()
         }
