@@ -96,20 +96,19 @@ fn opts() -> RunOptions {
     }
 }
 
+/// The linked run of the model folder `dir` (model.toml, link.toml and what they name).
+fn run_in(dir: &Path) -> Result<cosim::CosimResult, String> {
+    let mut sim = neural(dir);
+    let (model, link) = (dir.join("model.toml"), dir.join("link.toml"));
+    cosim::run_linked_with(&mut sim, &model, &link, None, &opts()).map_err(|e| e.to_string())
+}
+
 /// The error of a run of `link` with the default model, with the folder's path cut to `DIR`.
 fn run_err_with(model: &str, link: &str) -> String {
     let dir = folder(model, link);
-    let mut sim = neural(dir.path());
-    let e = match cosim::run_linked_with(
-        &mut sim,
-        &dir.path().join("model.toml"),
-        &dir.path().join("link.toml"),
-        None,
-        &opts(),
-    ) {
-        Err(e) => e.to_string(),
-        Ok(_) => "(no error)".to_string(),
-    };
+    let e = run_in(dir.path())
+        .err()
+        .unwrap_or_else(|| "(no error)".to_string());
     e.replace(&dir.path().display().to_string(), "DIR")
 }
 
@@ -448,15 +447,7 @@ fn an_actuators_ctrl_is_recorded_as_mujoco_clips_it() {
         "{HEAD}[[drive]]\nfrom = \"n1(0.5).v\"\nactuator = \"m\"\nscale = 0.05\n[[drive]]\nfrom = \"n1(0.5).v\"\nactuator = \"free\"\nscale = 0.05\n[[record]]\nname = \"m_used\"\nactuator = \"m\"\nquantity = \"ctrl\"\n[[record]]\nname = \"free_used\"\nactuator = \"free\"\nquantity = \"ctrl\"\n[[record]]\nname = \"m_force\"\nactuator = \"m\"\n"
     );
     let dir = folder(MODEL, &link);
-    let mut sim = neural(dir.path());
-    let r = cosim::run_linked_with(
-        &mut sim,
-        &dir.path().join("model.toml"),
-        &dir.path().join("link.toml"),
-        None,
-        &opts(),
-    )
-    .unwrap();
+    let r = run_in(dir.path()).unwrap();
     let col = |n: &str| r.traces.column(n).unwrap().to_vec();
     let (v, used, free, force) = (col("v"), col("m_used"), col("free_used"), col("m_force"));
     assert!(free.iter().any(|&c| c < -1.0), "{free:?}");
@@ -477,15 +468,7 @@ fn an_actuators_ctrl_is_recorded_as_mujoco_clips_it() {
         ),
     )
     .unwrap();
-    let mut sim = neural(dir.path());
-    let r = cosim::run_linked_with(
-        &mut sim,
-        &dir.path().join("model.toml"),
-        &dir.path().join("link.toml"),
-        None,
-        &opts(),
-    )
-    .unwrap();
+    let r = run_in(dir.path()).unwrap();
     let col = |n: &str| r.traces.column(n).unwrap().to_vec();
     let (used, free, force) = (col("m_used"), col("free_used"), col("m_force"));
     assert!(used.iter().any(|&c| c < -1.0), "{used:?}");
@@ -568,17 +551,7 @@ fn default_body_records_may_not_share_a_name() {
         &format!("{HEAD}[[drive]]\nfrom = \"n1(0.5).v\"\nactuator = \"m\"\n"),
     );
     std::fs::write(dir.path().join("arm.xml"), arm).unwrap();
-    let mut sim = neural(dir.path());
-    let e = match cosim::run_linked_with(
-        &mut sim,
-        &dir.path().join("model.toml"),
-        &dir.path().join("link.toml"),
-        None,
-        &opts(),
-    ) {
-        Err(e) => e.to_string(),
-        Ok(_) => "(no error)".to_string(),
-    };
+    let e = run_in(dir.path()).err().unwrap_or_default();
     assert!(
         e.contains("has no [[record]]") && e.contains("two of them would be named `m_ctrl`"),
         "{e}"
