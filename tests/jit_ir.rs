@@ -87,6 +87,7 @@ fn mechanism(
         net_receive_args: 2,
         electrode_current: false,
         halve_dt_for_second_order: false,
+        second_order_extrapolated_by: None,
     }
 }
 

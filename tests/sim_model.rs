@@ -250,3 +250,40 @@ var = "soma(0.5).ptrcopy.copy"
         "{e}"
     );
 }
+
+#[test]
+fn secondorder_2_is_refused_with_a_mechanism_neuron_extrapolates() {
+    let dir = tempfile::tempdir().unwrap();
+    let mods = [
+        (
+            "decay.mod",
+            "NEURON { SUFFIX decay }\nSTATE { x }\nINITIAL { x = 1 }\nBREAKPOINT { SOLVE s METHOD derivimplicit }\nDERIVATIVE s { x' = -x }\n",
+        ),
+        (
+            "decay2.mod",
+            "NEURON { SUFFIX decay2 }\nSTATE { x }\nINITIAL { x = 1 }\nBREAKPOINT { SOLVE s METHOD cnexp }\nDERIVATIVE s { x' = -x }\n",
+        ),
+    ];
+    for (name, text) in mods {
+        std::fs::write(dir.path().join(name), text).unwrap();
+    }
+    let model = |mech: &str| {
+        format!(
+            "[simulation]\ntstop = 1\nsecondorder = 2\nmechanisms = [\".\"]\n\n[[section]]\nname = \"soma\"\n[section.insert.{mech}]\n"
+        )
+    };
+    let file = dir.path().join("model.toml");
+    std::fs::write(&file, model("decay")).unwrap();
+    let e = match Simulation::from_model_file(&file) {
+        Err(e) => e.to_string(),
+        Ok(_) => panic!("secondorder = 2 with derivimplicit ran"),
+    };
+    assert!(
+        e.contains("model.toml:3:15: `simulation.secondorder`")
+            && e.contains("mechanism `decay` (SOLVE s METHOD derivimplicit)"),
+        "{e}"
+    );
+    // cnexp is exact under secondorder: it runs
+    std::fs::write(&file, model("decay2")).unwrap();
+    assert!(Simulation::from_model_file(&file).is_ok());
+}

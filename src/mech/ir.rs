@@ -383,6 +383,11 @@ pub struct Mechanism {
     /// Whether the mechanism's `state` kernel must see dt halved when secondorder > 0 (NEURON does this
     /// for cnexp and derivimplicit).
     pub halve_dt_for_second_order: bool,
+    /// The SOLVE method, when it is one that NEURON's `nrn_state` follows under secondorder with
+    /// the extrapolation `state += dt/2 · Dstate` (derivimplicit, KINETIC sparse, runge; also after
+    /// a STEADYSTATE in INITIAL). sinew does not do it yet, so a model with secondorder = 2 using
+    /// such a mechanism is refused (`None`: cnexp, euler and the algebraic solves are exact).
+    pub second_order_extrapolated_by: Option<String>,
 }
 
 impl Mechanism {

@@ -279,6 +279,7 @@ impl<'m> Lowerer<'m> {
                 net_receive_args: 0,
                 electrode_current: false,
                 halve_dt_for_second_order: false,
+                second_order_extrapolated_by: None,
             },
             diags: vec![],
             syms: HashMap::new(),
@@ -2379,9 +2380,27 @@ impl<'m> Lowerer<'m> {
         if steady {
             ctx.dt = c(STEADY_DT);
         }
+        // the methods NEURON's nrn_state extrapolates under secondorder (see the field)
+        let linear = matches!(bk, BlockKind::Derivative)
+            && method == Some("cnexp")
+            && !steady
+            && self.cnexp_ok(ctx, nb);
+        let extrapolated = match (bk, method) {
+            (BlockKind::Derivative, Some("cnexp")) if linear => None,
+            (BlockKind::Derivative, Some("euler")) => None,
+            (BlockKind::Derivative | BlockKind::Kinetic, m) => Some(m.unwrap_or("derivimplicit")),
+            _ => None,
+        };
+        if let Some(m) = extrapolated
+            && self.mech.second_order_extrapolated_by.is_none()
+        {
+            let how = if steady { "STEADYSTATE" } else { "METHOD" };
+            self.mech.second_order_extrapolated_by =
+                Some(format!("SOLVE {} {how} {m}", block.name));
+        }
         match (bk, method) {
             (BlockKind::Derivative, Some("cnexp")) if !steady => {
-                if self.cnexp_ok(ctx, nb) {
+                if linear {
                     // nocmodl's cnexp nrn_state keeps the full dt under secondorder (checked in its
                     // generated C++; hh_soma secondorder=2 matches NEURON only so).
                     self.mech.halve_dt_for_second_order = false;

@@ -608,6 +608,10 @@ impl Simulation {
                 k as u64
             }
         };
+        if model.simulation.secondorder == 2 {
+            second_order_supported(&sets)
+                .map_err(|msg| err("simulation.secondorder".into(), msg))?;
+        }
         let mut sim = Simulation {
             file: file.to_path_buf(),
             dt: model.simulation.dt,
@@ -1087,6 +1091,25 @@ impl Library {
     pub fn contains(&self, name: &str) -> bool {
         self.names().any(|n| n == name)
     }
+}
+
+/// secondorder = 2 is exact only where sinew does what NEURON's `nrn_state` does: for a mechanism
+/// with instances whose SOLVE NEURON follows with `state += dt/2 · Dstate` (derivimplicit, KINETIC,
+/// runge) it does not yet, so such a model is refused rather than run with other numbers.
+fn second_order_supported(sets: &[MechSet]) -> Result<(), String> {
+    let used = sets.iter().filter(|set| set.count > 0);
+    let Some((name, how)) = used
+        .filter_map(|set| {
+            let ir = set.exe.ir();
+            Some((ir.name.clone(), ir.second_order_extrapolated_by.clone()?))
+        })
+        .next()
+    else {
+        return Ok(());
+    };
+    Err(format!(
+        "secondorder = 2 (Crank–Nicolson) is not supported yet with mechanism `{name}` ({how}): under secondorder NEURON follows that solve with an extrapolation of the states that sinew does not do yet, so the numbers would differ; use secondorder = 0, or METHOD cnexp where the equations allow it"
+    ))
 }
 
 #[cfg(test)]

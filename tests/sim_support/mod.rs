@@ -72,6 +72,7 @@ fn mechanism(
         net_receive_args: 0,
         electrode_current: false,
         halve_dt_for_second_order: false,
+        second_order_extrapolated_by: None,
     }
 }
 
