@@ -638,10 +638,34 @@ impl Simulation {
         };
         sim.cable.v.fill(sim.v_init);
 
+        // One threshold per voltage source, as NEURON keeps one per source (its PreSyn): the last
+        // one given by a NetCon, else by a spike record, that watches it; 10 mV where none gives one.
+        let mut threshold_of_node: HashMap<u32, f64> = HashMap::new();
+        let watchers = (model.netcons.iter().enumerate())
+            .map(|(i, nc)| (format!("netcon[{i}].source"), &nc.source, nc.threshold))
+            .chain(
+                (model.spikes.iter().enumerate())
+                    .map(|(i, s)| (format!("spikes[{i}].source"), &s.source, s.threshold)),
+            );
+        for (key, text, given) in watchers {
+            let source = sim.source(file, &key, text, given)?;
+            if let (Source::Voltage { node, .. }, Some(t)) = (source, given) {
+                threshold_of_node.insert(node, t);
+            }
+        }
+        let shared = |source: Source| match source {
+            Source::Voltage { node, threshold } => Source::Voltage {
+                node,
+                threshold: threshold_of_node.get(&node).copied().unwrap_or(threshold),
+            },
+            cell => cell,
+        };
+
         // NetCons.
         for (i, nc) in model.netcons.iter().enumerate() {
             let key = format!("netcon[{i}]");
-            let source = sim.source(file, &format!("{key}.source"), &nc.source, nc.threshold)?;
+            let source =
+                shared(sim.source(file, &format!("{key}.source"), &nc.source, nc.threshold)?);
             let target = match &nc.target {
                 None => None,
                 Some(t) => {
@@ -709,7 +733,7 @@ impl Simulation {
         // Spike records.
         for (i, s) in model.spikes.iter().enumerate() {
             let key = format!("spikes[{i}].source");
-            let source = sim.source(file, &key, &s.source, s.threshold)?;
+            let source = shared(sim.source(file, &key, &s.source, s.threshold)?);
             let r = sim.events.spike_records.len() as u32;
             sim.events.spike_records.push(SpikeRecord {
                 name: s.name.clone(),

@@ -98,6 +98,11 @@ def number(entry, key, where, default=None):
     return float(value)
 
 
+def optional_number(entry, key, where):
+    """The number under `key`, or None when the entry has none."""
+    return None if entry.get(key) is None else number(entry, key, where)
+
+
 def text(entry, key, where, default=None):
     value = entry.get(key, default)
     if value is None:
@@ -472,7 +477,10 @@ class NeuronModel:
             nc = h.NetCon(ref, target, sec=sec)
         except RuntimeError as err:
             raise ModelError(f"{where}: NEURON refused the NetCon: {err}") from None
-        nc.threshold = threshold
+        # NEURON keeps one threshold per source (its PreSyn, 10 mV when new): a NetCon without
+        # one leaves it as an earlier NetCon of the source set it
+        if threshold is not None:
+            nc.threshold = threshold
         return nc
 
     def build_netcons(self):
@@ -485,7 +493,7 @@ class NeuronModel:
                 if target_name not in self.cells:
                     raise ModelError(f"{where}: key 'target': no point process or cell '{target_name}'")
                 target = self.cells[target_name]
-            nc = self.make_netcon(source, target, number(entry, "threshold", where, 10.0), where)
+            nc = self.make_netcon(source, target, optional_number(entry, "threshold", where), where)
             nc.delay = number(entry, "delay", where, 1.0)
             weights = entry.get("weight", [0.0])
             if not isinstance(weights, list):
@@ -570,7 +578,7 @@ class NeuronModel:
         for i, entry in enumerate(array_of_tables(self.data, "spikes", self.file)):
             where = f"{self.file}: [[spikes]] #{i + 1}"
             name = text(entry, "name", where)
-            nc = self.make_netcon(text(entry, "source", where), None, number(entry, "threshold", where, 10.0), where)
+            nc = self.make_netcon(text(entry, "source", where), None, optional_number(entry, "threshold", where), where)
             vec = h.Vector()
             nc.record(vec)
             self.netcons.append(nc)
