@@ -102,6 +102,19 @@ fn mechanism_of_the_wrong_kind() {
         e.contains("`point[0].mechanism`") && e.contains("density mechanism"),
         "{e}"
     );
+    // hh is inserted in soma, so the check of its first use passes: every use is checked
+    let e = error(&BASE.replace("mechanism = \"IClamp\"", "mechanism = \"hh\""));
+    assert!(
+        e.contains("`point[0].mechanism`: `hh` is a density mechanism"),
+        "{e}"
+    );
+    let e = error(&format!(
+        "{BASE}\n[[artificial]]\nname = \"x\"\nmechanism = \"IClamp\"\n"
+    ));
+    assert!(
+        e.contains("`IClamp` is a point process") && e.contains("here an artificial cell"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -123,6 +136,20 @@ fn bad_values() {
         e.contains("globals.usetable_hhx") && e.contains("usetable_hh"),
         "{e}"
     );
+}
+
+#[test]
+fn record_and_spike_names_must_fit_a_csv_header() {
+    for bad in ["", "v,soma", "v\"", "a\tb"] {
+        let e = error(&format!(
+            "{BASE}\n[[record]]\nname = {bad:?}\nvar = \"soma(0.5).v\"\n"
+        ));
+        assert!(e.contains("`record[0].name`"), "{bad:?}: {e}");
+        let e = error(&format!(
+            "{BASE}\n[[spikes]]\nname = {bad:?}\nsource = \"soma(0.5)\"\n"
+        ));
+        assert!(e.contains("`spikes[0].name`"), "{bad:?}: {e}");
+    }
 }
 
 #[test]

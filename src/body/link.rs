@@ -988,6 +988,9 @@ impl ParsedLink {
             let r = spanned.get_ref();
             let what = format!("record #{} (`{}`)", i + 1, r.name.get_ref());
             let (_, source) = self.mapped(body, &what, &SourceFields::of_record(spanned))?;
+            if let Some(why) = crate::out::column_name_problem(r.name.get_ref()) {
+                return self.err_at(r.name.span(), format!("{what}: {why}"));
+            }
             if records.iter().any(|x: &Record| x.name == *r.name.get_ref()) {
                 return self.err_at(
                     r.name.span(),

@@ -74,6 +74,21 @@ impl Traces {
     }
 }
 
+/// Why `name` cannot head a column of traces.csv or name a spike source in spikes.csv (which write
+/// names as they are, unquoted), if it cannot: empty, or holding a comma, a quote or a control
+/// character such as a newline. Checked where the model and linking files are read, before a run.
+pub fn column_name_problem(name: &str) -> Option<&'static str> {
+    if name.is_empty() {
+        Some("a name may not be empty")
+    } else if name.contains([',', '"']) || name.chars().any(char::is_control) {
+        Some(
+            "a name may not hold a comma, a quote or a control character (traces.csv and spikes.csv write names unquoted)",
+        )
+    } else {
+        None
+    }
+}
+
 /// One spike: the name of its source (as in the model file) and its time in ms.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Spike {

@@ -208,6 +208,7 @@ impl Simulation {
         // Each mechanism with the name of its .mod file (NEURON registers user mechanisms in file
         // name order).
         let mut loaded: Vec<(Box<dyn Executable>, String)> = Vec::new();
+        let mut kinds: HashMap<String, MechanismKind> = HashMap::new();
         for (name, key) in &wanted {
             let (exe, file_name) = match options.library.take(name) {
                 Some(exe) => (exe, format!("{name}.mod")),
@@ -246,25 +247,49 @@ impl Simulation {
                     (exe, file_name.unwrap_or_default())
                 }
             };
-            let kind = exe.ir().kind;
-            let expected = if key.starts_with("section") {
-                MechanismKind::Density
-            } else if key.starts_with("point") {
-                MechanismKind::PointProcess
-            } else {
-                MechanismKind::ArtificialCell
-            };
-            if kind != expected {
-                return Err(err(
-                    key.clone(),
-                    format!(
-                        "`{name}` is a {}, but here a {} is expected",
-                        kind_name(kind),
-                        kind_name(expected)
-                    ),
-                ));
-            }
+            kinds.insert(name.clone(), exe.ir().kind);
             loaded.push((exe, file_name));
+        }
+        // every use of a mechanism must be of its kind (hh inserted in a section and also named
+        // by a [[point]] is refused at the point)
+        let uses = (model.sections.iter().enumerate())
+            .flat_map(|(i, s)| {
+                (s.insert.keys()).map(move |n| {
+                    (
+                        n,
+                        format!("section[{i}].insert.{n}"),
+                        MechanismKind::Density,
+                    )
+                })
+            })
+            .chain((model.points.iter().enumerate()).map(|(i, p)| {
+                (
+                    &p.mechanism,
+                    format!("point[{i}].mechanism"),
+                    MechanismKind::PointProcess,
+                )
+            }))
+            .chain((model.artificials.iter().enumerate()).map(|(i, a)| {
+                (
+                    &a.mechanism,
+                    format!("artificial[{i}].mechanism"),
+                    MechanismKind::ArtificialCell,
+                )
+            }));
+        for (name, key, expected) in uses {
+            match kinds.get(name) {
+                Some(&kind) if kind != expected => {
+                    return Err(err(
+                        key,
+                        format!(
+                            "`{name}` is {}, but here {} is expected",
+                            kind_name(kind),
+                            kind_name(expected)
+                        ),
+                    ));
+                }
+                _ => {}
+            }
         }
         // Mechanism order, as NEURON's: its built-in mechanisms in their type order, then the others
         // by .mod file name (nrnivmodl's order); mechanisms that write a concentration are moved
@@ -1102,10 +1127,10 @@ fn neuron_type_order(name: &str) -> Option<u32> {
 
 fn kind_name(k: MechanismKind) -> &'static str {
     match k {
-        MechanismKind::Density => "density mechanism (SUFFIX; goes under [section.insert])",
-        MechanismKind::PointProcess => "point process (POINT_PROCESS; goes under [[point]])",
+        MechanismKind::Density => "a density mechanism (SUFFIX; goes under [section.insert])",
+        MechanismKind::PointProcess => "a point process (POINT_PROCESS; goes under [[point]])",
         MechanismKind::ArtificialCell => {
-            "artificial cell (ARTIFICIAL_CELL; goes under [[artificial]])"
+            "an artificial cell (ARTIFICIAL_CELL; goes under [[artificial]])"
         }
     }
 }

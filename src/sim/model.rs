@@ -430,6 +430,9 @@ fn check(path: &Path, m: &ModelFile) -> Result<(), ModelError> {
     }
     let mut record_names: BTreeMap<&str, usize> = BTreeMap::new();
     for (i, r) in m.records.iter().enumerate() {
+        if let Some(why) = crate::out::column_name_problem(&r.name) {
+            return err(format!("record[{i}].name"), format!("`{}`: {why}", r.name));
+        }
         if r.name == "t" {
             return err(
                 format!("record[{i}].name"),
@@ -441,6 +444,11 @@ fn check(path: &Path, m: &ModelFile) -> Result<(), ModelError> {
                 format!("record[{i}].name"),
                 format!("`{}` is already the name of record[{j}]", r.name),
             );
+        }
+    }
+    for (i, s) in m.spikes.iter().enumerate() {
+        if let Some(why) = crate::out::column_name_problem(&s.name) {
+            return err(format!("spikes[{i}].name"), format!("`{}`: {why}", s.name));
         }
     }
     for (i, nc) in m.netcons.iter().enumerate() {
