@@ -314,3 +314,31 @@ fn secondorder_2_is_refused_with_a_mechanism_neuron_extrapolates() {
     std::fs::write(&file, model("decay2")).unwrap();
     assert!(Simulation::from_model_file(&file).is_ok());
 }
+
+#[test]
+fn two_mod_files_of_one_mechanism_in_one_folder_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let leak = |g: &str| {
+        format!(
+            "NEURON {{ SUFFIX twin NONSPECIFIC_CURRENT i }}\nPARAMETER {{ g = {g} }}\nASSIGNED {{ v i }}\nBREAKPOINT {{ i = g * (v + 65) }}\n"
+        )
+    };
+    std::fs::write(dir.path().join("a.mod"), leak("0.001")).unwrap();
+    std::fs::write(dir.path().join("b.mod"), leak("0.002")).unwrap();
+    let file = dir.path().join("model.toml");
+    std::fs::write(
+        &file,
+        "[simulation]\ntstop = 1\nmechanisms = [\".\"]\n[[section]]\nname = \"soma\"\n[section.insert.twin]\n",
+    )
+    .unwrap();
+    let e = match Simulation::from_model_file(&file) {
+        Err(e) => e.to_string(),
+        Ok(_) => panic!("two files of one mechanism ran"),
+    };
+    assert!(
+        e.contains("mechanism `twin` is declared by two files")
+            && e.contains("a.mod")
+            && e.contains("b.mod"),
+        "{e}"
+    );
+}

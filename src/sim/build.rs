@@ -110,8 +110,8 @@ fn declared_names(text: &str) -> Vec<String> {
 }
 
 /// Finds the .mod files of the search path: name → file (the first folder wins).
-fn scan_mod_files(dirs: &[PathBuf]) -> BTreeMap<String, PathBuf> {
-    let mut found = BTreeMap::new();
+fn scan_mod_files(dirs: &[PathBuf]) -> BTreeMap<String, Vec<PathBuf>> {
+    let mut found: BTreeMap<String, Vec<PathBuf>> = BTreeMap::new();
     for dir in dirs {
         let Ok(entries) = std::fs::read_dir(dir) else {
             continue;
@@ -121,6 +121,9 @@ fn scan_mod_files(dirs: &[PathBuf]) -> BTreeMap<String, PathBuf> {
             .filter(|p| p.extension().is_some_and(|e| e == "mod"))
             .collect();
         files.sort();
+        // a folder earlier in the search shadows a later one; within one folder two files of one
+        // name are both kept (using that name is then an error, as nrnivmodl refuses it)
+        let mut in_this_dir: BTreeMap<String, Vec<PathBuf>> = BTreeMap::new();
         for f in files {
             let Ok(text) = std::fs::read_to_string(&f) else {
                 continue;
@@ -132,8 +135,11 @@ fn scan_mod_files(dirs: &[PathBuf]) -> BTreeMap<String, PathBuf> {
                 names.push(stem.to_string());
             }
             for n in names {
-                found.entry(n).or_insert(f.clone());
+                in_this_dir.entry(n).or_default().push(f.clone());
             }
+        }
+        for (n, paths) in in_this_dir {
+            found.entry(n).or_insert(paths);
         }
     }
     found
@@ -204,7 +210,7 @@ impl Simulation {
                 .entry(a.mechanism.clone())
                 .or_insert(format!("artificial[{i}].mechanism"));
         }
-        let mut files: Option<BTreeMap<String, PathBuf>> = None;
+        let mut files: Option<BTreeMap<String, Vec<PathBuf>>> = None;
         // Each mechanism with the name of its .mod file (NEURON registers user mechanisms in file
         // name order).
         let mut loaded: Vec<(Box<dyn Executable>, String)> = Vec::new();
@@ -214,7 +220,7 @@ impl Simulation {
                 Some(exe) => (exe, format!("{name}.mod")),
                 None => {
                     let files = files.get_or_insert_with(|| scan_mod_files(&dirs));
-                    let Some(path) = files.get(name) else {
+                    let Some(paths) = files.get(name) else {
                         let mut known: Vec<String> = files.keys().cloned().collect();
                         known.extend(options.library.names().cloned());
                         known.sort();
@@ -233,6 +239,17 @@ impl Simulation {
                             ),
                         ));
                     };
+                    if let [first, second, ..] = paths.as_slice() {
+                        return Err(err(
+                            key.clone(),
+                            format!(
+                                "mechanism `{name}` is declared by two files, {} and {}: rename one (nrnivmodl refuses two mechanisms of one name)",
+                                first.display(),
+                                second.display()
+                            ),
+                        ));
+                    }
+                    let path = &paths[0];
                     let conductance = match model.simulation.conductance {
                         model::ConductanceSpec::Difference => {
                             crate::mech::lower::Conductance::Difference
