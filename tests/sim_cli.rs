@@ -91,6 +91,24 @@ fn a_linked_run_needs_a_stop_time_too() {
 }
 
 #[test]
+fn a_stop_time_of_0_in_the_model_file_is_refused_at_its_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("model.toml");
+    std::fs::write(
+        &file,
+        "[simulation]\ntstop = 0\n[[section]]\nname = \"soma\"\n[section.insert.hh]\n",
+    )
+    .unwrap();
+    let output = sinew_run(&file, &dir.path().join("out"), &["--quiet"]);
+    assert_eq!(output.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        stderr.contains("model.toml:2:9: `simulation.tstop`: expected a finite stop time > 0 ms"),
+        "{stderr}"
+    );
+}
+
+#[test]
 fn an_output_folder_that_cannot_be_written_is_refused_before_the_run() {
     let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/closedloop_cpg");
     let dir = tempfile::tempdir().unwrap();

@@ -78,10 +78,15 @@ fn run_model(args: &RunArgs) -> Result<(), String> {
     if sim.tstop().is_nan() || sim.tstop() <= 0.0 || sim.tstop().is_infinite() {
         return Err(match args.tstop {
             Some(t) => format!("--tstop {t}: expected a finite stop time > 0 ms"),
-            None => format!(
-                "{}: `simulation.tstop`: expected a finite stop time > 0 ms (or pass --tstop)",
-                file.display()
-            ),
+            None => {
+                let error = crate::sim::model::ModelError::new(
+                    &file,
+                    "simulation.tstop",
+                    "expected a finite stop time > 0 ms (or pass --tstop)",
+                );
+                let text = std::fs::read_to_string(&file).unwrap_or_default();
+                error.at_key_in(&text).to_string()
+            }
         });
     }
     // before the run, not after it: a long run must not end in "cannot create output folder"

@@ -1030,7 +1030,11 @@ impl Simulation {
                     .iter()
                     .map(|s| format!("{}(0.5)", s.name)),
             );
-            return Err(unknown("point process or artificial cell", name, &known));
+            return Err(unknown(
+                "point process, artificial cell or location `sec(x)`",
+                name,
+                &known,
+            ));
         }
         // A global, by NEURON's name.
         let mut known = vec!["t".to_string()];
