@@ -109,7 +109,8 @@ fn declared_names(text: &str) -> Vec<String> {
     names
 }
 
-/// Finds the .mod files of the search path: name → file (the first folder wins).
+/// Finds the .mod files of the search path: name → its files (the first folder that has the name
+/// wins; more than one file when that folder has two).
 fn scan_mod_files(dirs: &[PathBuf]) -> BTreeMap<String, Vec<PathBuf>> {
     let mut found: BTreeMap<String, Vec<PathBuf>> = BTreeMap::new();
     for dir in dirs {
