@@ -153,6 +153,31 @@ fn record_and_spike_names_must_fit_a_csv_header() {
 }
 
 #[test]
+fn a_netcon_weight_may_be_one_number() {
+    let with = |w: &str| {
+        format!(
+            "{BASE}\n[[point]]\nname = \"syn\"\nmechanism = \"ExpSyn\"\nat = \"soma(0.5)\"\n[[netcon]]\nsource = \"soma(0.5)\"\ntarget = \"syn\"\nweight = {w}\n"
+        )
+    };
+    let g = |w: &str| {
+        let text = format!("{}[[record]]\nname = \"g\"\nvar = \"syn.g\"\n", with(w));
+        let mut sim = build(&text).unwrap_or_else(|e| panic!("weight = {w}: {e}"));
+        sim.finitialize().unwrap();
+        sim.run().unwrap();
+        sim.traces().column("g").unwrap().to_vec()
+    };
+    let one = g("0.01");
+    assert!(one.iter().any(|&x| x > 0.0), "the synapse got no event");
+    assert_eq!(one, g("[0.01]"));
+    assert_eq!(g("1"), g("[1.0]"));
+    let e = error(&with("\"x\""));
+    assert!(
+        e.contains("inline.toml:") && e.contains("expected a number or a list of numbers"),
+        "{e}"
+    );
+}
+
+#[test]
 fn records_and_netcons_are_checked() {
     let e = error(&format!(
         "{BASE}\n[[record]]\nname = \"m\"\nvar = \"soma(0.5).hh.mm\"\n"

@@ -284,8 +284,26 @@ pub struct NetConSpec {
     pub target: Option<String>,
     #[serde(default = "default_delay")]
     pub delay: f64,
-    #[serde(default = "default_weight")]
+    /// The NET_RECEIVE arguments: a list, or one number for the first (`weight = 0.01`).
+    #[serde(default = "default_weight", deserialize_with = "one_or_many")]
     pub weight: Vec<f64>,
+}
+
+/// A list of numbers, or one number as a list of one.
+fn one_or_many<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum OneOrMany {
+        One(f64),
+        Many(Vec<f64>),
+    }
+    match OneOrMany::deserialize(d) {
+        Ok(OneOrMany::One(x)) => Ok(vec![x]),
+        Ok(OneOrMany::Many(xs)) => Ok(xs),
+        Err(_) => Err(serde::de::Error::custom(
+            "expected a number or a list of numbers (the NET_RECEIVE arguments)",
+        )),
+    }
 }
 
 #[derive(Debug, Clone, Deserialize)]
