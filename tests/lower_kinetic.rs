@@ -187,4 +187,11 @@ fn verbatim_is_refused_with_its_line() {
         text.contains("VERBATIM") && text.contains("vb.mod:2"),
         "{text}"
     );
+    // in BREAKPOINT, which the Current kernel lowers twice (at v and at v + 0.001): one error
+    let src = "NEURON { SUFFIX vb NONSPECIFIC_CURRENT i }\nASSIGNED { v i }\nBREAKPOINT {\nVERBATIM\ni = 0;\nENDVERBATIM\n}\n";
+    let Err(f) = compile_str("vb.mod", src) else {
+        panic!("VERBATIM must be refused")
+    };
+    let text = sinew::nmodl::diag::render(&f.sources, &f.diagnostics, false);
+    assert_eq!(text.matches("error[unsupported]").count(), 1, "{text}");
 }

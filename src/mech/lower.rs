@@ -97,6 +97,16 @@ pub fn lower(
     l.conductance = options.conductance;
     l.collect(module);
     l.lower_all();
+    // a block lowered twice (BREAKPOINT at v and at v + 0.001 for the conductance) reports its
+    // problems twice: once each is enough
+    let mut seen: Vec<Diagnostic> = Vec::new();
+    l.diags.retain(|d| {
+        let new = !seen.contains(d);
+        if new {
+            seen.push(d.clone());
+        }
+        new
+    });
     if l.diags.iter().any(|d| d.is_error()) {
         Err(l.diags)
     } else {
