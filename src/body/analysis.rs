@@ -13,7 +13,7 @@ use serde::Deserialize;
 use serde_json::{Value, json};
 use toml::Spanned;
 
-use super::link::{LinkError, line_col, number};
+use super::link::{LinkError, error_at, finite, number};
 use crate::out::{FigureSpec, PanelSpec, Traces};
 
 /// `[analysis]` as written.
@@ -108,20 +108,8 @@ impl AnalysisSpec {
     /// muscle's `scale` is not 0, and no name is given twice in a list. Errors name the linking
     /// file, line and column.
     pub fn check_shape(&self, file: &Path, text: &str) -> Result<(), LinkError> {
-        let err = |span: std::ops::Range<usize>, message: String| {
-            Err(LinkError {
-                file: file.to_path_buf(),
-                line_col: Some(line_col(text, span.start)),
-                message,
-            })
-        };
-        let finite = |what: &str, x: &Option<Spanned<f64>>| match x {
-            Some(v) if !v.get_ref().is_finite() => err(
-                v.span(),
-                format!("{what} must be a finite number, not {}", v.get_ref()),
-            ),
-            _ => Ok(()),
-        };
+        let err = |span, message| Err(error_at(file, text, span, message));
+        let finite = |what: &str, x: &Option<Spanned<f64>>| finite(file, text, what, x);
         finite("[analysis] start_ms", &self.start_ms)?;
         if let Some(s) = &self.start_ms
             && *s.get_ref() < 0.0
@@ -198,12 +186,9 @@ impl AnalysisSpec {
         text: &str,
         columns: &[String],
     ) -> Result<Analysis, LinkError> {
+        // a spec that did not come through LinkFile::parse is checked here too
         self.check_shape(file, text)?;
-        let err = |span: std::ops::Range<usize>, message: String| LinkError {
-            file: file.to_path_buf(),
-            line_col: Some(line_col(text, span.start)),
-            message,
-        };
+        let err = |span, message| error_at(file, text, span, message);
         let column = |what: &str, c: &Spanned<String>| -> Result<String, LinkError> {
             let name = c.get_ref();
             if columns.iter().any(|x| x == name) {

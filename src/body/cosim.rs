@@ -300,11 +300,8 @@ pub fn cosimulate<N: NeuralSide>(
     } else {
         link.records.clone()
     };
-    let ctrl_names: Vec<(String, usize)> = if link.records.is_empty() {
-        link.drives
-            .iter()
-            .map(|d| (format!("{}_ctrl", d.actuator_name), d.actuator))
-            .collect()
+    let ctrl_names = if link.records.is_empty() {
+        default_ctrl_columns(link)
     } else {
         Vec::new()
     };
@@ -1096,12 +1093,16 @@ fn body_panels(body: &Body, records: &[Record], ctrl: Vec<String>) -> Vec<PanelS
 /// `<actuator>_ctrl` of every driven actuator.
 fn default_columns<V>(body: &Body, link: &Link<V>) -> Vec<String> {
     let mut names: Vec<String> = default_records(body).into_iter().map(|r| r.name).collect();
-    names.extend(
-        link.drives
-            .iter()
-            .map(|d| format!("{}_ctrl", d.actuator_name)),
-    );
+    names.extend(default_ctrl_columns(link).into_iter().map(|(n, _)| n));
     names
+}
+
+/// The `<actuator>_ctrl` columns a linking file without `[[record]]` gets: one per driven
+/// actuator, with its id.
+fn default_ctrl_columns<V>(link: &Link<V>) -> Vec<(String, usize)> {
+    (link.drives.iter())
+        .map(|d| (format!("{}_ctrl", d.actuator_name), d.actuator))
+        .collect()
 }
 
 /// What a linking file without `[[record]]` records, for messages about those records' names.
@@ -1131,19 +1132,10 @@ fn default_record_clash(
             ),
         };
     }
-    #[derive(serde::Deserialize)]
-    struct Model {
-        #[serde(default)]
-        record: Vec<ModelRecord>,
-    }
-    #[derive(serde::Deserialize)]
-    struct ModelRecord {
-        name: toml::Spanned<String>,
-    }
     let found = std::fs::read_to_string(model_file).ok().and_then(|text| {
-        let m: Model = toml::from_str(&text).ok()?;
-        let r = m.record.into_iter().find(|r| r.name.get_ref() == name)?;
-        Some(super::link::line_col(&text, r.name.span().start))
+        let m: crate::sim::model::ModelFile = toml::from_str(&text).ok()?;
+        let i = m.records.iter().position(|r| r.name == name)?;
+        crate::sim::model::place_of_key(&text, &format!("record[{i}].name"))
     });
     let message = format!(
         "[[record]] `{name}` of the neural model has the name of a body recording: {why}; rename this record, or list the body's records in the linking file"
@@ -1218,10 +1210,7 @@ pub fn run_linked_with<N: NeuralSide>(
         figure = a.figure_spec(&opts.figure.title);
     } else {
         let of_the_body = if link.records.is_empty() {
-            let ctrl = link
-                .drives
-                .iter()
-                .map(|d| format!("{}_ctrl", d.actuator_name));
+            let ctrl = default_ctrl_columns(&link).into_iter().map(|(n, _)| n);
             body_panels(&body, &default_records(&body), ctrl.collect())
         } else {
             body_panels(&body, &link.records, Vec::new())

@@ -34,6 +34,38 @@ impl fmt::Display for LinkError {
 
 impl std::error::Error for LinkError {}
 
+/// An error at `span` of the linking file `file` (whose text is `text`).
+pub(crate) fn error_at(
+    file: &Path,
+    text: &str,
+    span: std::ops::Range<usize>,
+    message: String,
+) -> LinkError {
+    LinkError {
+        file: file.to_path_buf(),
+        line_col: Some(line_col(text, span.start)),
+        message,
+    }
+}
+
+/// An error at the number if the file gives one that is NaN or infinite (`what` names it).
+pub(crate) fn finite(
+    file: &Path,
+    text: &str,
+    what: &str,
+    x: &Option<Spanned<f64>>,
+) -> Result<(), LinkError> {
+    match x {
+        Some(v) if !v.get_ref().is_finite() => Err(error_at(
+            file,
+            text,
+            v.span(),
+            format!("{what} must be a finite number, not {}", v.get_ref()),
+        )),
+        _ => Ok(()),
+    }
+}
+
 /// A number given in the file, or `default` when it is not.
 pub(crate) fn number(x: &Option<Spanned<f64>>, default: f64) -> f64 {
     x.as_ref().map_or(default, |v| *v.get_ref())
@@ -448,11 +480,7 @@ impl ParsedLink {
     }
 
     fn error_at(&self, span: std::ops::Range<usize>, message: String) -> LinkError {
-        LinkError {
-            file: self.path.clone(),
-            line_col: Some(line_col(&self.text, span.start)),
-            message,
-        }
+        error_at(&self.path, &self.text, span, message)
     }
 
     /// `file:line:col: warning: message`.
@@ -508,16 +536,7 @@ impl ParsedLink {
 
     /// An error if a number the file gives is NaN or infinite.
     fn finite(&self, what: &str, key: &str, x: &Option<Spanned<f64>>) -> Result<(), LinkError> {
-        match x {
-            Some(v) if !v.get_ref().is_finite() => self.err_at(
-                v.span(),
-                format!(
-                    "{what}: `{key}` must be a finite number, not {}",
-                    v.get_ref()
-                ),
-            ),
-            _ => Ok(()),
-        }
+        finite(&self.path, &self.text, &format!("{what}: `{key}`"), x)
     }
 
     /// Checks what can be checked without the body and the neural model.

@@ -46,14 +46,17 @@ impl ModelError {
     /// `section[0].insert.hh.gnabar`, or the name of a table such as `section[0].insert.hhx`; the
     /// deepest part of the key the file has when the rest is missing.
     pub fn at_key_in(mut self, text: &str) -> ModelError {
-        if self.line_col.is_none()
-            && !self.key.is_empty()
-            && let Some(offset) = key_offset(text, &self.key)
-        {
-            self.line_col = Some(crate::body::link::line_col(text, offset));
+        if self.line_col.is_none() && !self.key.is_empty() {
+            self.line_col = place_of_key(text, &self.key);
         }
         self
     }
+}
+
+/// Line and column (from 1) of a dotted key such as `record[2].name` in model-file text: its
+/// value, or a table's name (see [`ModelError::at_key_in`]).
+pub fn place_of_key(text: &str, key: &str) -> Option<(usize, usize)> {
+    key_offset(text, key).map(|offset| crate::body::link::line_col(text, offset))
 }
 
 /// One step of a dotted key path: a table key or an array index.
