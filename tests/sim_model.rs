@@ -303,41 +303,58 @@ var = "soma(0.5).ptrcopy.copy"
     );
 }
 
+/// x' = -x from 1 by derivimplicit, one step of 0.5 ms under secondorder = 2: NEURON halves dt for
+/// the solve (backward Euler over 0.25 ms: x = 1/1.25 = 0.8) and then moves on by dt/2 · x'
+/// (0.8 - 0.25 · 0.8 = 0.6), as nocmodl's nrn_state does; secondorder = 0 gives backward Euler over
+/// 0.5 ms (1/1.5). The full comparison with NEURON is models/validation/secondorder_solvers.
 #[test]
-fn secondorder_2_is_refused_with_a_mechanism_neuron_extrapolates() {
+fn secondorder_2_extrapolates_after_derivimplicit_as_neuron() {
     let dir = tempfile::tempdir().unwrap();
-    let mods = [
-        (
-            "decay.mod",
-            "NEURON { SUFFIX decay }\nSTATE { x }\nINITIAL { x = 1 }\nBREAKPOINT { SOLVE s METHOD derivimplicit }\nDERIVATIVE s { x' = -x }\n",
-        ),
-        (
-            "decay2.mod",
-            "NEURON { SUFFIX decay2 }\nSTATE { x }\nINITIAL { x = 1 }\nBREAKPOINT { SOLVE s METHOD cnexp }\nDERIVATIVE s { x' = -x }\n",
-        ),
-    ];
-    for (name, text) in mods {
-        std::fs::write(dir.path().join(name), text).unwrap();
-    }
-    let model = |mech: &str| {
+    let text = "NEURON { SUFFIX decay }\nSTATE { x }\nINITIAL { x = 1 }\nBREAKPOINT { SOLVE s METHOD derivimplicit }\nDERIVATIVE s { x' = -x }\n";
+    std::fs::write(dir.path().join("decay.mod"), text).unwrap();
+    let model = |order: u32| {
         format!(
-            "[simulation]\ntstop = 1\nsecondorder = 2\nmechanisms = [\".\"]\n\n[[section]]\nname = \"soma\"\n[section.insert.{mech}]\n"
+            "[simulation]\ntstop = 0.5\ndt = 0.5\nsecondorder = {order}\nmechanisms = [\".\"]\n\n[[section]]\nname = \"soma\"\n[section.insert.decay]\n\n[[record]]\nname = \"x\"\nvar = \"soma(0.5).decay.x\"\n"
         )
     };
     let file = dir.path().join("model.toml");
-    std::fs::write(&file, model("decay")).unwrap();
-    let e = match Simulation::from_model_file(&file) {
-        Err(e) => e.to_string(),
-        Ok(_) => panic!("secondorder = 2 with derivimplicit ran"),
+    let x_after_one_step = |order: u32| {
+        std::fs::write(&file, model(order)).unwrap();
+        let mut sim = Simulation::from_model_file(&file).unwrap();
+        sim.run().unwrap();
+        let traces = sim.traces();
+        let x = traces.column("x").unwrap();
+        assert_eq!(x.len(), 2, "t = 0 and one step");
+        x[1]
+    };
+    let x2 = x_after_one_step(2);
+    assert!((x2 - 0.6).abs() < 1e-9, "secondorder 2: x = {x2}");
+    let x0 = x_after_one_step(0);
+    assert!((x0 - 1.0 / 1.5).abs() < 1e-9, "secondorder 0: x = {x0}");
+
+    // A mechanism compiled beforehand (without the extrapolation) cannot run under secondorder 2.
+    let loaded = sinew::mech::compile::compile_str_with("decay", text, &Default::default())
+        .unwrap_or_else(|_| panic!("decay.mod compiles"));
+    let mut library = sinew::sim::Library::new();
+    library.insert(Box::new(
+        sinew::jit::compile(&loaded.mechanism, &Default::default()).unwrap(),
+    ));
+    let m = model::parse(&file, &model(2)).unwrap();
+    let options = SimOptions {
+        library,
+        ..SimOptions::default()
+    };
+    let e = match Simulation::from_model(&file, &m, options) {
+        Err(e) => e.at_key_in(&model(2)).to_string(),
+        Ok(_) => panic!("a mechanism compiled for secondorder 0 ran under secondorder 2"),
     };
     assert!(
-        e.contains("model.toml:3:15: `simulation.secondorder`")
-            && e.contains("mechanism `decay` (SOLVE s METHOD derivimplicit)"),
+        e.contains("model.toml:4:15: `simulation.secondorder`")
+            && e.contains(
+                "mechanism `decay` (SOLVE s METHOD derivimplicit) was compiled for secondorder = 0"
+            ),
         "{e}"
     );
-    // cnexp is exact under secondorder: it runs
-    std::fs::write(&file, model("decay2")).unwrap();
-    assert!(Simulation::from_model_file(&file).is_ok());
 }
 
 #[test]

@@ -380,14 +380,18 @@ pub struct Mechanism {
     pub net_receive_args: u32,
     /// ELECTRODE_CURRENT: positive current depolarises (rhs += i, d -= g).
     pub electrode_current: bool,
-    /// Whether the mechanism's `state` kernel must see dt halved when secondorder > 0 (NEURON does this
-    /// for cnexp and derivimplicit).
+    /// Whether the mechanism's `state` kernel must see dt halved when secondorder > 0: NEURON's
+    /// `nrn_state` halves dt for a mechanism solved by derivimplicit, KINETIC, euler or runge (not
+    /// for cnexp of linear equations).
     pub halve_dt_for_second_order: bool,
-    /// The SOLVE method, when it is one that NEURON's `nrn_state` follows under secondorder with
-    /// the extrapolation `state += dt/2 · Dstate` (derivimplicit, KINETIC sparse, runge; also after
-    /// a STEADYSTATE in INITIAL). sinew does not do it yet, so a model with secondorder = 2 using
-    /// such a mechanism is refused (`None`: cnexp, euler and the algebraic solves are exact).
+    /// The first SOLVE that NEURON's `nrn_state` (or INITIAL, after a STEADYSTATE) follows under
+    /// secondorder with the extrapolation `state += dt · Dstate` (derivimplicit, KINETIC, euler,
+    /// runge), named for messages; `None` when there is none (cnexp and the algebraic solves).
     pub second_order_extrapolated_by: Option<String>,
+    /// Whether lowering emitted that extrapolation (`LowerOptions::second_order`): such a
+    /// mechanism gives NEURON's numbers only in a simulation whose secondorder matches (2 with it,
+    /// 0 without it).
+    pub second_order_extrapolation: bool,
 }
 
 impl Mechanism {

@@ -42,6 +42,12 @@ pub struct LowerOptions {
     pub conductance_hints: bool,
     /// How di/dv is computed when there are no (usable) CONDUCTANCE hints.
     pub conductance: Conductance,
+    /// Lower for a simulation with secondorder = 2: follow each SOLVE that NEURON's `nrn_state`
+    /// extrapolates under secondorder (derivimplicit, KINETIC, euler, runge; a STEADYSTATE in
+    /// INITIAL) with `state += dt · Dstate`, as nocmodl's generated code does when `secondorder` is
+    /// set (see [`Lowerer::extrapolate`]). The simulator compiles with this on exactly when the
+    /// model's secondorder is 2.
+    pub second_order: bool,
 }
 
 /// How the Current kernel gets the conductance di/dv of the currents.
@@ -78,6 +84,19 @@ struct LagHistory {
     lag: ColumnId,
 }
 
+/// NEURON's secondorder extrapolation after a solve (nocmodl's `if (secondorder)` loop after
+/// derivimplicit, sparse, euler and runge, and after a STEADYSTATE in INITIAL): each state moves on
+/// by `dt · Dstate`, dt being the kernel's (halved in nrn_state under secondorder; the full dt in
+/// INITIAL, where a STEADYSTATE's Dstate belongs to its own long step and is tiny).
+fn extrapolate(dstate: &[(Place, Expr)], dt: &Expr, out: &mut Vec<ir::Stmt>) {
+    for (x, d) in dstate {
+        out.push(ir::Stmt::Assign(
+            x.clone(),
+            add(load(x), mul(dt.clone(), d.clone())),
+        ));
+    }
+}
+
 /// Iterations after which a `while` loop fails with `FailCode::LoopLimit`.
 pub const LOOP_LIMIT: f64 = 1e8;
 /// NEURON's voltage step for the finite-difference conductance.
@@ -95,6 +114,8 @@ pub fn lower(
     let mut l = Lowerer::new(default_name);
     l.conductance_hints = options.conductance_hints;
     l.conductance = options.conductance;
+    l.second_order = options.second_order;
+    l.mech.second_order_extrapolation = options.second_order;
     l.collect(module);
     l.lower_all();
     // a block lowered twice (BREAKPOINT at v and at v + 0.001 for the conductance) reports its
@@ -270,6 +291,8 @@ struct Lowerer<'m> {
     conductance_hints: bool,
     /// `LowerOptions::conductance`.
     conductance: Conductance,
+    /// `LowerOptions::second_order`.
+    second_order: bool,
     /// NET_RECEIVE's body, for FOR_NETCONS's check of the statements after it.
     net_receive_body: Option<&'m ast::Block>,
 }
@@ -290,6 +313,7 @@ impl<'m> Lowerer<'m> {
                 electrode_current: false,
                 halve_dt_for_second_order: false,
                 second_order_extrapolated_by: None,
+                second_order_extrapolation: false,
             },
             diags: vec![],
             syms: HashMap::new(),
@@ -311,6 +335,7 @@ impl<'m> Lowerer<'m> {
             lags: HashMap::new(),
             conductance_hints: false,
             conductance: Conductance::Difference,
+            second_order: false,
             net_receive_body: None,
         }
     }
@@ -2397,24 +2422,27 @@ impl<'m> Lowerer<'m> {
             && self.cnexp_ok(ctx, nb);
         let extrapolated = match (bk, method) {
             (BlockKind::Derivative, Some("cnexp")) if linear => None,
-            (BlockKind::Derivative, Some("euler")) => None,
             (BlockKind::Derivative | BlockKind::Kinetic, m) => Some(m.unwrap_or("derivimplicit")),
             _ => None,
         };
-        if let Some(m) = extrapolated
-            && self.mech.second_order_extrapolated_by.is_none()
-        {
-            let how = if steady { "STEADYSTATE" } else { "METHOD" };
-            self.mech.second_order_extrapolated_by =
-                Some(format!("SOLVE {} {how} {m}", block.name));
+        if let Some(m) = extrapolated {
+            if !steady {
+                self.mech.halve_dt_for_second_order = true;
+            }
+            if self.mech.second_order_extrapolated_by.is_none() {
+                let how = if steady { "STEADYSTATE" } else { "METHOD" };
+                self.mech.second_order_extrapolated_by =
+                    Some(format!("SOLVE {} {how} {m}", block.name));
+            }
         }
-        match (bk, method) {
+        // Each solve that NEURON extrapolates gives its Dstate: (state, expression).
+        let dstate = match (bk, method) {
             (BlockKind::Derivative, Some("cnexp")) if !steady => {
                 if linear {
                     // nocmodl's cnexp nrn_state keeps the full dt under secondorder (checked in its
                     // generated C++; hh_soma secondorder=2 matches NEURON only so).
-                    self.mech.halve_dt_for_second_order = false;
                     self.with_sink(ctx, DerivSink::Cnexp, nb, out);
+                    vec![]
                 } else {
                     self.diags.push(
                         Diagnostic::warning(
@@ -2426,35 +2454,58 @@ impl<'m> Lowerer<'m> {
                         )
                         .with_label(span, "an equation is not linear in its own state"),
                     );
-                    self.mech.halve_dt_for_second_order = true;
-                    self.implicit(ctx, nb, out);
+                    self.implicit(ctx, nb, out)
                 }
             }
             (BlockKind::Derivative, Some("derivimplicit") | None | Some("cnexp")) => {
-                if !steady {
-                    self.mech.halve_dt_for_second_order = true;
-                }
-                self.implicit(ctx, nb, out);
+                let d = self.implicit(ctx, nb, out);
                 if steady {
-                    self.implicit(ctx, nb, out);
+                    self.implicit(ctx, nb, out)
+                } else {
+                    d
                 }
             }
             (BlockKind::Derivative, Some("euler")) => self.explicit(ctx, nb, false, out),
             (BlockKind::Derivative, Some("runge")) => self.explicit(ctx, nb, true, out),
             (BlockKind::Kinetic, Some("sparse" | "_advance" | "derivimplicit") | None) => {
                 if steady {
-                    self.kinetic_steady_state(ctx, nb, out);
+                    self.kinetic_steady_state(ctx, nb, out)
                 } else {
-                    self.kinetic(ctx, nb, None, out);
+                    self.kinetic(ctx, nb, None, None, out)
                 }
             }
             (BlockKind::Linear, Some("simeq") | None)
-            | (BlockKind::NonLinear, Some("newton") | None) => self.algebraic(ctx, nb, out),
-            (_, Some(m)) => self.refuse(
-                span,
-                &format!("SOLVE {} METHOD {m}", block.name),
-                "this method does not apply to this kind of block (or is not implemented)",
-            ),
+            | (BlockKind::NonLinear, Some("newton") | None) => {
+                self.algebraic(ctx, nb, out);
+                vec![]
+            }
+            (_, Some(m)) => {
+                self.refuse(
+                    span,
+                    &format!("SOLVE {} METHOD {m}", block.name),
+                    "this method does not apply to this kind of block (or is not implemented)",
+                );
+                vec![]
+            }
+        };
+        if self.second_order {
+            extrapolate(&dstate, &saved_dt, out);
+        }
+        if matches!((bk, method), (BlockKind::Derivative, Some("runge"))) {
+            // NEURON runs the block once more at the final states (nocmodl's `s()` after runge),
+            // so what the block assigns belongs to them.
+            let n = dstate.len();
+            let states = dstate.into_iter().map(|(x, _)| x).collect();
+            self.with_sink(
+                ctx,
+                DerivSink::Capture {
+                    states,
+                    f: vec![None; n],
+                    inline: false,
+                },
+                nb,
+                out,
+            );
         }
         ctx.dt = saved_dt;
     }
@@ -2534,7 +2585,14 @@ impl<'m> Lowerer<'m> {
     /// derivimplicit: backward Euler by Newton on NEURON's residual `G = f(x) - (x - x_old)/dt`
     /// (nocmodl's generated `dynamics`), with a symbolic Jacobian `df/dx - I/dt` and NEURON's stopping
     /// rule and chord iteration (`newton::neuron_newton_loop`).
-    fn implicit(&mut self, ctx: &mut Ctx, nb: &ast::NamedBlock, out: &mut Vec<ir::Stmt>) {
+    /// derivimplicit: NEURON's Newton iteration on backward Euler. Gives each state with its
+    /// Dstate after the solve (f at the final states, from the last run of the block).
+    fn implicit(
+        &mut self,
+        ctx: &mut Ctx,
+        nb: &ast::NamedBlock,
+        out: &mut Vec<ir::Stmt>,
+    ) -> Vec<(Place, Expr)> {
         let states = self.block_states(nb);
         let n = states.len();
         if n == 0 {
@@ -2544,7 +2602,7 @@ impl<'m> Lowerer<'m> {
                 "No derivative equations in DERIVATIVE block",
                 "nocmodl rejects this too",
             );
-            return;
+            return vec![];
         }
         let old: Vec<LocalId> = (0..n).map(|i| ctx.local(&format!("_old{i}"))).collect();
         for (x, o) in states.iter().zip(&old) {
@@ -2638,6 +2696,14 @@ impl<'m> Lowerer<'m> {
                 jacobian[i * n + j] = load(&Place::Local(l));
             }
         }
+        let dstate = (states.iter().zip(&f))
+            .map(|(x, f)| {
+                (
+                    x.clone(),
+                    f.map(|l| load(&Place::Local(l))).unwrap_or(c(0.0)),
+                )
+            })
+            .collect();
         let sys = newton::System {
             unknowns: states,
             body,
@@ -2649,16 +2715,19 @@ impl<'m> Lowerer<'m> {
             jacobian_body,
             &mut |name| ctx.local(name),
         ));
+        dstate
     }
 
-    /// euler (forward) and runge (classic RK4).
+    /// euler (forward) and runge (classic RK4, in the order of NEURON's `runge`). Gives each state
+    /// with its Dstate after the solve as NEURON leaves it: euler's slope at the old states, runge's
+    /// slope of its last stage.
     fn explicit(
         &mut self,
         ctx: &mut Ctx,
         nb: &ast::NamedBlock,
         rk4: bool,
         out: &mut Vec<ir::Stmt>,
-    ) {
+    ) -> Vec<(Place, Expr)> {
         let states = self.block_states(nb);
         let n = states.len();
         let dt = ctx.dt.clone();
@@ -2682,19 +2751,23 @@ impl<'m> Lowerer<'m> {
         };
         if !rk4 {
             let f = eval(self, ctx, out);
-            for (x, fi) in states.iter().zip(f) {
+            for (x, fi) in states.iter().zip(&f) {
                 out.push(ir::Stmt::Assign(
                     x.clone(),
-                    add(load(x), mul(dt.clone(), fi)),
+                    add(load(x), mul(dt.clone(), fi.clone())),
                 ));
             }
-            return;
+            return states.into_iter().zip(f).collect();
         }
         let x0: Vec<LocalId> = (0..n).map(|i| ctx.local(&format!("_x0_{i}"))).collect();
+        // NEURON's running sum x0 + h/6·k0 + h/3·k1 + h/3·k2, accumulated as it does.
+        let sum: Vec<LocalId> = (0..n).map(|i| ctx.local(&format!("_rk_{i}"))).collect();
         for (x, l) in states.iter().zip(&x0) {
             out.push(ir::Stmt::Assign(Place::Local(*l), load(x)));
         }
-        let mut ks: Vec<Vec<Expr>> = vec![];
+        let x0 = |i: usize| load(&Place::Local(x0[i]));
+        let sum_of = |i: usize| load(&Place::Local(sum[i]));
+        let mut last = vec![];
         for stage in 0..4 {
             let f = eval(self, ctx, out);
             // Keep the stage's slopes in locals: the next stage's block overwrites the captures.
@@ -2705,37 +2778,31 @@ impl<'m> Lowerer<'m> {
                 out.push(ir::Stmt::Assign(Place::Local(*kl), fi));
             }
             let k: Vec<Expr> = k.iter().map(|l| load(&Place::Local(*l))).collect();
-            let h = if stage < 2 {
-                div(dt.clone(), c(2.0))
-            } else {
-                dt.clone()
-            };
-            if stage < 3 {
-                for i in 0..n {
-                    out.push(ir::Stmt::Assign(
-                        states[i].clone(),
-                        add(load(&Place::Local(x0[i])), mul(h.clone(), k[i].clone())),
-                    ));
-                }
+            for i in 0..n {
+                // temp = h/2·k0, h·k1, h·k2, h·k3
+                let temp = match stage {
+                    0 => mul(div(dt.clone(), c(2.0)), k[i].clone()),
+                    _ => mul(dt.clone(), k[i].clone()),
+                };
+                let (x, s) = match stage {
+                    0 => (add(x0(i), temp.clone()), add(x0(i), div(temp, c(3.0)))),
+                    1 => (
+                        add(x0(i), div(temp.clone(), c(2.0))),
+                        add(sum_of(i), div(temp, c(3.0))),
+                    ),
+                    2 => (add(x0(i), temp.clone()), add(sum_of(i), div(temp, c(3.0)))),
+                    _ => {
+                        let x = add(sum_of(i), mul(div(dt.clone(), c(6.0)), k[i].clone()));
+                        out.push(ir::Stmt::Assign(states[i].clone(), x));
+                        continue;
+                    }
+                };
+                out.push(ir::Stmt::Assign(Place::Local(sum[i]), s));
+                out.push(ir::Stmt::Assign(states[i].clone(), x));
             }
-            ks.push(k);
+            last = k;
         }
-        for i in 0..n {
-            let sum = add(
-                add(
-                    add(ks[0][i].clone(), mul(c(2.0), ks[1][i].clone())),
-                    mul(c(2.0), ks[2][i].clone()),
-                ),
-                ks[3][i].clone(),
-            );
-            out.push(ir::Stmt::Assign(
-                states[i].clone(),
-                add(
-                    load(&Place::Local(x0[i])),
-                    mul(div(dt.clone(), c(6.0)), sum),
-                ),
-            ));
-        }
+        states.into_iter().zip(last).collect()
     }
 
     // ---------------------------------------------------------------- KINETIC
@@ -2750,26 +2817,21 @@ impl<'m> Lowerer<'m> {
         ctx: &mut Ctx,
         nb: &ast::NamedBlock,
         out: &mut Vec<ir::Stmt>,
-    ) {
+    ) -> Vec<(Place, Expr)> {
         if reactions_linear(&nb.body) {
-            self.kinetic(ctx, nb, Some(false), out);
-            return;
+            return self.kinetic(ctx, nb, Some(false), None, out);
         }
         let attempt = ctx.local("_ss_attempt");
         let done = ctx.local("_ss_done");
         let states_ok = ctx.local("_ss_states_ok");
+        let states = self.kinetic_states(nb);
+        // Every attempt writes its Dstate into the same locals: the last one's is what NEURON
+        // extrapolates with.
+        let d: Vec<LocalId> = (0..states.len())
+            .map(|i| ctx.local(&format!("_dstate{i}")))
+            .collect();
         let mut body = vec![];
-        self.kinetic(ctx, nb, Some(true), &mut body);
-        let mut states = vec![];
-        let mut terms = vec![];
-        visit_reactions(&nb.body, &mut |t| terms.push(t.clone()));
-        for t in terms {
-            for p in self.state_elements(&t.name, t.index.as_ref()) {
-                if !states.contains(&p) {
-                    states.push(p);
-                }
-            }
-        }
+        let dstate = self.kinetic(ctx, nb, Some(true), Some(&d), &mut body);
         body.push(ir::Stmt::Assign(Place::Local(states_ok), c(1.0)));
         for x in &states {
             body.push(ir::Stmt::If {
@@ -2786,7 +2848,7 @@ impl<'m> Lowerer<'m> {
             add(load(&Place::Local(attempt)), c(1.0)),
         ));
         let mut full = vec![];
-        self.kinetic(ctx, nb, Some(false), &mut full);
+        self.kinetic(ctx, nb, Some(false), Some(&d), &mut full);
         full.push(ir::Stmt::Assign(Place::Local(done), c(1.0)));
         body.push(ir::Stmt::If {
             cond: bin(BinaryOp::Ne, load(&Place::Local(states_ok)), c(0.0)),
@@ -2803,17 +2865,11 @@ impl<'m> Lowerer<'m> {
             cond: bin(BinaryOp::Eq, load(&Place::Local(done)), c(0.0)),
             body,
         });
+        dstate
     }
 
-    /// One call of NEURON's `sparse_thread` on the block: `linear` is its `linflag` (one update
-    /// and no clamping), by default nocmodl's `_linmat` of the block.
-    fn kinetic(
-        &mut self,
-        ctx: &mut Ctx,
-        nb: &ast::NamedBlock,
-        linear: Option<bool>,
-        out: &mut Vec<ir::Stmt>,
-    ) {
+    /// The states of a KINETIC block's reactions, in order of first appearance.
+    fn kinetic_states(&mut self, nb: &ast::NamedBlock) -> Vec<Place> {
         let mut states = vec![];
         let mut terms = vec![];
         visit_reactions(&nb.body, &mut |t| terms.push(t.clone()));
@@ -2824,6 +2880,22 @@ impl<'m> Lowerer<'m> {
                 }
             }
         }
+        states
+    }
+
+    /// One call of NEURON's `sparse_thread` on the block: `linear` is its `linflag` (one update
+    /// and no clamping), by default nocmodl's `_linmat` of the block. Under
+    /// `LowerOptions::second_order` it ends, as sparse_thread does, with Dstate = (new − old) / dt
+    /// in locals (`dstate`'s, or new ones), and gives each state with it; otherwise nothing.
+    fn kinetic(
+        &mut self,
+        ctx: &mut Ctx,
+        nb: &ast::NamedBlock,
+        linear: Option<bool>,
+        dstate: Option<&[LocalId]>,
+        out: &mut Vec<ir::Stmt>,
+    ) -> Vec<(Place, Expr)> {
+        let states = self.kinetic_states(nb);
         let n = states.len();
         if n == 0 {
             self.error(
@@ -2832,7 +2904,7 @@ impl<'m> Lowerer<'m> {
                 "no reactions in KINETIC block",
                 "nothing to solve",
             );
-            return;
+            return vec![];
         }
         let old: Vec<LocalId> = (0..n).map(|i| ctx.local(&format!("_old{i}"))).collect();
         for (x, o) in states.iter().zip(&old) {
@@ -2907,7 +2979,7 @@ impl<'m> Lowerer<'m> {
             }
         }
         let sys = newton::System {
-            unknowns: states,
+            unknowns: states.clone(),
             body: reset,
             residual,
             jacobian,
@@ -2916,6 +2988,24 @@ impl<'m> Lowerer<'m> {
         out.extend(newton::sparse_loop(sys, linear, &mut |name| {
             ctx.local(name)
         }));
+        if !self.second_order {
+            return vec![];
+        }
+        let d: Vec<LocalId> = match dstate {
+            Some(d) => d.to_vec(),
+            None => (0..n).map(|i| ctx.local(&format!("_dstate{i}"))).collect(),
+        };
+        for ((x, o), d) in states.iter().zip(&old).zip(&d) {
+            out.push(ir::Stmt::Assign(
+                Place::Local(*d),
+                div(sub(load(x), load(&Place::Local(*o))), dt.clone()),
+            ));
+        }
+        states
+            .into_iter()
+            .zip(d)
+            .map(|(x, d)| (x, load(&Place::Local(d))))
+            .collect()
     }
 
     /// The places of a reaction's terms with their coefficients. A term that is not a STATE (an

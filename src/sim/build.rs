@@ -39,10 +39,12 @@ pub fn compile_mod_file(
     include_paths: &[PathBuf],
     backend: Backend,
     conductance: crate::mech::lower::Conductance,
+    second_order: bool,
 ) -> Result<Box<dyn Executable>, String> {
     let options = crate::mech::compile::CompileOptions {
         lower: crate::mech::lower::LowerOptions {
             conductance,
+            second_order,
             ..Default::default()
         },
         optimize: true,
@@ -259,8 +261,14 @@ impl Simulation {
                             crate::mech::lower::Conductance::Symbolic
                         }
                     };
-                    let exe = compile_mod_file(path, &dirs, options.backend, conductance)
-                        .map_err(|e| err(key.clone(), e))?;
+                    let exe = compile_mod_file(
+                        path,
+                        &dirs,
+                        options.backend,
+                        conductance,
+                        model.simulation.secondorder == 2,
+                    )
+                    .map_err(|e| err(key.clone(), e))?;
                     let file_name = path.file_name().map(|f| f.to_string_lossy().into_owned());
                     (exe, file_name.unwrap_or_default())
                 }
@@ -651,10 +659,8 @@ impl Simulation {
                 k as u64
             }
         };
-        if model.simulation.secondorder == 2 {
-            second_order_supported(&sets)
-                .map_err(|msg| err("simulation.secondorder".into(), msg))?;
-        }
+        second_order_matches(&sets, model.simulation.secondorder == 2)
+            .map_err(|msg| err("simulation.secondorder".into(), msg))?;
         let mut sim = Simulation {
             file: file.to_path_buf(),
             dt: model.simulation.dt,
@@ -1164,22 +1170,25 @@ impl Library {
     }
 }
 
-/// secondorder = 2 is exact only where sinew does what NEURON's `nrn_state` does: for a mechanism
-/// with instances whose SOLVE NEURON follows with `state += dt/2 · Dstate` (derivimplicit, KINETIC,
-/// runge) it does not yet, so such a model is refused rather than run with other numbers.
-fn second_order_supported(sets: &[MechSet]) -> Result<(), String> {
+/// A mechanism whose solve NEURON extrapolates under secondorder (derivimplicit, KINETIC, euler,
+/// runge) gives NEURON's numbers only when it was lowered for the simulation's secondorder
+/// (`LowerOptions::second_order`). The .mod files a model names are compiled so; a mechanism handed
+/// in already compiled (`BuildOptions::library`) may not have been.
+fn second_order_matches(sets: &[MechSet], second_order: bool) -> Result<(), String> {
     let used = sets.iter().filter(|set| set.count > 0);
     let Some((name, how)) = used
         .filter_map(|set| {
             let ir = set.exe.ir();
-            Some((ir.name.clone(), ir.second_order_extrapolated_by.clone()?))
+            let how = ir.second_order_extrapolated_by.clone()?;
+            (ir.second_order_extrapolation != second_order).then(|| (ir.name.clone(), how))
         })
         .next()
     else {
         return Ok(());
     };
+    let (compiled, wanted) = if second_order { ("0", "2") } else { ("2", "0") };
     Err(format!(
-        "secondorder = 2 (Crank–Nicolson) is not supported yet with mechanism `{name}` ({how}): under secondorder NEURON follows that solve with an extrapolation of the states that sinew does not do yet, so the numbers would differ; use secondorder = 0, or METHOD cnexp where the equations allow it"
+        "mechanism `{name}` ({how}) was compiled for secondorder = {compiled}, but the model runs with secondorder = {wanted}: under secondorder NEURON follows that solve with an extrapolation of the states, so the mechanism must be compiled for the model's secondorder"
     ))
 }
 

@@ -57,5 +57,6 @@ pub fn mechanism(
         electrode_current: false,
         halve_dt_for_second_order: false,
         second_order_extrapolated_by: None,
+        second_order_extrapolation: false,
     }
 }
