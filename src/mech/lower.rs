@@ -406,11 +406,14 @@ impl<'m> Lowerer<'m> {
         let mut electrode = vec![];
         let mut pointers = vec![];
         let mut useions: Vec<&ast::UseIon> = vec![];
+        let mut named = false;
         for item in &items {
             if let ItemKind::Neuron(stmts) = &item.kind {
                 for s in stmts {
                     match &s.kind {
-                        NeuronStmtKind::Mechanism { kind, name } => {
+                        // The first name counts, as in the checker (which refuses a second).
+                        NeuronStmtKind::Mechanism { kind, name } if !named => {
+                            named = true;
                             self.mech.kind = match kind {
                                 ast::MechanismKind::Suffix => MechanismKind::Density,
                                 ast::MechanismKind::PointProcess => MechanismKind::PointProcess,

@@ -1110,15 +1110,32 @@ impl<'a> Checker<'a> {
     }
 
     fn neuron_block(&mut self, stmts: &[NeuronStmt]) {
-        let mut mech_seen = false;
         let mut ion_spans: HashMap<String, Span> = HashMap::new();
         for st in stmts {
             match &st.kind {
                 NeuronStmtKind::Mechanism { kind, name } => {
-                    if mech_seen {
+                    // nocmodl silently keeps the last of several SUFFIX / POINT_PROCESS /
+                    // ARTIFICIAL_CELL statements (across NEURON blocks too); one file naming two
+                    // mechanisms is almost certainly a mistake, so it is refused here.
+                    if let Some(first) = self.table.mechanism.span {
+                        let first_name = self.table.mechanism.name.clone();
+                        self.emit(
+                            Diagnostic::error(
+                                "second-mechanism-name",
+                                format!(
+                                    "second mechanism name `{}`: this file already declares `{first_name}`",
+                                    name.name
+                                ),
+                            )
+                            .with_label(name.span, "second name here")
+                            .with_label(first, "first named here")
+                            .with_help(
+                                "keep one SUFFIX, POINT_PROCESS or ARTIFICIAL_CELL per file \
+                                 (nocmodl would silently use the last one)",
+                            ),
+                        );
                         continue;
                     }
-                    mech_seen = true;
                     let m = &mut self.table.mechanism;
                     m.kind = match kind {
                         MechanismKind::Suffix => MechKind::Density,
