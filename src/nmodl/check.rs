@@ -758,6 +758,7 @@ impl<'a> Checker<'a> {
                 ItemKind::State(decls) => self.var_block(decls, VarClass::State),
                 ItemKind::Constant(decls) => {
                     for c in decls {
+                        self.special_declaration(&c.name, VarClass::Constant);
                         self.declare_var(
                             &c.name,
                             VarClass::Constant,
@@ -960,8 +961,44 @@ impl<'a> Checker<'a> {
         }
     }
 
+    /// `t` declared in a variable block (nocmodl: "multiple uses for same variable", t is the
+    /// INDEPENDENT variable), `v` as a STATE or CONSTANT (nocmodl accepts STATE v, but every use of
+    /// v still reads the membrane potential and INITIAL sees v = v0; CONSTANT v does not compile).
+    fn special_declaration(&mut self, name: &Ident, class: VarClass) {
+        let block = match class {
+            VarClass::Parameter => "PARAMETER",
+            VarClass::Assigned => "ASSIGNED",
+            VarClass::State => "STATE",
+            _ => "CONSTANT",
+        };
+        let diag = match (name.name.as_str(), class) {
+            ("t", _) => Diagnostic::error(
+                "special-declaration",
+                format!(
+                    "`t` is the time (the INDEPENDENT variable): it cannot be declared in {block}"
+                ),
+            )
+            .with_label(name.span, "declared here")
+            .with_help(
+                "nocmodl refuses it too (\"multiple uses for same variable\"); use another name",
+            ),
+            ("v", VarClass::State | VarClass::Constant) => Diagnostic::error(
+                "special-declaration",
+                format!("`v` is the membrane potential: it cannot be a {block} here"),
+            )
+            .with_label(name.span, format!("declared as {block} here"))
+            .with_help(
+                "declare it in ASSIGNED { v (mV) } (or not at all) to read the membrane potential; \
+                 for a variable of the mechanism's own, use another name",
+            ),
+            _ => return,
+        };
+        self.emit(diag);
+    }
+
     fn var_block(&mut self, decls: &[VarDecl], class: VarClass) {
         for d in decls {
+            self.special_declaration(&d.name, class);
             let array = d.array.as_ref().map(|n| array_size(n.value));
             let value = d.value.as_ref().map(|n| n.value);
             if class == VarClass::Parameter
