@@ -30,13 +30,20 @@ pub fn edit_distance(a: &str, b: &str) -> usize {
 /// The candidate `name` was most likely meant to be, if any is plausible:
 ///
 /// 1. the same name in another case (`Hip` for `hip`);
-/// 2. else the closest by [`edit_distance`] (case ignored) when at most a third of the name's chars
+/// 2. else the name with a component put before its last one (`soma(0.5).hh.gnabar` for
+///    `soma(0.5).gnabar`, `stretch_receptor.x10` for `x10`): a variable named without its
+///    mechanism;
+/// 3. else the closest by [`edit_distance`] (case ignored) when at most a third of the name's chars
 ///    (and at least 1) are edited and not every char is (`a0` is no typo of `xm`);
-/// 3. else the shortest candidate that starts with the name (`xm_init` for `xm`), for names of two
+/// 4. else the shortest candidate that starts with the name (`xm_init` for `xm`), for names of two
 ///    chars or more.
 ///
 /// Ties go to the earlier candidate; a candidate equal to `name` is skipped.
 pub fn closest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
+    let candidates: Vec<&'a str> = candidates.into_iter().collect();
+    if let Some(c) = closest_first(name, &candidates) {
+        return Some(c);
+    }
     let lower = name.to_lowercase();
     let chars = name.chars().count();
     let limit = (chars / 3).max(1);
@@ -59,6 +66,34 @@ pub fn closest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) ->
         }
     }
     best.map(|(_, c)| c).or(prefixed)
+}
+
+/// Rules 1 and 2 of [`closest`] before the others.
+fn closest_first<'a>(name: &str, candidates: &[&'a str]) -> Option<&'a str> {
+    let lower = name.to_lowercase();
+    if let Some(c) = candidates
+        .iter()
+        .find(|c| **c != name && c.to_lowercase() == lower)
+    {
+        return Some(c);
+    }
+    let (head, last) = match name.rsplit_once('.') {
+        Some((head, last)) => (Some(head), last),
+        None => (None, name),
+    };
+    candidates.iter().copied().find(|c| {
+        let Some(rest) = c.strip_suffix(last).and_then(|r| r.strip_suffix('.')) else {
+            return false;
+        };
+        match head {
+            // `head.` + one component
+            Some(head) => rest
+                .strip_prefix(head)
+                .and_then(|r| r.strip_prefix('.'))
+                .is_some_and(|m| !m.is_empty() && !m.contains('.')),
+            None => !rest.is_empty() && !rest.contains('.'),
+        }
+    })
 }
 
 /// A TOML deserialisation message in the file's words rather than Rust's: serde says `expected
@@ -102,5 +137,28 @@ mod tests {
         assert_eq!(closest("x", ["abc", "xy"]), None);
         assert_eq!(closest("x", ["y"]), None);
         assert_eq!(closest("hip", ["hip"]), None);
+    }
+
+    #[test]
+    fn a_variable_named_without_its_mechanism_gets_the_mechanism() {
+        let known = [
+            "v",
+            "stretch_receptor.L",
+            "stretch_receptor.x10",
+            "yt_muscle.L",
+        ];
+        assert_eq!(closest("x10", known), Some("stretch_receptor.x10"));
+        let at = [
+            "m(0.5).v",
+            "m(0.5).stretch_receptor.L",
+            "m(0.5).stretch_receptor.x10",
+        ];
+        assert_eq!(
+            closest("m(0.5).x10", at),
+            Some("m(0.5).stretch_receptor.x10")
+        );
+        // only one component in between, and only before the last one
+        assert_eq!(closest("x10", ["a.b.x10"]), None);
+        assert_eq!(closest("m(0.5).x10", ["n(0.5).sr.x10"]), None);
     }
 }

@@ -102,3 +102,37 @@ fn a_crossing_in_the_last_step_is_reported_by_the_next() {
     assert_eq!(times.len(), 1, "{times:?}");
     assert!((times[0] - A_SPIKES[0]).abs() < 5e-11, "{times:?}");
 }
+
+/// A spike record only observes: one with a threshold of its own (10 mV) on the voltage a NetCon
+/// watches at 0 mV counts its own crossings and leaves the NetCon's events, and so every trace, as
+/// they are without it (in NEURON a NetCon.record would share the source's threshold; sinew's
+/// records do not, so that adding a recording never changes a run).
+#[test]
+fn a_spike_record_threshold_does_not_move_a_netcons() {
+    let dir = tempfile::tempdir().unwrap();
+    let golden = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/golden/two_cells/model.toml");
+    let text = std::fs::read_to_string(&golden).unwrap();
+    let run = |extra: &str| {
+        let file = dir.path().join("model.toml");
+        std::fs::write(&file, format!("{text}\n{extra}")).unwrap();
+        let mut sim = Simulation::from_model_file(&file).unwrap_or_else(|e| panic!("{e}"));
+        sim.run().unwrap();
+        sim
+    };
+    let plain = run("");
+    let observed = run("[[spikes]]\nname = \"a_10mV\"\nsource = \"a(0.5)\"\nthreshold = 10\n");
+    let (p, o) = (plain.traces(), observed.traces());
+    for name in ["va", "vb", "g"] {
+        assert_eq!(p.column(name), o.column(name), "{name} changed");
+    }
+    let records = observed.spike_records();
+    let a = &records[0].times;
+    let a10 = &records.iter().find(|r| r.name == "a_10mV").unwrap().times;
+    assert_eq!(a.len(), a10.len(), "{a:?} {a10:?}");
+    for (t0, t10) in a.iter().zip(a10) {
+        assert!(
+            t10 > t0,
+            "a 10 mV crossing comes after the 0 mV one: {t0} {t10}"
+        );
+    }
+}

@@ -687,25 +687,25 @@ impl Simulation {
         };
         sim.cable.v.fill(sim.v_init);
 
-        // One threshold per voltage source, as NEURON keeps one per source (its PreSyn): the last
-        // one given by a NetCon, else by a spike record, that watches it; 10 mV where none gives one.
+        // One threshold per voltage source for its NetCons, as NEURON keeps one per source (its
+        // PreSyn): the last one a NetCon watching it gives; 10 mV where none gives one. A spike
+        // record only observes: with a threshold of its own it counts the crossings of that
+        // threshold (its own detector when the NetCons' differs) and never changes when the
+        // NetCons fire; without one it reports the NetCons' detector.
         let mut threshold_of_node: HashMap<u32, f64> = HashMap::new();
-        let watchers = (model.netcons.iter().enumerate())
-            .map(|(i, nc)| (format!("netcon[{i}].source"), &nc.source, nc.threshold))
-            .chain(
-                (model.spikes.iter().enumerate())
-                    .map(|(i, s)| (format!("spikes[{i}].source"), &s.source, s.threshold)),
-            );
-        for (key, text, given) in watchers {
-            let source = sim.source(file, &key, text, given)?;
-            if let (Source::Voltage { node, .. }, Some(t)) = (source, given) {
+        for (i, nc) in model.netcons.iter().enumerate() {
+            let key = format!("netcon[{i}].source");
+            let source = sim.source(file, &key, &nc.source, nc.threshold)?;
+            if let (Source::Voltage { node, .. }, Some(t)) = (source, nc.threshold) {
                 threshold_of_node.insert(node, t);
             }
         }
-        let shared = |source: Source| match source {
+        let shared = |source: Source, own: Option<f64>| match source {
             Source::Voltage { node, threshold } => Source::Voltage {
                 node,
-                threshold: threshold_of_node.get(&node).copied().unwrap_or(threshold),
+                threshold: own
+                    .or(threshold_of_node.get(&node).copied())
+                    .unwrap_or(threshold),
             },
             cell => cell,
         };
@@ -713,8 +713,10 @@ impl Simulation {
         // NetCons.
         for (i, nc) in model.netcons.iter().enumerate() {
             let key = format!("netcon[{i}]");
-            let source =
-                shared(sim.source(file, &format!("{key}.source"), &nc.source, nc.threshold)?);
+            let source = shared(
+                sim.source(file, &format!("{key}.source"), &nc.source, nc.threshold)?,
+                None,
+            );
             let target = match &nc.target {
                 None => None,
                 Some(t) => {
@@ -782,7 +784,7 @@ impl Simulation {
         // Spike records.
         for (i, s) in model.spikes.iter().enumerate() {
             let key = format!("spikes[{i}].source");
-            let source = shared(sim.source(file, &key, &s.source, s.threshold)?);
+            let source = shared(sim.source(file, &key, &s.source, s.threshold)?, s.threshold);
             let r = sim.events.spike_records.len() as u32;
             sim.events.spike_records.push(SpikeRecord {
                 name: s.name.clone(),
@@ -998,10 +1000,12 @@ impl Simulation {
                     }
                 }
             }
-            if let Some((var, mech)) = rest.rsplit_once('_')
-                && let Ok(target) = self.density_instance(si, seg, mech)
-            {
-                return self.column_ref(target, var);
+            // `Lslope_stretch_receptor`: the mechanism's name may hold underscores too
+            for (i, _) in rest.match_indices('_') {
+                let (var, mech) = (&rest[..i], &rest[i + 1..]);
+                if let Ok(target) = self.density_instance(si, seg, mech) {
+                    return self.column_ref(target, var);
+                }
             }
             let mut known = vec!["v".to_string()];
             for set in &self.mechs {

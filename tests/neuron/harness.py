@@ -82,6 +82,21 @@ def table(data, key, file):
     return value
 
 
+def spike_times_from_trace(t, v, threshold):
+    """The spikes NEURON's PreSyn would report for this voltage, sampled after finitialize and after
+    every step: at the start of each step (time t[k]) a v[k] above the threshold after one at or
+    below it is a spike, dated t[k] + 1e-10 ms (NEURON's teps); the state after finitialize is the
+    first "previous" value, and the last sample is never checked (no step follows it)."""
+    times = []
+    above = v[0] > threshold
+    for k in range(len(v) - 1):
+        now = v[k] > threshold
+        if now and not above:
+            times.append(t[k] + 1e-10)
+        above = now
+    return times
+
+
 def array_of_tables(data, key, file):
     value = data.get(key, [])
     if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
@@ -578,11 +593,23 @@ class NeuronModel:
         for i, entry in enumerate(array_of_tables(self.data, "spikes", self.file)):
             where = f"{self.file}: [[spikes]] #{i + 1}"
             name = text(entry, "name", where)
-            nc = self.make_netcon(text(entry, "source", where), None, optional_number(entry, "threshold", where), where)
+            source = text(entry, "source", where)
+            threshold = optional_number(entry, "threshold", where)
+            if threshold is not None and source not in self.cells:
+                # A spike record with a threshold of its own observes that threshold without
+                # changing the NetCons' (sinew's rule). In NEURON a NetCon.record would share the
+                # source's PreSyn and move its threshold, so the crossings are found in the voltage,
+                # sampled every step, by the PreSyn's rule instead (spike_times_from_trace).
+                ref, _ = self.voltage_source(source, where)
+                vec = h.Vector()
+                vec.record(ref)
+                self.spike_trains.append((name, ("trace", vec, threshold)))
+                continue
+            nc = self.make_netcon(source, None, threshold, where)
             vec = h.Vector()
             nc.record(vec)
             self.netcons.append(nc)
-            self.spike_trains.append((name, vec))
+            self.spike_trains.append((name, ("netcon", vec)))
 
     # -- running
 
@@ -618,7 +645,13 @@ class NeuronModel:
         return times, {name: list(vec)[::every] for name, _, vec in self.records}
 
     def spikes(self):
-        return {name: list(vec) for name, vec in self.spike_trains}
+        trains = {}
+        for name, how in self.spike_trains:
+            if how[0] == "netcon":
+                trains[name] = list(how[1])
+            else:
+                trains[name] = spike_times_from_trace(list(self.t_vec), list(how[1]), how[2])
+        return trains
 
 
 # ---------------------------------------------------------------------------------------------
