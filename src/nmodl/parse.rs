@@ -55,6 +55,10 @@ impl ParseOptions {
 const MAX_NESTING: usize = 100;
 /// Expression trees may be this deep (long operator chains count too).
 const MAX_EXPR_DEPTH: usize = 400;
+/// The largest array a declaration (PARAMETER, ASSIGNED, STATE, LOCAL) may have: a larger one would
+/// make every instance (or the LOCAL's storage) absurdly large — `x[2000000000]` asked for 16 GB per
+/// instance and hung. NEURON has no such limit; no real model comes near it.
+pub const MAX_ARRAY_SIZE: usize = 1_000_000;
 /// Statement blocks (and `else if` chains) may nest this deep.
 const MAX_BLOCK_DEPTH: usize = 100;
 /// `if … else if …` chains may be this long (real files have chains of 70 and more).
@@ -637,8 +641,37 @@ impl Ctx<'_> {
         })
     }
 
-    /// `[N]` with a literal or a DEFINE'd name.
+    /// `[N]` with a literal or a DEFINE'd name, 1 ≤ N ≤ [`MAX_ARRAY_SIZE`].
     fn array_size(&mut self, p: &P<'_>) -> Option<Number> {
+        let n = self.array_size_number(p)?;
+        let problem = if n.value < 1.0 {
+            Some((
+                "array size must be at least 1 (nocmodl: \"Array index must be > 0\")",
+                "must be at least 1",
+            ))
+        } else if n.value > MAX_ARRAY_SIZE as f64 {
+            Some((
+                "sinew refuses arrays of more than 1000000 elements: every instance would hold them all",
+                "more than 1000000 elements",
+            ))
+        } else {
+            None
+        };
+        if let Some((help, label)) = problem {
+            self.diags.push(
+                Diagnostic::error(
+                    "array-size",
+                    format!("array size {} is out of range", n.text),
+                )
+                .with_label(n.span, label)
+                .with_help(help),
+            );
+            return None;
+        }
+        Some(n)
+    }
+
+    fn array_size_number(&mut self, p: &P<'_>) -> Option<Number> {
         let c = kids(p).into_iter().next()?;
         match c.as_rule() {
             Rule::integer => Some(self.number(&c)),
