@@ -330,7 +330,7 @@ def write_csv(path, tr):
     n = min(len(tr["t"]), len(tr["hip"]))
     cols = ["t", "v1", "v2", "F1", "F2", "hip", "L1", "L2"]
     data = np.column_stack([tr[c][:n] for c in cols])
-    np.savetxt(path, data, delimiter=",", header=",".join(cols), comments="", fmt="%.10g")
+    np.savetxt(path, data, delimiter=",", header=",".join(cols), comments="", fmt="%.17g")
 
 
 # --------------------------------------------------------------------------------------------------
