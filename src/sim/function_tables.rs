@@ -339,8 +339,13 @@ fn read_csv(text: &str, args: u32) -> Result<Points, String> {
         }
     }
     let number = |line: usize, cell: &str| -> Result<f64, String> {
-        cell.parse::<f64>()
-            .map_err(|_| format!("line {line}: expected a number, got `{cell}`"))
+        match cell.parse::<f64>() {
+            Ok(v) if v.is_finite() => Ok(v),
+            Ok(_) => Err(format!(
+                "line {line}: expected a finite number, got `{cell}`"
+            )),
+            Err(_) => Err(format!("line {line}: expected a number, got `{cell}`")),
+        }
     };
     if args == 1 {
         if let Some((_, first)) = rows.first()
@@ -425,6 +430,16 @@ mod tests {
         assert_eq!(x, vec![-80.0, 0.0]);
         assert_eq!(y, vec![1.5, 2.0]);
         assert!(read_csv("1,2,3\n", 1).unwrap_err().contains("line 1"));
+    }
+
+    #[test]
+    fn csv_nan_and_infinity_are_refused_at_their_line() {
+        for bad in ["nan", "inf", "-inf", "NaN"] {
+            let e = read_csv(&format!("x,y\n1,2\n3,{bad}\n"), 1).unwrap_err();
+            assert!(e.contains("line 3") && e.contains("finite"), "{bad}: {e}");
+            let e = read_csv(&format!("c,0\n{bad},1\n"), 2).unwrap_err();
+            assert!(e.contains("line 2") && e.contains("finite"), "{bad}: {e}");
+        }
     }
 
     #[test]

@@ -349,19 +349,207 @@ pub fn read(path: &Path) -> Result<String, ModelError> {
 pub fn parse(path: &Path, text: &str) -> Result<ModelFile, ModelError> {
     let model: ModelFile = toml::from_str(text).map_err(|e| toml_error(path, text, &e))?;
     check(path, &model).map_err(|e| e.at_key_in(text))?;
+    for w in warnings(path, &model) {
+        eprintln!("warning: {}", w.at_key_in(text));
+    }
     Ok(model)
 }
 
+/// What is legal but probably not meant (printed by [`parse`] as warnings).
+pub fn warnings(path: &Path, m: &ModelFile) -> Vec<ModelError> {
+    let mut out = Vec::new();
+    for (name, ion) in &m.ions {
+        for (k, c) in [("ci0", ion.ci0), ("co0", ion.co0)] {
+            if c == Some(0.0) {
+                out.push(ModelError::new(
+                    path,
+                    format!("ions.{name}.{k}"),
+                    "a concentration of 0 mM: where the reversal potential is computed from \
+                     the concentrations (Nernst), it becomes ±1e6 mV (NEURON's rule)",
+                ));
+            }
+        }
+    }
+    out
+}
+
+/// A TOML error in the file's words, with the key it is about where the file shows it.
 fn toml_error(path: &Path, text: &str, e: &toml::de::Error) -> ModelError {
-    let mut error = ModelError::new(path, "", crate::names::toml_message(e.message()));
-    error.line_col = e
-        .span()
+    let span = e.span();
+    let raw = e.message().trim();
+    let mut error = ModelError::new(path, "", crate::names::toml_message(raw));
+    error.line_col = span
+        .as_ref()
         .map(|span| crate::body::link::line_col(text, span.start));
+    let Some(span) = span else { return error };
+    let literal = text.get(span.clone()).unwrap_or("").trim();
+    if raw.starts_with("duplicate key") {
+        error.message = duplicate_key_message(text, span.start, literal);
+        return error;
+    }
+    error.key = key_at(text, span.start).unwrap_or_default();
+    error.message = toml_value_message(&error.message, &error.key, literal);
     error
+}
+
+/// "expected a number, got the string \"5\"" for serde's "invalid type: string \"5\", expected
+/// a number", and the limits of counts, integers and floating-point numbers in words.
+fn toml_value_message(message: &str, key: &str, literal: &str) -> String {
+    let last = key.rsplit('.').next().unwrap_or("");
+    if message.contains("floating-point number overflowed") {
+        return format!(
+            "`{literal}` is too large for a floating-point number (the largest is about 1.8e308)"
+        );
+    }
+    if message.contains("integer number overflowed") {
+        return format!("`{literal}` is too large a whole number");
+    }
+    if let Some(rest) = message.strip_prefix("invalid value: integer `")
+        && let Some((n, _)) = rest.split_once('`')
+    {
+        return match last {
+            "nseg" => format!("expected 1 to 32767 segments, got {n}"),
+            "secondorder" => {
+                format!("expected 0 (backward Euler) or 2 (Crank–Nicolson), got {n}")
+            }
+            _ => format!("expected a whole number (0 or more), got {n}"),
+        };
+    }
+    let Some(rest) = message.strip_prefix("invalid type: ") else {
+        return message.to_string();
+    };
+    let Some((got, expected)) = rest.rsplit_once(", expected ") else {
+        return message.to_string();
+    };
+    let got = if let Some(n) = got.strip_prefix("integer `").and_then(|g| {
+        g.strip_suffix("` as i128")
+            .or_else(|| g.strip_suffix("` as u128"))
+    }) {
+        format!(
+            "the whole number {n}, which is too large for a TOML integer (64 bits); write \
+             it as a floating-point number ({n}.0)"
+        )
+    } else if let Some(s) = got.strip_prefix("string ") {
+        format!("the string {s}")
+    } else if got == "map" {
+        "a table".to_string()
+    } else if got == "sequence" {
+        "a list".to_string()
+    } else if let Some(b) = got.strip_prefix("boolean ") {
+        format!("the boolean {}", b.trim_matches('`'))
+    } else if let Some(n) = got.strip_prefix("integer ") {
+        format!("the whole number {}", n.trim_matches('`'))
+    } else if let Some(n) = got.strip_prefix("floating point ") {
+        format!("the number {}", n.trim_matches('`'))
+    } else {
+        got.to_string()
+    };
+    let expected = match expected {
+        "a sequence" => "a list",
+        "a map" => "a table",
+        e => e,
+    };
+    format!("expected {expected}, got {got}")
+}
+
+/// "duplicate key `L` (first given at line 16)": the key at `offset`, and where the same table
+/// already has it, when that can be found in the text.
+fn duplicate_key_message(text: &str, offset: usize, key: &str) -> String {
+    let line_start = text[..offset.min(text.len())]
+        .rfind('\n')
+        .map_or(0, |i| i + 1);
+    let header = text[line_start..].trim_start().starts_with('[');
+    let before = &text[..line_start];
+    let mut first = None;
+    for (i, line) in before.lines().enumerate() {
+        let t = line.trim_start();
+        if header {
+            let name = t
+                .trim_start_matches('[')
+                .split(']')
+                .next()
+                .unwrap_or("")
+                .trim();
+            if t.starts_with('[') && name == key {
+                first = Some(i + 1);
+            }
+        } else {
+            if t.starts_with('[') {
+                first = None;
+            }
+            if let Some(after) = t.strip_prefix(key)
+                && after.trim_start().starts_with(['=', '.'])
+            {
+                first = Some(i + 1);
+            }
+        }
+    }
+    let what = if header { "table" } else { "key" };
+    match first {
+        Some(line) => format!("duplicate {what} `{key}`: it is already given at line {line}"),
+        None => format!("duplicate {what} `{key}`: it is already given above"),
+    }
+}
+
+/// The dotted key (`section[1].nseg`) of the value or key at `offset` in model-file text: the
+/// innermost one whose span holds it.
+fn key_at(text: &str, offset: usize) -> Option<String> {
+    use toml::de::{DeTable, DeValue};
+    fn visit(value: &DeValue<'_>, path: &str, offset: usize, best: &mut Option<(usize, String)>) {
+        let consider = |best: &mut Option<(usize, String)>, span: std::ops::Range<usize>, key| {
+            if span.contains(&offset) && best.as_ref().is_none_or(|(len, _)| span.len() <= *len) {
+                *best = Some((span.len(), key));
+            }
+        };
+        match value {
+            DeValue::Table(table) => {
+                for (k, v) in table.iter() {
+                    let key = if path.is_empty() {
+                        k.get_ref().to_string()
+                    } else {
+                        format!("{path}.{}", k.get_ref())
+                    };
+                    consider(best, k.span(), key.clone());
+                    consider(best, v.span(), key.clone());
+                    visit(v.get_ref(), &key, offset, best);
+                }
+            }
+            DeValue::Array(items) => {
+                for (i, v) in items.iter().enumerate() {
+                    let key = format!("{path}[{i}]");
+                    consider(best, v.span(), key.clone());
+                    visit(v.get_ref(), &key, offset, best);
+                }
+            }
+            _ => {}
+        }
+    }
+    let root = DeTable::parse(text).ok()?;
+    let root = DeValue::Table(root.into_inner());
+    let mut best = None;
+    visit(&root, "", offset, &mut best);
+    best.map(|(_, key)| key)
 }
 
 fn check(path: &Path, m: &ModelFile) -> Result<(), ModelError> {
     let err = |key: String, msg: String| Err(ModelError::new(path, key, msg));
+    let finite = |v: f64, key: String| {
+        if v.is_finite() {
+            Ok(())
+        } else {
+            Err(ModelError::new(
+                path,
+                key,
+                format!("expected a finite number, got {v}"),
+            ))
+        }
+    };
+    let finite_all = |values: &BTreeMap<String, f64>, key: &str| {
+        for (name, &v) in values {
+            finite(v, format!("{key}.{name}"))?;
+        }
+        Ok(())
+    };
     let s = &m.simulation;
     if !(s.dt > 0.0 && s.dt.is_finite()) {
         return err(
@@ -374,6 +562,25 @@ fn check(path: &Path, m: &ModelFile) -> Result<(), ModelError> {
             "simulation.tstop".into(),
             format!("expected a stop time ≥ 0 ms, got {}", s.tstop),
         );
+    }
+    if s.tstop > 0.0 && s.tstop < s.dt {
+        return err(
+            "simulation.tstop".into(),
+            format!(
+                "tstop {} ms is shorter than one step of dt = {} ms: the run would {}; make \
+                 tstop longer or dt shorter",
+                s.tstop,
+                s.dt,
+                if s.tstop <= 0.5 * s.dt {
+                    "take no step at all"
+                } else {
+                    "end at t = dt, past tstop"
+                }
+            ),
+        );
+    }
+    for (k, v) in [("celsius", s.celsius), ("v_init", s.v_init)] {
+        finite(v, format!("simulation.{k}"))?;
     }
     if s.secondorder != 0 && s.secondorder != 2 {
         return err(
@@ -391,6 +598,38 @@ fn check(path: &Path, m: &ModelFile) -> Result<(), ModelError> {
             "simulation.record_interval".into(),
             format!("expected a positive interval in ms, got {ri}"),
         );
+    }
+    finite_all(&m.globals, "globals")?;
+    for (name, ion) in &m.ions {
+        let key = |k: &str| format!("ions.{name}.{k}");
+        for (k, v) in [
+            ("valence", ion.valence),
+            ("ci0", ion.ci0),
+            ("co0", ion.co0),
+            ("e", ion.e),
+        ] {
+            if let Some(v) = v {
+                finite(v, key(k))?;
+            }
+        }
+        for (k, c) in [("ci0", ion.ci0), ("co0", ion.co0)] {
+            if let Some(c) = c
+                && c < 0.0
+            {
+                return err(key(k), format!("expected a concentration ≥ 0 mM, got {c}"));
+            }
+        }
+        if ion.valence == Some(0.0) && ion.e.is_none() {
+            return err(
+                key("valence"),
+                format!(
+                    "valence 0: the reversal potential e{name} is computed from the \
+                     concentrations with the Nernst equation, RT/(zF)·ln(co/ci), which has no \
+                     value for z = 0 (NEURON then uses 0 mV without a word); give the ion's \
+                     charge, or a fixed reversal potential `e = …`"
+                ),
+            );
+        }
     }
     let mut names: BTreeMap<String, String> = BTreeMap::new();
     let mut claim = |name: &str, key: String| -> Result<(), ModelError> {
@@ -442,12 +681,17 @@ fn check(path: &Path, m: &ModelFile) -> Result<(), ModelError> {
                 format!("expected 1 to 32767 segments, got {}", sec.nseg),
             );
         }
+        for (mech, params) in &sec.insert {
+            finite_all(params, &format!("{key}.insert.{mech}"))?;
+        }
     }
     for (i, p) in m.points.iter().enumerate() {
         claim(&p.name, format!("point[{i}].name"))?;
+        finite_all(&p.params, &format!("point[{i}].params"))?;
     }
     for (i, a) in m.artificials.iter().enumerate() {
         claim(&a.name, format!("artificial[{i}].name"))?;
+        finite_all(&a.params, &format!("artificial[{i}].params"))?;
     }
     let mut record_names: BTreeMap<&str, usize> = BTreeMap::new();
     for (i, r) in m.records.iter().enumerate() {
@@ -467,9 +711,19 @@ fn check(path: &Path, m: &ModelFile) -> Result<(), ModelError> {
             );
         }
     }
+    let mut spike_names: BTreeMap<&str, usize> = BTreeMap::new();
     for (i, s) in m.spikes.iter().enumerate() {
         if let Some(why) = crate::out::column_name_problem(&s.name) {
             return err(format!("spikes[{i}].name"), format!("`{}`: {why}", s.name));
+        }
+        if let Some(j) = spike_names.insert(&s.name, i) {
+            return err(
+                format!("spikes[{i}].name"),
+                format!("`{}` is already the name of spikes[{j}]", s.name),
+            );
+        }
+        if let Some(th) = s.threshold {
+            finite(th, format!("spikes[{i}].threshold"))?;
         }
     }
     for (i, nc) in m.netcons.iter().enumerate() {
@@ -478,6 +732,16 @@ fn check(path: &Path, m: &ModelFile) -> Result<(), ModelError> {
                 format!("netcon[{i}].delay"),
                 format!("expected a delay ≥ 0 ms, got {}", nc.delay),
             );
+        }
+        if let Some(th) = nc.threshold {
+            finite(th, format!("netcon[{i}].threshold"))?;
+        }
+        for (j, &w) in nc.weight.iter().enumerate() {
+            let key = match nc.weight.len() {
+                1 => format!("netcon[{i}].weight"),
+                _ => format!("netcon[{i}].weight[{j}]"),
+            };
+            finite(w, key)?;
         }
     }
     Ok(())

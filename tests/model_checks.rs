@@ -1,0 +1,246 @@
+//! model.toml values refused (or warned about) when the file is parsed, before any mechanism is
+//! compiled: every message names the file, the line and column of the key, and the key.
+
+use sinew::sim::model;
+use std::path::{Path, PathBuf};
+
+const BASE: &str = r#"[simulation]
+tstop = 5
+
+[[section]]
+name = "soma"
+L = 10
+diam = 10
+[section.insert.hh]
+gnabar = 0.12
+
+[[point]]
+name = "stim"
+mechanism = "IClamp"
+at = "soma(0.5)"
+params = { del = 1, dur = 1, amp = 0.2 }
+
+[[point]]
+name = "syn"
+mechanism = "ExpSyn"
+at = "soma(0.5)"
+
+[[artificial]]
+name = "ns"
+mechanism = "NetStim"
+params = { start = 1, number = 3 }
+
+[[netcon]]
+source = "ns"
+target = "syn"
+weight = 0.01
+"#;
+
+fn file() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/sim/inline.toml")
+}
+
+/// The parse error for `text` as "file:line:col: `key`: message".
+fn error(text: &str) -> String {
+    match model::parse(&file(), text) {
+        Ok(_) => panic!("expected an error for:\n{text}"),
+        Err(e) => {
+            let e = e.to_string();
+            assert!(e.contains("inline.toml:"), "the error names the file: {e}");
+            e
+        }
+    }
+}
+
+fn assert_error(text: &str, place: &str, words: &[&str]) {
+    let e = error(text);
+    assert!(e.contains(place), "expected {place:?} in: {e}");
+    for w in words {
+        assert!(e.contains(w), "expected {w:?} in: {e}");
+    }
+}
+
+#[test]
+fn the_base_model_parses() {
+    model::parse(&file(), BASE).unwrap();
+}
+
+#[test]
+fn non_finite_spike_and_netcon_thresholds_are_refused() {
+    for bad in ["nan", "inf", "-inf"] {
+        let text = format!(
+            "{BASE}\n[[spikes]]\nname = \"soma\"\nsource = \"soma(0.5)\"\nthreshold = {bad}\n"
+        );
+        assert_error(
+            &text,
+            "inline.toml:35:13: `spikes[0].threshold`",
+            &["finite"],
+        );
+        let text = BASE.replace(
+            "weight = 0.01",
+            &format!("weight = 0.01\nthreshold = {bad}"),
+        );
+        assert_error(
+            &text,
+            "inline.toml:31:13: `netcon[0].threshold`",
+            &["finite"],
+        );
+    }
+}
+
+#[test]
+fn non_finite_numbers_are_refused_at_their_key() {
+    let cases = [
+        (
+            BASE.replace("weight = 0.01", "weight = nan"),
+            "inline.toml:30:10: `netcon[0].weight`",
+        ),
+        (
+            BASE.replace("weight = 0.01", "weight = [0.01, inf]"),
+            "inline.toml:30:17: `netcon[0].weight[1]`",
+        ),
+        (
+            BASE.replace("amp = 0.2", "amp = inf"),
+            "inline.toml:15:36: `point[0].params.amp`",
+        ),
+        (
+            BASE.replace("number = 3", "number = nan"),
+            "inline.toml:25:32: `artificial[0].params.number`",
+        ),
+        (
+            BASE.replace("gnabar = 0.12", "gnabar = -inf"),
+            "inline.toml:9:10: `section[0].insert.hh.gnabar`",
+        ),
+        (
+            format!("{BASE}\n[globals]\nusetable_hh = nan\n"),
+            "inline.toml:33:15: `globals.usetable_hh`",
+        ),
+        (
+            BASE.replace("tstop = 5", "tstop = 5\ncelsius = nan"),
+            "inline.toml:3:11: `simulation.celsius`",
+        ),
+        (
+            BASE.replace("tstop = 5", "tstop = 5\nv_init = inf"),
+            "inline.toml:3:10: `simulation.v_init`",
+        ),
+        (
+            format!("{BASE}\n[ions.na]\ne = nan\n"),
+            "inline.toml:33:5: `ions.na.e`",
+        ),
+    ];
+    for (text, place) in cases {
+        assert_error(&text, place, &["expected a finite number"]);
+    }
+}
+
+#[test]
+fn ion_concentrations_and_valence() {
+    let ions = |body: &str| format!("{BASE}\n[ions.na]\n{body}\n");
+    assert_error(
+        &ions("ci0 = -10"),
+        "inline.toml:33:7: `ions.na.ci0`",
+        &["≥ 0 mM", "-10"],
+    );
+    assert_error(&ions("co0 = -1"), "`ions.na.co0`", &["≥ 0 mM"]);
+    assert_error(
+        &ions("valence = 0"),
+        "inline.toml:33:11: `ions.na.valence`",
+        &["Nernst", "z = 0"],
+    );
+    // a fixed reversal potential needs no valence
+    model::parse(&file(), &ions("valence = 0\ne = 50")).unwrap();
+    // 0 mM is legal (NEURON accepts it) but warned about
+    let text = ions("ci0 = 0");
+    let m = model::parse(&file(), &text).unwrap();
+    let w = model::warnings(&file(), &m);
+    assert_eq!(w.len(), 1, "{w:?}");
+    let w = w[0].clone().at_key_in(&text).to_string();
+    assert!(
+        w.contains("inline.toml:33:7: `ions.na.ci0`") && w.contains("1e6"),
+        "{w}"
+    );
+    assert!(model::warnings(&file(), &model::parse(&file(), BASE).unwrap()).is_empty());
+}
+
+#[test]
+fn duplicate_spike_names_are_refused_at_the_second() {
+    let spikes = "\n[[spikes]]\nname = \"soma\"\nsource = \"soma(0.5)\"\n";
+    let text = format!("{BASE}{spikes}{spikes}");
+    assert_error(
+        &text,
+        "inline.toml:37:8: `spikes[1].name`",
+        &["already the name of spikes[0]"],
+    );
+}
+
+#[test]
+fn a_run_shorter_than_one_step_is_refused() {
+    assert_error(
+        &BASE.replace("tstop = 5", "tstop = 5\ndt = 10"),
+        "inline.toml:2:9: `simulation.tstop`",
+        &[
+            "tstop 5 ms is shorter than one step of dt = 10 ms",
+            "no step",
+        ],
+    );
+    assert_error(
+        &BASE.replace("tstop = 5", "tstop = 7\ndt = 10"),
+        "`simulation.tstop`",
+        &["past tstop"],
+    );
+    // tstop = dt is one step; tstop omitted (0) is left to the caller
+    model::parse(&file(), &BASE.replace("tstop = 5", "tstop = 10\ndt = 10")).unwrap();
+    model::parse(&file(), &BASE.replace("tstop = 5", "dt = 10")).unwrap();
+}
+
+#[test]
+fn toml_type_errors_name_the_key() {
+    assert_error(
+        &BASE.replace("tstop = 5", "tstop = \"5\""),
+        "inline.toml:2:9: `simulation.tstop`",
+        &["expected a number, got the string \"5\""],
+    );
+    assert_error(
+        &BASE.replace("tstop = 5", "tstop = 99999999999999999999"),
+        "inline.toml:2:9: `simulation.tstop`",
+        &[
+            "expected a number, got the whole number 99999999999999999999",
+            "too large",
+        ],
+    );
+    assert_error(
+        &BASE.replace("diam = 10", "diam = 1e3080"),
+        "inline.toml:7:8: `section[0].diam`",
+        &["`1e3080` is too large for a floating-point number"],
+    );
+    assert_error(
+        &BASE.replace("amp = 0.2", "amp = true"),
+        "`point[0].params.amp`",
+        &["expected a number, got the boolean true"],
+    );
+}
+
+#[test]
+fn nseg_out_of_range_says_the_range() {
+    for n in ["0", "-3", "99999999999", "32768"] {
+        assert_error(
+            &BASE.replace("diam = 10", &format!("diam = 10\nnseg = {n}")),
+            "inline.toml:8:8: `section[0].nseg`",
+            &[&format!("expected 1 to 32767 segments, got {n}")],
+        );
+    }
+}
+
+#[test]
+fn a_duplicate_key_says_which_and_where_the_first_is() {
+    assert_error(
+        &BASE.replace("L = 10", "L = 10\nL = 20"),
+        "inline.toml:7:1: ",
+        &["duplicate key `L`", "line 6"],
+    );
+    assert_error(
+        &format!("{BASE}\n[simulation]\ndt = 0.1\n"),
+        "inline.toml:32:2: ",
+        &["duplicate table `simulation`", "line 1"],
+    );
+}
