@@ -91,6 +91,15 @@ fn run_model(args: &RunArgs) -> Result<(), String> {
     }
     // before the run, not after it: a long run must not end in "cannot create output folder"
     out::atomic::check_output_folder(&args.out).map_err(|e| format!("--out: {e}"))?;
+    let stale = out::atomic::remove_stale_temporaries(&args.out);
+    if !stale.is_empty() && !args.quiet {
+        eprintln!(
+            "note: removed {} temporary file{} left in {} by an earlier run that was killed",
+            stale.len(),
+            if stale.len() == 1 { "" } else { "s" },
+            args.out.display()
+        );
+    }
     if let Some(link) = linking_file(args, &dir, &file)? {
         let opts = crate::body::RunOptions {
             quiet: args.quiet,
@@ -114,7 +123,8 @@ fn run_model(args: &RunArgs) -> Result<(), String> {
         if out::interrupt::requested() {
             progress.finish();
             return Err(format!(
-                "interrupted at t = {} ms; no output was written",
+                "{} at t = {} ms; no output was written",
+                out::interrupt::what(),
                 sim.t()
             ));
         }

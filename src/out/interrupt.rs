@@ -1,12 +1,16 @@
-//! Ctrl-C: a SIGINT handler that only sets a flag. The simulation loop polls [`requested`] and stops;
-//! the output writer refuses to rename files into place once it is set, so an interrupted run leaves
-//! no output behind. (Setting an atomic is one of the few things a signal handler may safely do.)
+//! Ctrl-C and termination: a handler for SIGINT, SIGTERM and SIGHUP that only sets a flag. The
+//! simulation loop polls [`requested`] and stops; the output writer stops writing and refuses to
+//! rename files into place once it is set, removing its temporary files, so an interrupted run
+//! leaves no output behind. (Setting an atomic is one of the few things a signal handler may safely
+//! do.)
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
 
 static REQUESTED: AtomicBool = AtomicBool::new(false);
+/// The signal that set [`REQUESTED`] (0: none, or [`request`]).
+static SIGNAL: AtomicI32 = AtomicI32::new(0);
 
-/// True once SIGINT arrived (after [`install`]) or [`request`] was called.
+/// True once SIGINT, SIGTERM or SIGHUP arrived (after [`install`]) or [`request`] was called.
 pub fn requested() -> bool {
     REQUESTED.load(Ordering::Relaxed)
 }
@@ -18,36 +22,56 @@ pub fn request() {
 
 /// Clears the flag (for tests and for a process that runs several models).
 pub fn clear() {
+    SIGNAL.store(0, Ordering::Relaxed);
     REQUESTED.store(false, Ordering::Relaxed);
+}
+
+/// `"interrupted"`, or `"terminated (SIGTERM)"` / `"interrupted (SIGHUP)"` for a signal other than
+/// Ctrl-C's SIGINT.
+pub fn what() -> &'static str {
+    match SIGNAL.load(Ordering::Relaxed) {
+        1 => "interrupted (SIGHUP)",
+        15 => "terminated (SIGTERM)",
+        _ => "interrupted",
+    }
 }
 
 #[cfg(unix)]
 mod unix {
-    use super::REQUESTED;
+    use super::{REQUESTED, SIGNAL};
     use std::sync::atomic::Ordering;
 
-    const SIGINT: i32 = 2;
+    /// SIGHUP, SIGINT and SIGTERM have these numbers on every Unix.
+    const SIGNALS: [i32; 3] = [1, 2, 15];
+    /// SIG_IGN: a signal ignored when the process started (`nohup` ignores SIGHUP) stays ignored.
+    const SIG_IGN: usize = 1;
 
     unsafe extern "C" {
         // POSIX signal(2); the handler is passed as a plain address. Returns the previous handler.
         fn signal(signum: i32, handler: usize) -> usize;
     }
 
-    extern "C" fn on_sigint(_signum: i32) {
+    extern "C" fn on_signal(signum: i32) {
+        SIGNAL.store(signum, Ordering::Relaxed);
         REQUESTED.store(true, Ordering::Relaxed);
     }
 
     pub fn install() {
-        let handler: extern "C" fn(i32) = on_sigint;
-        // SAFETY: the handler only stores to a static atomic, which is async-signal-safe.
-        unsafe {
-            signal(SIGINT, handler as usize);
+        let handler: extern "C" fn(i32) = on_signal;
+        for s in SIGNALS {
+            // SAFETY: the handler only stores to static atomics, which is async-signal-safe.
+            unsafe {
+                if signal(s, handler as usize) == SIG_IGN {
+                    signal(s, SIG_IGN);
+                }
+            }
         }
     }
 }
 
-/// Installs the SIGINT handler: Ctrl-C then sets the flag instead of killing the process. A second
-/// Ctrl-C is not special; the loop checks the flag often enough to stop promptly.
+/// Installs the handler: Ctrl-C (SIGINT), SIGTERM and SIGHUP then set the flag instead of killing
+/// the process. A second signal is not special; the loop checks the flag often enough to stop
+/// promptly.
 pub fn install() {
     #[cfg(unix)]
     unix::install();

@@ -492,6 +492,9 @@ pub fn write_run(
     figure: &FigureSpec,
 ) -> io::Result<()> {
     traces.validate()?;
+    if interrupt::requested() {
+        return Err(atomic::interrupted());
+    }
     let threads = worker_threads();
     // The figure and the .npy are made on threads of their own while traces.csv is formatted (on
     // all threads); the files are then written one after the other, in the same order as always.

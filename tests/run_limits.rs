@@ -1,0 +1,132 @@
+//! `sinew run` at its limits: interruption by signals (also while the files are written) and
+//! left-over temporary files.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn golden(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("models/golden")
+        .join(name)
+}
+
+fn sinew_run(model: &Path, out: &Path, extra: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_sinew"))
+        .args(["run", "--out"])
+        .arg(out)
+        .arg(model)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// A model of one passive soma recording its voltage `columns` times.
+fn many_records(dir: &Path, columns: usize, tstop: f64) -> PathBuf {
+    let mut text = format!(
+        "[simulation]\ntstop = {tstop}\ndt = 0.025\n[[section]]\nname = \"soma\"\n[section.insert.pas]\n"
+    );
+    for k in 0..columns {
+        text.push_str(&format!(
+            "[[record]]\nname = \"v{k}\"\nvar = \"soma(0.5).v\"\n"
+        ));
+    }
+    let file = dir.join("model.toml");
+    std::fs::write(&file, text).unwrap();
+    file
+}
+
+#[test]
+fn sigterm_stops_the_run_like_ctrl_c() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    // nothing recorded: a long run that keeps nothing in memory
+    let model = many_records(dir.path(), 0, 1e7);
+    let child = Command::new(env!("CARGO_BIN_EXE_sinew"))
+        .args(["run", "-q", "--out"])
+        .arg(&out)
+        .arg(&model)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let killed = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let o = child.wait_with_output().unwrap();
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("error: terminated (SIGTERM) at t = "), "{e}");
+    assert!(e.contains("no output was written"), "{e}");
+    assert!(!out.exists());
+}
+
+#[test]
+fn an_interrupt_while_writing_leaves_no_file_and_no_new_folder() {
+    use sinew::out;
+    let dir = tempfile::tempdir().unwrap();
+    let new = dir.path().join("a/b");
+    let tr = out::Traces {
+        names: vec!["v".into()],
+        t: vec![0.0, 1.0],
+        columns: vec![vec![-65.0, -64.0]],
+    };
+    let summary = serde_json::json!({});
+    // the only test of this file that sets the process's interrupt flag
+    out::interrupt::request();
+    let err = out::write_run(&new, &tr, &[], &summary, &Default::default()).unwrap_err();
+    assert_eq!(err.kind(), std::io::ErrorKind::Interrupted);
+    assert!(!dir.path().join("a").exists(), "no empty folder is left");
+    out::interrupt::clear();
+    // part-way: the files written so far and the folders made for them are removed
+    let mut staged = out::atomic::Staging::new(&new).unwrap();
+    staged.write("traces.csv", b"t\n").unwrap();
+    out::interrupt::request();
+    let err = staged.write("traces.npy", b"x").unwrap_err();
+    assert_eq!(err.to_string(), "interrupted: no output was written");
+    drop(staged);
+    out::interrupt::clear();
+    assert!(!dir.path().join("a").exists());
+    // a folder that was there stays, with what it held
+    std::fs::create_dir(dir.path().join("kept")).unwrap();
+    let mut staged = out::atomic::Staging::new(&dir.path().join("kept")).unwrap();
+    staged.write("traces.csv", b"t\n").unwrap();
+    drop(staged);
+    let left: Vec<_> = std::fs::read_dir(dir.path().join("kept"))
+        .unwrap()
+        .collect();
+    assert!(left.is_empty());
+}
+
+#[test]
+fn temporary_files_of_a_killed_run_are_removed_by_the_next() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    std::fs::create_dir(&out).unwrap();
+    // a process id that is no longer in use
+    let mut gone = Command::new("true").spawn().unwrap();
+    gone.wait().unwrap();
+    let dead = gone.id();
+    let stale = out.join(format!(".traces.csv.tmp-{dead}"));
+    std::fs::write(&stale, "t,v\n").unwrap();
+    // not sinew's, or of a live process: kept
+    let foreign = out.join(format!(".notes.txt.tmp-{dead}"));
+    std::fs::write(&foreign, "mine").unwrap();
+    let live = out.join(format!(".summary.json.tmp-{}", std::process::id()));
+    std::fs::write(&live, "{}").unwrap();
+    let o = sinew_run(&golden("pas_expsyn"), &out, &[]);
+    let e = stderr(&o);
+    assert!(o.status.success(), "{e}");
+    assert!(!stale.exists());
+    assert!(foreign.exists() && live.exists());
+    assert!(
+        e.contains("note: removed 1 temporary file left in")
+            && e.contains("by an earlier run that was killed"),
+        "{e}"
+    );
+}
