@@ -1,5 +1,5 @@
-//! `sinew run` at its limits: interruption by signals (also while the files are written) and
-//! left-over temporary files.
+//! `sinew run` at its limits: runs too long or too large to record, interruption by signals (also
+//! while the files are written) and left-over temporary files.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -20,8 +20,71 @@ fn sinew_run(model: &Path, out: &Path, extra: &[&str]) -> Output {
         .unwrap()
 }
 
+/// `sinew run` under `ulimit -v kib` (the address-space limit of a shell started for it).
+fn sinew_run_limited(kib: u64, model: &Path, out: &Path, extra: &[&str]) -> Output {
+    Command::new("sh")
+        .arg("-c")
+        .arg(format!("ulimit -v {kib} && exec \"$0\" \"$@\""))
+        .arg(env!("CARGO_BIN_EXE_sinew"))
+        .args(["run", "--out"])
+        .arg(out)
+        .arg(model)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn an_absurd_stop_time_is_refused_before_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let o = sinew_run(&golden("pas_expsyn"), &out, &["--tstop", "1e300"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains("--tstop 1e300: that is 4.000e301 steps of dt, more than 2^52"),
+        "{e}"
+    );
+    assert!(!out.exists());
+    // in the model file: its key and place
+    let model = dir.path().join("model.toml");
+    let text = std::fs::read_to_string(golden("pas_expsyn").join("model.toml")).unwrap();
+    std::fs::write(&model, text.replace("tstop = 40", "tstop = 1e300")).unwrap();
+    let o = sinew_run(&model, &out, &[]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("model.toml:5:9: `simulation.tstop`: that is 4.000e301 steps"),
+        "{e}"
+    );
+}
+
+#[test]
+fn traces_that_cannot_fit_in_memory_are_refused_before_the_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    // 4e10 samples of t, v and g: 960 GB
+    let o = sinew_run(&golden("pas_expsyn"), &out, &["--tstop", "1e9", "-q"]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("--tstop 1000000000: the run would keep 960.0 GB of traces in memory (40000000001 samples × 3 columns), more than"),
+        "{e}"
+    );
+    assert!(e.contains("simulation.record_interval"), "{e}");
+    assert!(!out.exists());
+    // under an address-space limit, that is the limit: 4e7 samples × 3 columns = 960 MB
+    let o = sinew_run_limited(800_000, &golden("pas_expsyn"), &out, &["--tstop", "1e6"]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("960.0 MB of traces in memory (40000001 samples × 3 columns), more than the address-space limit (ulimit -v), 819.2 MB"),
+        "{e}"
+    );
 }
 
 /// A model of one passive soma recording its voltage `columns` times.
@@ -37,6 +100,27 @@ fn many_records(dir: &Path, columns: usize, tstop: f64) -> PathBuf {
     let file = dir.join("model.toml");
     std::fs::write(&file, text).unwrap();
     file
+}
+
+#[test]
+fn running_out_of_memory_while_recording_is_a_clean_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    // t and 16 columns of 5e6 samples: 680 MB kept in memory, below the limit of 1 GB, but 2^22
+    // samples are reserved at the start and the columns then double (to 2^23 samples, 1.1 GB)
+    let model = many_records(dir.path(), 16, 125_000.0);
+    let o = sinew_run_limited(1_000_000, &model, &out, &["-q"]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("error: out of memory while recording at t = 104857.")
+            && e.contains("(4194304 samples × 17 columns) and could not grow; record less often (simulation.record_interval)"),
+        "{e}"
+    );
+    assert!(e.contains("no output was written"), "{e}");
+    assert!(!e.contains("memory allocation of"), "{e}");
+    assert!(!e.contains("panicked"), "{e}");
+    assert!(!out.exists());
 }
 
 #[test]

@@ -23,10 +23,13 @@ pub struct RunArgs {
     /// Run the mechanisms with the reference interpreter instead of the JIT.
     #[arg(long)]
     pub interp: bool,
-    /// Stop time in ms (overrides the model file's tstop).
+    /// Stop time in ms (overrides the model file's tstop). A run whose traces would not fit in the
+    /// memory available is refused before it starts, and one whose traces.csv would exceed 1 GB
+    /// gets a note with the estimate (docs/outputs.md).
     #[arg(long)]
     pub tstop: Option<f64>,
-    /// No progress bar or timing line.
+    /// No progress bar, timing line or notes (warnings and the note on large outputs are still
+    /// shown).
     #[arg(long, short)]
     pub quiet: bool,
     /// With a MuJoCo body: 2 runs the neural side on a thread of its own while MuJoCo steps, 1 keeps
@@ -75,19 +78,45 @@ fn run_model(args: &RunArgs) -> Result<(), String> {
     if let Some(t) = args.tstop {
         sim.set_tstop(t);
     }
+    // the stop time's key, for errors about it: `--tstop 1e7`, or model.toml's with its place
+    let tstop_error = |message: &str| match args.tstop {
+        Some(t) => format!("--tstop {}: {message}", out::format_f64(t)),
+        None => {
+            let error =
+                crate::sim::model::ModelError::new(&file, "simulation.tstop", message.to_string());
+            let text = std::fs::read_to_string(&file).unwrap_or_default();
+            error.at_key_in(&text).to_string()
+        }
+    };
     if sim.tstop().is_nan() || sim.tstop() <= 0.0 || sim.tstop().is_infinite() {
-        return Err(match args.tstop {
-            Some(t) => format!("--tstop {t}: expected a finite stop time > 0 ms"),
-            None => {
-                let error = crate::sim::model::ModelError::new(
-                    &file,
-                    "simulation.tstop",
-                    "expected a finite stop time > 0 ms (or pass --tstop)",
-                );
-                let text = std::fs::read_to_string(&file).unwrap_or_default();
-                error.at_key_in(&text).to_string()
-            }
-        });
+        return Err(tstop_error(match args.tstop {
+            Some(_) => "expected a finite stop time > 0 ms",
+            None => "expected a finite stop time > 0 ms (or pass --tstop)",
+        }));
+    }
+    let link = linking_file(args, &dir, &file)?;
+    // the traces are kept in memory until the end: a run whose traces cannot fit is refused now
+    let (every, recordings) = (sim.recorder.every, sim.recorder.names.len());
+    let linked = link.is_some();
+    let estimate = |steps: u64| {
+        if linked {
+            // the body's recordings are kept every step: at least one column of them
+            out::limits::Estimate::of_run(steps, 1, recordings + 1)
+        } else {
+            out::limits::Estimate::of_run(steps, every, recordings)
+        }
+    };
+    let key = if args.tstop.is_some() {
+        "--tstop"
+    } else {
+        "simulation.tstop"
+    };
+    let memory = out::limits::available_memory();
+    let note = out::limits::check_traces(sim.tstop() / sim.dt(), estimate, memory, key)
+        .map_err(|e| tstop_error(&e))?;
+    // shown with --quiet too: it is about the machine's disk and memory, not the run's progress
+    if let Some(note) = note {
+        eprintln!("note: {note}");
     }
     // before the run, not after it: a long run must not end in "cannot create output folder"
     out::atomic::check_output_folder(&args.out).map_err(|e| format!("--out: {e}"))?;
@@ -100,7 +129,7 @@ fn run_model(args: &RunArgs) -> Result<(), String> {
             args.out.display()
         );
     }
-    if let Some(link) = linking_file(args, &dir, &file)? {
+    if let Some(link) = link {
         let opts = crate::body::RunOptions {
             quiet: args.quiet,
             tstop: args.tstop,
@@ -129,6 +158,12 @@ fn run_model(args: &RunArgs) -> Result<(), String> {
             ));
         }
         sim.step().map_err(|e| e.to_string())?;
+        if let Some(why) = sim.recorder.out_of_memory() {
+            progress.finish();
+            return Err(format!(
+                "{why}; record less often (simulation.record_interval), record fewer variables ([[record]]) or shorten the run ({key}); no output was written"
+            ));
+        }
         done += 1;
         progress.update(done);
     }
@@ -152,14 +187,19 @@ fn run_model(args: &RunArgs) -> Result<(), String> {
         "events_delivered": sim.counters().events_delivered,
         "spike_counts": spike_counts,
     });
-    out::write_run(
-        &args.out,
-        &sim.traces(),
-        &sim.spikes(),
-        &summary,
-        &sim.figure_spec(),
-    )
-    .map_err(|e| format!("writing {}: {e}", args.out.display()))?;
+    let figure = sim.figure_spec();
+    // moved out, not copied: a long recording is not held twice while the files are written
+    let traces = sim.recorder.take_traces();
+    out::write_run(&args.out, &traces, &sim.spikes(), &summary, &figure).map_err(|e| {
+        if e.kind() == std::io::ErrorKind::OutOfMemory {
+            format!(
+                "writing {}: {e}; no output was written (record less often, simulation.record_interval, or fewer variables)",
+                args.out.display()
+            )
+        } else {
+            format!("writing {}: {e}", args.out.display())
+        }
+    })?;
     if !args.quiet {
         eprintln!(
             "{} steps in {:.3} s ({:.3} s in kernels); wrote {}",

@@ -8,6 +8,7 @@ pub mod atomic;
 pub mod figure;
 mod font;
 pub mod interrupt;
+pub mod limits;
 pub mod npy;
 pub mod progress;
 mod raster;
@@ -375,7 +376,16 @@ fn traces_csv_bytes(traces: &Traces, threads: usize) -> io::Result<Vec<u8>> {
     let cols = traces.columns.len() + 1;
     // at most 24 characters a number, and one comma or newline after it: reserving that (address
     // space only, pages are used as they are written) means the text is never moved
-    text.reserve(rows * cols * 25);
+    let most = (rows as u128 * cols as u128 * 25).min(usize::MAX as u128) as usize;
+    text.try_reserve_exact(most).map_err(|_| {
+        io::Error::new(
+            io::ErrorKind::OutOfMemory,
+            format!(
+                "out of memory for the text of traces.csv (up to {})",
+                limits::human_bytes(most as u128)
+            ),
+        )
+    })?;
     let pieces = rows.div_ceil(CSV_ROWS_PER_PIECE);
     let format_piece = |k: usize, s: &mut Vec<u8>| {
         s.clear();
@@ -504,7 +514,7 @@ pub fn write_run(
         let shapes = fig.shapes();
         (fig.svg_of(&shapes), fig.png_of(&shapes))
     };
-    let make_npy = || npy::encode_traces(traces);
+    let make_npy = || npy::try_encode_traces(traces);
     std::thread::scope(|s| {
         let figure_job = std::thread::Builder::new()
             .spawn_scoped(s, make_figure)
@@ -514,7 +524,7 @@ pub fn write_run(
         let mut staged = atomic::Staging::new(dir)?;
         staged.write("traces.csv", &csv?)?;
         let npy = npy_job.map_or_else(make_npy, finished);
-        staged.write("traces.npy", &npy)?;
+        staged.write("traces.npy", &npy?)?;
         staged.write("spikes.csv", spikes_csv(spikes)?.as_bytes())?;
         let mut json = serde_json::to_string_pretty(summary).map_err(io::Error::other)?;
         json.push('\n');
