@@ -824,7 +824,36 @@ impl<'a> Checker<'a> {
             }
         }
         self.visibilities();
+        let mut first_net_receive: Option<Span> = None;
         for item in &items {
+            if let ItemKind::NetReceive(nr) = &item.kind {
+                let span = nr_head_span(item.span, nr);
+                if let Some(first) = first_net_receive {
+                    self.emit(
+                        Diagnostic::error("duplicate", "only one NET_RECEIVE block allowed")
+                            .with_label(span, "a second NET_RECEIVE block")
+                            .with_label(first, "the first one")
+                            .with_help(
+                                "nocmodl refuses it too; merge the two bodies into one block",
+                            ),
+                    );
+                } else {
+                    first_net_receive = Some(span);
+                }
+                if nr.params.is_empty() {
+                    self.emit(
+                        Diagnostic::error(
+                            "net-receive-arguments",
+                            "NET_RECEIVE block must have at least one argument",
+                        )
+                        .with_label(span, "no arguments")
+                        .with_help(
+                            "nocmodl refuses it too; the first argument receives the NetCon \
+                             weight: NET_RECEIVE(w) { … }",
+                        ),
+                    );
+                }
+            }
             if let ItemKind::NetReceive(nr) = &item.kind
                 && self.table.mechanism.kind == MechKind::Density
             {
