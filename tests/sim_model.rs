@@ -384,3 +384,34 @@ fn two_mod_files_of_one_mechanism_in_one_folder_are_refused() {
         "{e}"
     );
 }
+
+/// `sinew run` shows the warnings of compiling the model's mechanisms, as `sinew compile` does.
+#[test]
+fn run_shows_the_mechanisms_warnings() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("sq.mod"),
+        "NEURON { SUFFIX sq }\nSTATE { x }\nINITIAL { x = 1 }\nBREAKPOINT { SOLVE s METHOD cnexp }\nDERIVATIVE s { x' = -x*x }\n",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.path().join("model.toml"),
+        "[simulation]\ntstop = 1\nmechanisms = [\".\"]\n\n[[section]]\nname = \"soma\"\n[section.insert.sq]\n",
+    )
+    .unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_sinew"))
+        .arg("run")
+        .arg(dir.path())
+        .arg("--out")
+        .arg(dir.path().join("out"))
+        .arg("--quiet")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("could not translate `s` using cnexp; using derivimplicit")
+            && stderr.contains("sq.mod:4:"),
+        "{stderr}"
+    );
+}

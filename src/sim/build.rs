@@ -57,13 +57,13 @@ pub fn compile_mod_file(
                 crate::nmodl::diag::render(&f.sources, &f.diagnostics, false)
             )
         })?;
-    // The model asked for a symbolic conductance that this mechanism cannot have: say so.
-    for d in loaded
-        .diagnostics
-        .iter()
-        .filter(|d| d.code == "conductance")
-    {
-        eprintln!("warning: {}: {}", path.display(), d.message);
+    // Warnings as `sinew compile` shows them (a cnexp that falls back to derivimplicit, a symbolic
+    // conductance the mechanism cannot have, ...): a run must not hide them.
+    if !loaded.diagnostics.is_empty() {
+        eprint!(
+            "{}",
+            crate::nmodl::diag::render(&loaded.sources, &loaded.diagnostics, false)
+        );
     }
     match backend {
         Backend::Interp => Ok(Box::new(crate::mech::interp::Interpreted::new(
