@@ -1,5 +1,6 @@
 //! `sinew run` at its limits: runs too long or too large to record, interruption by signals (also
-//! while the files are written) and left-over temporary files.
+//! while the files are written), left-over temporary files, and output folders that hold earlier
+//! outputs or the model's own inputs.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -213,4 +214,89 @@ fn temporary_files_of_a_killed_run_are_removed_by_the_next() {
             && e.contains("by an earlier run that was killed"),
         "{e}"
     );
+}
+
+#[test]
+fn replacing_earlier_outputs_is_noted() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let first = sinew_run(&golden("pas_expsyn"), &out, &[]);
+    assert!(first.status.success());
+    assert!(!stderr(&first).contains("replacing"), "{}", stderr(&first));
+    let again = sinew_run(&golden("pas_expsyn"), &out, &[]);
+    let e = stderr(&again);
+    assert!(again.status.success(), "{e}");
+    assert!(
+        e.contains(&format!(
+            "note: replacing the outputs of an earlier run in {} (traces.csv, traces.npy, spikes.csv, summary.json, figure.svg, figure.png)",
+            out.display()
+        )),
+        "{e}"
+    );
+    let quiet = sinew_run(&golden("pas_expsyn"), &out, &["-q"]);
+    assert!(stderr(&quiet).is_empty(), "{}", stderr(&quiet));
+}
+
+#[test]
+fn outputs_may_not_replace_the_model_inputs() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::create_dir(dir.path().join("mechs")).unwrap();
+    std::fs::write(
+        dir.path().join("mechs/leak.mod"),
+        "NEURON { SUFFIX leak NONSPECIFIC_CURRENT i RANGE g }\nPARAMETER { g = 0.001 }\nASSIGNED { v i }\nFUNCTION_TABLE tau(x)\nBREAKPOINT { i = g*tau(v)*(v+70) }\n",
+    )
+    .unwrap();
+    let table = "x,y\n-100,1\n100,1\n";
+    std::fs::write(dir.path().join("traces.csv"), table).unwrap();
+    std::fs::write(
+        dir.path().join("model.toml"),
+        "[simulation]\ntstop = 1\nmechanisms = [\"mechs\"]\n[[section]]\nname = \"soma\"\n[section.insert.leak]\n[[record]]\nname = \"v\"\nvar = \"soma(0.5).v\"\n[function_tables.leak.tau]\ncsv = \"traces.csv\"\n",
+    )
+    .unwrap();
+    let o = sinew_run(dir.path(), dir.path(), &[]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("the run would replace traces.csv there, which is named by")
+            && e.contains("as an input (\"traces.csv\"); choose another output folder"),
+        "{e}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(dir.path().join("traces.csv")).unwrap(),
+        table
+    );
+    // the model's folder is fine when no output has an input's name
+    std::fs::rename(dir.path().join("traces.csv"), dir.path().join("t.csv")).unwrap();
+    let text = std::fs::read_to_string(dir.path().join("model.toml")).unwrap();
+    std::fs::write(
+        dir.path().join("model.toml"),
+        text.replace("traces.csv", "t.csv"),
+    )
+    .unwrap();
+    let o = sinew_run(dir.path(), dir.path(), &["-q"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(dir.path().join("traces.csv").is_file());
+}
+
+#[test]
+fn an_mjcf_file_is_not_a_model() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let arm = dir.path().join("arm.xml");
+    std::fs::write(&arm, "<mujoco model=\"arm\"/>\n").unwrap();
+    let o = sinew_run(&arm, &out, &[]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains(&format!(
+            "{} is an MJCF file: sinew run takes a model folder or a model.toml; name the MJCF in link.toml's `mjcf`",
+            arm.display()
+        )),
+        "{e}"
+    );
+    // by its contents too (a byte-order mark and white space before the `<`)
+    let other = dir.path().join("arm.model");
+    std::fs::write(&other, "\u{feff}\n  <mujoco/>\n").unwrap();
+    let e = stderr(&sinew_run(&other, &out, &[]));
+    assert!(e.contains("is an MJCF file"), "{e}");
 }

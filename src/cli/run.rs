@@ -17,7 +17,9 @@ pub struct RunArgs {
     /// is linked only with this option).
     #[arg(long, value_name = "FILE")]
     pub link: Option<PathBuf>,
-    /// Output folder for traces.csv, traces.npy, spikes.csv, summary.json and figure.svg/.png.
+    /// Output folder for traces.csv, traces.npy, spikes.csv, summary.json and figure.svg/.png
+    /// (created if needed; earlier outputs in it are replaced, with a note; a run that would replace
+    /// one of the model's input files there is refused).
     #[arg(long, default_value = "out")]
     pub out: PathBuf,
     /// Run the mechanisms with the reference interpreter instead of the JIT.
@@ -61,6 +63,12 @@ fn run_model(args: &RunArgs) -> Result<(), String> {
     if !file.is_file() {
         return Err(format!(
             "`{}` not found (expected a model folder with model.toml, or a model file)",
+            file.display()
+        ));
+    }
+    if is_xml(&file) {
+        return Err(format!(
+            "{} is an MJCF file: sinew run takes a model folder or a model.toml; name the MJCF in link.toml's `mjcf`",
             file.display()
         ));
     }
@@ -120,6 +128,7 @@ fn run_model(args: &RunArgs) -> Result<(), String> {
     }
     // before the run, not after it: a long run must not end in "cannot create output folder"
     out::atomic::check_output_folder(&args.out).map_err(|e| format!("--out: {e}"))?;
+    check_not_an_input(&args.out, &file, link.as_deref())?;
     let stale = out::atomic::remove_stale_temporaries(&args.out);
     if !stale.is_empty() && !args.quiet {
         eprintln!(
@@ -127,6 +136,14 @@ fn run_model(args: &RunArgs) -> Result<(), String> {
             stale.len(),
             if stale.len() == 1 { "" } else { "s" },
             args.out.display()
+        );
+    }
+    let earlier = out::atomic::existing_outputs(&args.out, &out::RUN_FILES);
+    if !earlier.is_empty() && !args.quiet {
+        eprintln!(
+            "note: replacing the outputs of an earlier run in {} ({})",
+            args.out.display(),
+            earlier.join(", ")
         );
     }
     if let Some(link) = link {
@@ -225,6 +242,12 @@ fn linking_file(args: &RunArgs, dir: &Path, file: &Path) -> Result<Option<PathBu
         if !link.is_file() {
             return Err(format!("--link {}: no such file", link.display()));
         }
+        if is_xml(link) {
+            return Err(format!(
+                "--link {}: is an MJCF file; --link takes a linking file (link.toml) whose `mjcf` names the MJCF",
+                link.display()
+            ));
+        }
         return Ok(Some(link.clone()));
     }
     let beside = dir.join("link.toml");
@@ -243,4 +266,114 @@ fn linking_file(args: &RunArgs, dir: &Path, file: &Path) -> Result<Option<PathBu
         );
     }
     Ok(None)
+}
+
+/// Whether `file` is an XML file (an MJCF model, say): named `.xml`, or starting with `<` after any
+/// byte-order mark and white space.
+fn is_xml(file: &Path) -> bool {
+    if file
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("xml"))
+    {
+        return true;
+    }
+    let mut head = [0u8; 256];
+    let n = std::fs::File::open(file)
+        .and_then(|mut f| std::io::Read::read(&mut f, &mut head))
+        .unwrap_or(0);
+    let head = &head[..n];
+    let head = head.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(head);
+    head.iter()
+        .find(|b| !b.is_ascii_whitespace())
+        .is_some_and(|&b| b == b'<')
+}
+
+/// Refuses an output folder in which a file of the run would replace one of the model's inputs:
+/// the model file, the linking file, or a file that either of them (or an MJCF file the linking
+/// file names) names in a quoted string, such as a function table's `csv = "traces.csv"`. Only
+/// files that exist and have the name of an output are looked at.
+fn check_not_an_input(out_dir: &Path, model: &Path, link: Option<&Path>) -> Result<(), String> {
+    let in_the_way: Vec<(PathBuf, &str)> = (out::RUN_FILES.iter())
+        .filter_map(|name| Some((out_dir.join(name).canonicalize().ok()?, *name)))
+        .collect();
+    if in_the_way.is_empty() {
+        return Ok(());
+    }
+    let refuse = |name: &str, why: String| {
+        Err(format!(
+            "--out {}: the run would replace {name} there, which is {why}; choose another output folder",
+            out_dir.display()
+        ))
+    };
+    let mut files: Vec<PathBuf> = std::iter::once(model)
+        .chain(link)
+        .map(Path::to_path_buf)
+        .collect();
+    let mut k = 0;
+    while k < files.len() {
+        let file = files[k].clone();
+        k += 1;
+        let same = |p: &Path| p.canonicalize().ok();
+        if let Some(me) = same(&file)
+            && let Some((_, name)) = in_the_way.iter().find(|(p, _)| *p == me)
+        {
+            return refuse(name, format!("the model's input {}", file.display()));
+        }
+        let Ok(text) = std::fs::read_to_string(&file) else {
+            continue;
+        };
+        let base = file.parent().unwrap_or(Path::new("."));
+        for quoted in quoted_strings(&text) {
+            let named = base.join(quoted);
+            let Some(named_c) = same(&named) else {
+                continue;
+            };
+            if let Some((_, name)) = in_the_way.iter().find(|(p, _)| *p == named_c) {
+                return refuse(
+                    name,
+                    format!("named by {} as an input (\"{quoted}\")", file.display()),
+                );
+            }
+            // an MJCF file the linking file names: its own files (textures, meshes) too
+            let xml = named
+                .extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("xml"));
+            if xml && files.len() < 16 && !files.iter().any(|f| same(f) == Some(named_c.clone())) {
+                files.push(named);
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The contents of the strings quoted with `"` or `'` in `text`, each on one line (no escapes are
+/// read: only file names are looked for).
+fn quoted_strings(text: &str) -> Vec<&str> {
+    let mut found = Vec::new();
+    for line in text.lines() {
+        let mut rest = line;
+        while let Some(open) = rest.find(['"', '\'']) {
+            let quote = rest[open..].chars().next().unwrap_or('"');
+            let after = &rest[open + 1..];
+            let Some(close) = after.find(quote) else {
+                break;
+            };
+            if close > 0 {
+                found.push(&after[..close]);
+            }
+            rest = &after[close + 1..];
+        }
+    }
+    found
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quoted_strings_are_found() {
+        let text = "csv = \"t.csv\" # a\n<texture file='figure.png'/> x = \"\"\n\"open";
+        assert_eq!(quoted_strings(text), ["t.csv", "figure.png"]);
+    }
 }
