@@ -1025,8 +1025,33 @@ impl<'a> Checker<'a> {
         self.emit(diag);
     }
 
+    /// A literal too large for a double (`1e999`): nocmodl accepts it and the C++ compiler makes it
+    /// infinity, which is almost never meant.
+    fn number_overflow(&mut self, n: &Number) {
+        if !n.value.is_finite() {
+            self.emit(
+                Diagnostic::warning(
+                    "number-overflow",
+                    format!(
+                        "`{}` is too large for a double: its value is infinity",
+                        n.text
+                    ),
+                )
+                .with_label(n.span, "overflows to infinity")
+                .with_help("the largest double is about 1.8e308"),
+            );
+        }
+    }
+
     fn var_block(&mut self, decls: &[VarDecl], class: VarClass) {
         for d in decls {
+            for n in d
+                .value
+                .iter()
+                .chain(d.limits.iter().flat_map(|(a, b)| [a, b]))
+            {
+                self.number_overflow(n);
+            }
             self.special_declaration(&d.name, class);
             let array = d.array.as_ref().map(|n| array_size(n.value));
             let value = d.value.as_ref().map(|n| n.value);

@@ -983,7 +983,8 @@ impl<'c, 'a> BodyWalker<'c, 'a> {
 
     fn expr(&mut self, e: &Expr) {
         match &e.kind {
-            ExprKind::Number { .. } | ExprKind::String(_) => {}
+            ExprKind::Number { value, .. } => self.cx.number_overflow(value),
+            ExprKind::String(_) => {}
             ExprKind::Name(id) => {
                 self.var(id, false, false);
                 self.ion_read_hint(id);
