@@ -415,3 +415,22 @@ fn run_shows_the_mechanisms_warnings() {
         "{stderr}"
     );
 }
+
+/// A .mod file with a Latin-1 byte (an author's name in a comment) is found by its SUFFIX like any
+/// other (it used to be skipped: "unknown mechanism").
+#[test]
+fn a_latin1_mod_file_is_found() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut text = b"COMMENT\nwritten by Ren".to_vec();
+    text.push(0xe9); // é in Latin-1
+    text.extend_from_slice(b"\nENDCOMMENT\nNEURON { SUFFIX leak NONSPECIFIC_CURRENT i RANGE g }\nPARAMETER { g = 0.001 }\nASSIGNED { v i }\nBREAKPOINT { i = g*(v + 70) }\n");
+    std::fs::write(dir.path().join("leak.mod"), text).unwrap();
+    let file = dir.path().join("model.toml");
+    std::fs::write(
+        &file,
+        "[simulation]\ntstop = 1\nmechanisms = [\".\"]\n\n[[section]]\nname = \"soma\"\n[section.insert.leak]\n",
+    )
+    .unwrap();
+    let mut sim = Simulation::from_model_file(&file).unwrap_or_else(|e| panic!("{e}"));
+    sim.run().unwrap();
+}

@@ -128,9 +128,11 @@ fn scan_mod_files(dirs: &[PathBuf]) -> BTreeMap<String, Vec<PathBuf>> {
         // name are both kept (using that name is then an error, as nrnivmodl refuses it)
         let mut in_this_dir: BTreeMap<String, Vec<PathBuf>> = BTreeMap::new();
         for f in files {
-            let Ok(text) = std::fs::read_to_string(&f) else {
+            let Ok(bytes) = std::fs::read(&f) else {
                 continue;
             };
+            // Latin-1 bytes (an author's name, µ) must not hide the file: the names are ASCII
+            let text = String::from_utf8_lossy(&bytes);
             let mut names = declared_names(&text);
             if names.is_empty()
                 && let Some(stem) = f.file_stem().and_then(|s| s.to_str())
@@ -273,6 +275,17 @@ impl Simulation {
                     (exe, file_name.unwrap_or_default())
                 }
             };
+            if exe.ir().name != *name {
+                // a file that declares two names (two SUFFIX statements) is lowered under one
+                return Err(err(
+                    key.clone(),
+                    format!(
+                        "`{file_name}` declares mechanism `{}`, not `{name}` (a .mod file declares one SUFFIX, POINT_PROCESS or ARTIFICIAL_CELL): use `{}`",
+                        exe.ir().name,
+                        exe.ir().name
+                    ),
+                ));
+            }
             kinds.insert(name.clone(), exe.ir().kind);
             loaded.push((exe, file_name));
         }
