@@ -1000,6 +1000,23 @@ impl<'a> Checker<'a> {
             VarClass::State => "STATE",
             _ => "CONSTANT",
         };
+        if class == VarClass::State && matches!(name.name.as_str(), "y" | "j") {
+            let global = format!("{}0", name.name);
+            self.emit(
+                Diagnostic::warning(
+                    "libm-clash",
+                    format!(
+                        "NEURON cannot build this file: the STATE's initial-value global `{global}` \
+                         collides with the C library function {global}()"
+                    ),
+                )
+                .with_label(name.span, format!("nocmodl declares `double {global}` for this STATE"))
+                .with_help(
+                    "nrnivmodl fails with \"redeclared as different kind of entity\"; sinew runs it, \
+                     but rename the STATE if the file must also work in NEURON",
+                ),
+            );
+        }
         let diag = match (name.name.as_str(), class) {
             ("t", _) => Diagnostic::error(
                 "special-declaration",
