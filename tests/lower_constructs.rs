@@ -292,3 +292,31 @@ fn for_netcons_is_refused_when_deferring_it_would_change_the_result() {
         "{text}"
     );
 }
+
+/// A long flat chain of `+ - * / ^` (990 terms over 50 lines; nocmodl accepts such sums) parses,
+/// lowers and runs: the parser's depth limit (1000) leaves room for it, and every recursive pass
+/// stays within a test thread's 2 MB stack.
+#[test]
+fn long_flat_operator_chains_lower_and_run() {
+    for op in ["+", "-", "*", "/", "^"] {
+        let terms: Vec<String> = (0..990).map(|_| "x".to_string()).collect();
+        let lines: Vec<String> = terms
+            .chunks(20)
+            .map(|c| c.join(&format!(" {op} ")))
+            .collect();
+        let chain = lines.join(&format!(" {op}\n"));
+        let src = format!(
+            "NEURON {{ SUFFIX chain RANGE x, y }}\nASSIGNED {{ x y }}\nINITIAL {{ y = {chain} }}\n"
+        );
+        let mut cell = Cell::new(&src, 0.025);
+        let x_col = cell.mech.column("x").unwrap() as usize;
+        cell.columns[x_col][0] = 1.0;
+        cell.run(KernelKind::Init);
+        let expect = match op {
+            "+" => 990.0,
+            "-" => -988.0,
+            _ => 1.0,
+        };
+        assert_eq!(cell.col("y"), expect, "chain of {op}");
+    }
+}

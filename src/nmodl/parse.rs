@@ -53,8 +53,11 @@ impl ParseOptions {
 
 /// Brackets (`(`, `[`, `{`) may nest this deep; deeper input is refused before pest sees it.
 const MAX_NESTING: usize = 100;
-/// Expression trees may be this deep (long operator chains count too).
-const MAX_EXPR_DEPTH: usize = 400;
+/// Expression trees may be this deep (long operator chains count too). The passes recurse on the
+/// tree: a 990-term chain parses, lowers and runs in the interpreter on a 2 MB test thread
+/// (tests/lower_constructs.rs), and `sinew check` / `sinew run` (JIT and --interp) handled chains of
+/// 4400 terms of `+ - ^` and unary `-` under the main thread's 8 MB when tried at a larger limit.
+const MAX_EXPR_DEPTH: usize = 1000;
 /// The largest array a declaration (PARAMETER, ASSIGNED, STATE, LOCAL) may have: a larger one would
 /// make every instance (or the LOCAL's storage) absurdly large — `x[2000000000]` asked for 16 GB per
 /// instance and hung. NEURON has no such limit; no real model comes near it.
