@@ -748,10 +748,16 @@ impl Simulation {
     fn nonfinite_error(&self) -> Result<(), SimError> {
         if let Some(n) = self.cable.v.iter().position(|v| !v.is_finite()) {
             let sec = &self.cable.sections[self.cable.section_of[n] as usize];
+            let suspects = self.nonfinite_at_node(n as u32);
+            let why = if suspects.is_empty() {
+                String::new()
+            } else {
+                format!("; not finite there: {}", suspects.join(", "))
+            };
             return Err(SimError {
                 t: self.t,
                 message: format!(
-                    "membrane potential became {} in section `{}` (node {n})",
+                    "membrane potential became {} in section `{}` (node {n}){why}",
                     self.cable.v[n], sec.name
                 ),
             });
@@ -776,6 +782,33 @@ impl Simulation {
             }
         }
         Ok(())
+    }
+
+    /// The mechanism variables of the instances in node `n`'s section that are NaN or Inf
+    /// (`hh.ina = NaN`), at most a few, for the error of a voltage that went so: one of them is
+    /// most likely where it started (the section's first node, its 0 end, gets its v from the
+    /// segments' through the axial terms).
+    fn nonfinite_at_node(&self, n: u32) -> Vec<String> {
+        let section = self.cable.section_of[n as usize];
+        let mut found = Vec::new();
+        for set in &self.mechs {
+            let here = |m: &u32| self.cable.section_of.get(*m as usize) == Some(&section);
+            for (i, _) in set.node_index.iter().enumerate().filter(|(_, m)| here(m)) {
+                for (c, col) in set.exe.ir().columns.iter().enumerate() {
+                    let value = set.columns[c].get(i).copied().unwrap_or(0.0);
+                    if col.class != VarClass::Internal && !value.is_finite() {
+                        found.push(format!(
+                            "{}.{} = {value} at {}",
+                            set.name(),
+                            col.name,
+                            set.labels[i]
+                        ));
+                    }
+                }
+            }
+        }
+        found.truncate(5);
+        found
     }
 
     /// Total number of spikes recorded by the `[[spikes]]` entries.
@@ -896,6 +929,18 @@ mod tests {
                 assert!(message.contains("became"), "{message}");
             }
         }
+    }
+
+    /// A voltage that went NaN because a mechanism's parameter is infinite: the error names the
+    /// mechanism variables of that section that are not finite.
+    #[test]
+    fn a_nan_voltage_names_the_mechanism_values_that_are_not_finite() {
+        let (_, message) = stop_after_bad_value(Some("soma(0.5).hh.gnabar"), f64::INFINITY, true);
+        assert!(
+            message.contains("membrane potential became NaN")
+                && message.contains("hh.gnabar = inf at soma(0.5)"),
+            "{message}"
+        );
     }
 
     #[test]
