@@ -125,7 +125,32 @@ pub fn render(sources: &SourceMap, diagnostics: &[Diagnostic], color: bool) -> S
             let _ = term::emit(&mut w, &config, &files, &diag);
         }
     }
-    String::from_utf8_lossy(&out).into_owned()
+    cut_long_lines(&String::from_utf8_lossy(&out), color)
+}
+
+/// Rendered lines are cut after this many characters: a diagnostic on a file with an 800 KB line
+/// must not echo the whole line (the `file:line:col` header still gives the place).
+const MAX_RENDERED_LINE: usize = 300;
+
+fn cut_long_lines(text: &str, color: bool) -> String {
+    let mut out = String::with_capacity(text.len().min(1 << 20));
+    for line in text.split_inclusive('\n') {
+        let body = line.strip_suffix('\n').unwrap_or(line);
+        match body.char_indices().nth(MAX_RENDERED_LINE) {
+            Some((cut, _)) => {
+                out.push_str(&body[..cut]);
+                out.push_str(" …");
+                if color {
+                    out.push_str("\x1b[0m");
+                }
+                if line.ends_with('\n') {
+                    out.push('\n');
+                }
+            }
+            None => out.push_str(line),
+        }
+    }
+    out
 }
 
 /// One diagnostic as JSON: `{severity, code, message, file, line, column, end_line, end_column, labels, help}`.
