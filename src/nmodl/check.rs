@@ -779,8 +779,14 @@ impl<'a> Checker<'a> {
         }
         for item in &items {
             match &item.kind {
-                ItemKind::Function(f) => self.declare_callable(f, CallableKind::Function),
-                ItemKind::Procedure(f) => self.declare_callable(f, CallableKind::Procedure),
+                ItemKind::Function(f) => {
+                    self.declare_callable(f, CallableKind::Function);
+                    self.unconditional_recursion(f);
+                }
+                ItemKind::Procedure(f) => {
+                    self.declare_callable(f, CallableKind::Procedure);
+                    self.unconditional_recursion(f);
+                }
                 ItemKind::FunctionTable(ft) => {
                     if ft.params.is_empty() {
                         self.emit(
@@ -1056,6 +1062,58 @@ impl<'a> Checker<'a> {
                 )
                 .with_label(n.span, "overflows to infinity")
                 .with_help("the largest double is about 1.8e308"),
+            );
+        }
+    }
+
+    /// A FUNCTION or PROCEDURE that calls itself in a statement of its body's top level (not inside
+    /// an `if`, a loop body or the right side of `&&`/`||`) recurses on every call: it never returns
+    /// and overflows the stack (nocmodl accepts it).
+    fn unconditional_recursion(&mut self, f: &Function) {
+        fn call_of<'e>(e: &'e Expr, name: &str) -> Option<&'e Ident> {
+            match &e.kind {
+                ExprKind::Call { name: n, args } => {
+                    if n.name == name {
+                        return Some(n);
+                    }
+                    args.iter().find_map(|a| call_of(a, name))
+                }
+                ExprKind::Index { index, .. } => call_of(index, name),
+                ExprKind::Unary { operand, .. } => call_of(operand, name),
+                ExprKind::Binary {
+                    op: BinaryOp::And | BinaryOp::Or,
+                    lhs,
+                    ..
+                } => call_of(lhs, name),
+                ExprKind::Binary { lhs, rhs, .. } => {
+                    call_of(lhs, name).or_else(|| call_of(rhs, name))
+                }
+                _ => None,
+            }
+        }
+        let name = f.name.name.as_str();
+        let call = f.body.stmts.iter().find_map(|st| match &st.kind {
+            StmtKind::Assign { target, value } => target
+                .index
+                .as_ref()
+                .and_then(|i| call_of(i, name))
+                .or_else(|| call_of(value, name)),
+            StmtKind::Expr(e) => call_of(e, name),
+            StmtKind::If { cond, .. } | StmtKind::While { cond, .. } => call_of(cond, name),
+            _ => None,
+        });
+        if let Some(call) = call {
+            self.emit(
+                Diagnostic::warning(
+                    "unconditional-recursion",
+                    format!("`{name}` calls itself on every call: it never returns"),
+                )
+                .with_label(call.span, "this call is always made")
+                .with_label(f.name.span, format!("`{name}` defined here"))
+                .with_help(
+                    "the recursion ends only when the stack overflows and the process aborts; \
+                     put the call inside an `if` that stops it",
+                ),
             );
         }
     }
