@@ -597,3 +597,28 @@ fn summary_and_figure_of_the_closed_loop() {
         assert!(svg.contains(label), "figure.svg lacks `{label}`");
     }
 }
+
+/// A run that ends before `[analysis] start_ms` has a summary of nulls: `-q` must still say why.
+#[test]
+fn quiet_still_says_the_analysis_starts_after_the_end() {
+    let dir = tempfile::tempdir().unwrap();
+    let res = Command::new(env!("CARGO_BIN_EXE_sinew"))
+        .args([
+            "run",
+            "models/closedloop_cpg",
+            "--tstop",
+            "100",
+            "--quiet",
+            "--out",
+        ])
+        .arg(dir.path().join("out"))
+        .current_dir(root())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&res.stderr);
+    assert!(res.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("warning: the analysis starts at 640.0 ms, after the run's end (100.0 ms)"),
+        "{stderr}"
+    );
+}

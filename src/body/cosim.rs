@@ -84,6 +84,16 @@ pub enum Overwritten {
         mechanism: String,
         block: &'static str,
     },
+    /// A PARAMETER that one of the mechanism's per-step blocks (`block`) assigns on every path.
+    ParameterByMechanism {
+        mechanism: String,
+        block: &'static str,
+    },
+    /// A STATE: the mechanism's state update integrates it from its own value every step, so a
+    /// sensed value becomes the start of that step's update and is replaced by its result.
+    State { mechanism: String },
+    /// The membrane potential of a section: the cable solve replaces it every step.
+    MembranePotential,
 }
 
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -331,7 +341,7 @@ pub fn cosimulate<N: NeuralSide>(
     neural.initialize().map_err(CosimError::Neural)?;
 
     let threads = opts.threads.unwrap_or(link.threads).clamp(1, 2);
-    let mut run = Loop::new(plan.columns(), k, nsteps, opts.quiet);
+    let mut run = Loop::new(plan.columns(), k, nsteps, opts.quiet)?;
     plan.sample(&mut run.samples.row);
     run.samples.push(1);
     let start = Instant::now();
@@ -444,14 +454,28 @@ struct Loop {
 }
 
 impl Loop {
-    fn new(columns: usize, k: u64, nsteps: u64, quiet: bool) -> Loop {
-        Loop {
+    /// The body's sample columns are reserved for the whole run here, so that a run too long for
+    /// the memory fails before it starts, with a message rather than an abort.
+    fn new(columns: usize, k: u64, nsteps: u64, quiet: bool) -> Result<Loop, CosimError> {
+        let mut cols = Vec::with_capacity(columns);
+        for _ in 0..columns {
+            let mut col: Vec<f64> = Vec::new();
+            col.try_reserve_exact(nsteps as usize + 1).map_err(|_| {
+                CosimError::Neural(format!(
+                    "out of memory: the body's {columns} recorded columns of {} samples ({:.1} GB) do not fit; shorten tstop or record less",
+                    nsteps + 1,
+                    (columns as f64) * (nsteps as f64 + 1.0) * 8.0 / 1e9
+                ))
+            })?;
+            cols.push(col);
+        }
+        Ok(Loop {
             k,
             nsteps,
             done: 0,
             mujoco_steps: 0,
             samples: BodySamples {
-                cols: vec![Vec::with_capacity(nsteps as usize + 1); columns],
+                cols,
                 row: vec![0.0; columns],
             },
             progress: out::progress::Progress::new(nsteps, quiet),
@@ -461,7 +485,7 @@ impl Loop {
             mujoco_ticks: 0,
             wait_ticks: 0,
             parallel_steps: 0,
-        }
+        })
     }
 
     /// The next interval's neural steps, and whether MuJoCo steps after them (a final incomplete
@@ -1231,11 +1255,18 @@ pub fn run_linked_with<N: NeuralSide>(
         "mjcf".into(),
         serde_json::Value::String(link.mjcf.display().to_string()),
     );
+    let lines = super::analysis::results_lines(&result.summary.extra);
     if !opts.quiet {
         eprintln!("{}", result.summary.time_split_line());
-        for line in super::analysis::results_lines(&result.summary.extra) {
+        for line in &lines {
             eprintln!("  {line}");
         }
+    } else if let Some(empty) = lines
+        .iter()
+        .find(|l| l.starts_with("the analysis starts at"))
+    {
+        // every value of the summary is null: -q must not hide why
+        eprintln!("warning: {empty}");
     }
     if let Some(dir) = out_dir {
         out::write_run(
