@@ -405,6 +405,18 @@ impl<'c, 'a> BodyWalker<'c, 'a> {
                 self.expr(from);
                 self.expr(to);
                 self.expr(with);
+                // nocmodl accepts WITH 0 (a table of one point); sinew's lowering refuses it, and
+                // `sinew check` says so here rather than only `sinew compile`.
+                if !matches!(&with.kind, ExprKind::Number { value, .. } if value.value >= 1.0) {
+                    self.cx.emit(
+                        Diagnostic::error("table-with", "TABLE … WITH needs a positive integer")
+                            .with_label(with.span, "number of intervals")
+                            .with_help(
+                                "nocmodl accepts WITH 0, but sinew does not build a table without \
+                                 intervals: use WITH 1 or more",
+                            ),
+                    );
+                }
             }
             StmtKind::Lag { var, by } => {
                 // nocmodl: "x not a STATE or DEPENDENT variable", "tau not a CONSTANT or
