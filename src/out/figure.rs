@@ -138,6 +138,24 @@ const PANEL_GAP: f64 = 30.0;
 const LABEL_SCALE: usize = 2;
 const TITLE_SCALE: usize = 3;
 
+/// `label` as one line when it fits in `room` pixels at the label scale, else as two, split at the
+/// space that makes the longer half shortest (a label without a space stays one line).
+fn y_label_lines(label: &str, room: usize) -> Vec<String> {
+    let width = |t: &str| super::font::text_width(t) * LABEL_SCALE;
+    if width(label) <= room {
+        return vec![label.to_string()];
+    }
+    // ties go to the later space: `joint position` / `(rad)` keeps the unit on a line of its own
+    let spaces: Vec<usize> = label.match_indices(' ').map(|(i, _)| i).rev().collect();
+    let split = (spaces.into_iter())
+        .map(|i| (label[..i].trim_end(), label[i + 1..].trim_start()))
+        .min_by_key(|(a, b)| width(a).max(width(b)));
+    match split {
+        Some((a, b)) => vec![a.to_string(), b.to_string()],
+        None => vec![label.to_string()],
+    }
+}
+
 impl Figure {
     pub fn new(title: impl Into<String>, x_label: impl Into<String>) -> Figure {
         Figure {
@@ -373,15 +391,25 @@ impl<'a> View<'a> {
             ] {
                 out.push(line(a, b, c, d, 1.0, BLACK));
             }
-            out.push(Shape::Text {
-                x: 14.0,
-                y: (y0 + y1) / 2.0,
-                text: panel.y_label.to_string(),
-                scale: LABEL_SCALE,
-                anchor: Anchor::Middle,
-                vertical: true,
-                color: BLACK,
-            });
+            // a label longer than its panel is tall goes on two lines, so that it does not run
+            // into the next panel's
+            let lines = y_label_lines(panel.y_label, (y1 - y0) as usize);
+            for (k, part) in lines.iter().enumerate() {
+                let x = if lines.len() == 1 {
+                    14.0
+                } else {
+                    6.0 + 16.0 * k as f64
+                };
+                out.push(Shape::Text {
+                    x,
+                    y: (y0 + y1) / 2.0,
+                    text: part.clone(),
+                    scale: LABEL_SCALE,
+                    anchor: Anchor::Middle,
+                    vertical: true,
+                    color: BLACK,
+                });
+            }
         }
         let bottom =
             MARGIN_TOP + npanels.max(1) as f64 * (self.panel_height as f64 + PANEL_GAP) - PANEL_GAP;
@@ -738,4 +766,30 @@ fn envelope_by(n: usize, point: impl Fn(usize) -> (f64, f64)) -> Vec<(f64, f64)>
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::y_label_lines;
+
+    #[test]
+    fn a_y_label_longer_than_its_panel_goes_on_two_lines() {
+        // 20 chars at 6 px each, scale 2: 238 px
+        assert_eq!(
+            y_label_lines("joint position (rad)", 240),
+            ["joint position (rad)"]
+        );
+        assert_eq!(
+            y_label_lines("joint position (rad)", 200),
+            ["joint position", "(rad)"]
+        );
+        assert_eq!(
+            y_label_lines("tendon length (m) of the arm", 200),
+            ["tendon length", "(m) of the arm"]
+        );
+        assert_eq!(
+            y_label_lines("averyveryverylonglabel", 10),
+            ["averyveryverylonglabel"]
+        );
+    }
 }
