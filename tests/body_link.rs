@@ -34,8 +34,11 @@ impl Fake {
                 "ext(0.5).yt.L",
                 "ext(0.5).sr.L",
                 "flx(0.5).yt.L",
+                "ext(0.5).sr.x",
+                "ext(0.5).v",
+                "ext(0.5).sr.p",
             ],
-            values: vec![0.0; 5],
+            values: vec![0.0; 8],
             steps: 0,
             dt,
             tstop,
@@ -101,6 +104,20 @@ unsafe impl NeuralSide for Fake {
     }
     fn tstop(&self) -> f64 {
         self.tstop
+    }
+    /// `sr.x` is a STATE, `v` a membrane potential, `sr.p` a PARAMETER sr's BREAKPOINT assigns.
+    fn overwritten_each_step(&self, v: usize) -> Option<cosim::Overwritten> {
+        match v {
+            5 => Some(cosim::Overwritten::State {
+                mechanism: "sr".into(),
+            }),
+            6 => Some(cosim::Overwritten::MembranePotential),
+            7 => Some(cosim::Overwritten::ParameterByMechanism {
+                mechanism: "sr".into(),
+                block: "BREAKPOINT",
+            }),
+            _ => None,
+        }
     }
     /// One trace, the extensor's L as each step saw it (the first sample repeated at t = 0).
     fn traces(&self) -> sinew::out::Traces {
@@ -710,4 +727,27 @@ fn after_a_stall_the_run_goes_back_to_two_threads_with_the_same_numbers() {
             assert_same_bits(a.unwrap(), b.unwrap(), &format!("every {every}, {name}"));
         }
     }
+}
+
+#[test]
+fn senses_into_a_state_a_voltage_or_an_assigned_parameter_are_warned_about() {
+    let text = "mjcf = \"../rat_hindlimb/rat_hindlimb_openloop.xml\"\n[[sense]]\njoint = \"hip\"\nto = [\"ext(0.5).sr.x\", \"ext(0.5).v\", \"ext(0.5).sr.p\", \"ext(0.5).sr.L\"]\n";
+    let parsed = LinkFile::parse(text, Path::new(FILE)).unwrap();
+    let mut body = Body::load(&parsed.mjcf_path()).unwrap();
+    let link = parsed.resolve(&mut body, &Fake::new(0.025, 1.0)).unwrap();
+    let w = &link.warnings;
+    assert_eq!(w.len(), 3, "{w:?}");
+    assert!(
+        w[0].contains("`ext(0.5).sr.x` is a STATE of sr, which integrates it every step"),
+        "{w:?}"
+    );
+    assert!(
+        w[1].contains("`ext(0.5).v` is a membrane potential")
+            && w[1].contains("voltage clamp without a clamp current"),
+        "{w:?}"
+    );
+    assert!(
+        w[2].contains("`ext(0.5).sr.p` is a PARAMETER, but sr's BREAKPOINT assigns it every step"),
+        "{w:?}"
+    );
 }

@@ -557,3 +557,65 @@ fn default_body_records_may_not_share_a_name() {
         "{e}"
     );
 }
+
+#[test]
+fn tables_with_the_wrong_brackets_say_which_to_write() {
+    let drive = "[[drive]]\nfrom = \"n1(0.5).v\"\nactuator = \"m\"\n";
+    assert_eq!(
+        parse_err(&format!("{HEAD}{drive}[[analysis]]\nspike_level = 0\n")),
+        "link.toml:5:1: `analysis` is a table: write `[analysis]`, not `[[analysis]]`"
+    );
+    assert_eq!(
+        parse_err(&format!(
+            "{HEAD}{drive}[analysis]\nspike_level = 0\n[analysis.neuron]\nname = \"n1\"\ntrace = \"v\"\n"
+        )),
+        "link.toml:7:1: `analysis.neuron` is a list of tables: write `[[analysis.neuron]]` (once per entry), not `[analysis.neuron]`"
+    );
+    assert_eq!(
+        parse_err(&format!(
+            "{HEAD}[drive]\nfrom = \"n1(0.5).v\"\nactuator = \"m\"\n"
+        )),
+        "link.toml:2:1: `drive` is a list of tables: write `[[drive]]` (once per entry), not `[drive]`"
+    );
+    assert_eq!(
+        parse_err(&format!("{HEAD}[[coupling]]\nmujoco_every = 1\n")),
+        "link.toml:2:1: `coupling` is a table: write `[coupling]`, not `[[coupling]]`"
+    );
+}
+
+#[test]
+fn type_errors_name_the_entry_and_what_is_expected() {
+    let drive = "[[drive]]\nfrom = \"n1(0.5).v\"\nactuator = \"m\"\n";
+    assert_eq!(
+        parse_err(&format!("{HEAD}{drive}clamp = \"0..30\"\n")),
+        "link.toml:5:9: `drive[0].clamp`: expected a list of two numbers `[lo, hi]`, got the string \"0..30\""
+    );
+    assert_eq!(
+        parse_err(&format!("{HEAD}{drive}scale = \"0.2\"\n")),
+        "link.toml:5:9: `drive[0].scale`: expected a number, got the string \"0.2\""
+    );
+    assert_eq!(
+        parse_err(&format!("{HEAD}{drive}[[drive]]\nactuator = \"free\"\n")),
+        "link.toml:5:1: `drive[1]`: missing field `from`"
+    );
+    for bad in ["1.5", "-1"] {
+        let e = parse_err(&format!("{HEAD}[coupling]\nmujoco_every = {bad}\n"));
+        assert!(
+            e.starts_with("link.toml:3:16: `coupling.mujoco_every`: expected a whole number ≥ 1"),
+            "{e}"
+        );
+    }
+    let e = parse_err(&format!("{HEAD}[coupling]\nthreads = 1.5\n"));
+    assert!(e.contains("`coupling.threads`: expected 1 or 2"), "{e}");
+}
+
+#[test]
+fn a_variable_listed_twice_in_one_sense_is_refused() {
+    let e = run_err(&format!(
+        "{HEAD}[[sense]]\njoint = \"shoulder\"\nto = [\"pr(0.5).probe.a\", \"pr(0.5).probe.a\"]\n"
+    ));
+    assert_eq!(
+        e,
+        "DIR/link.toml:4:6: sense #1: `pr(0.5).probe.a` is listed twice in `to`; name each variable once"
+    );
+}

@@ -343,6 +343,51 @@ pub(crate) fn line_col(text: &str, offset: usize) -> (usize, usize) {
     (line, col)
 }
 
+/// A TOML error of a linking file in its words: the entry it is about (`drive[0].clamp: expected
+/// a list, got …`), and for a table written with the wrong brackets, the right ones.
+fn toml_message(text: &str, e: &toml::de::Error) -> String {
+    let (key, message) = crate::sim::model::toml_key_and_message(text, e);
+    let header = e.span().and_then(|span| {
+        let start = text[..span.start.min(text.len())]
+            .rfind('\n')
+            .map_or(0, |i| i + 1);
+        let line = text[start..].lines().next()?.trim();
+        let double = line.starts_with("[[");
+        let name = line.trim_start_matches('[').split(']').next()?.trim();
+        line.starts_with('[').then(|| (double, name.to_string()))
+    });
+    match header {
+        Some((true, name))
+            if message.contains("got a table") && !message.contains("expected a list") =>
+        {
+            format!("`{name}` is a table: write `[{name}]`, not `[[{name}]]`")
+        }
+        Some((false, name)) if message.contains("expected a list, got a table") => format!(
+            "`{name}` is a list of tables: write `[[{name}]]` (once per entry), not `[{name}]`"
+        ),
+        _ if key.is_empty() => message,
+        _ => {
+            let last = key.rsplit('.').next().unwrap_or("");
+            let message = match last {
+                "mujoco_every" => message.replace(
+                    "expected a whole number (0 or more)",
+                    "expected a whole number ≥ 1 (MuJoCo steps once every this many neural steps; 1 = lockstep)",
+                ),
+                "threads" => message.replace(
+                    "expected a whole number (0 or more)",
+                    "expected 1 or 2",
+                ),
+                "clamp" => message.replace(
+                    "expected a list,",
+                    "expected a list of two numbers `[lo, hi]`,",
+                ),
+                _ => message,
+            };
+            format!("`{key}`: {message}")
+        }
+    }
+}
+
 /// The parsed file together with its text (for line numbers in later errors).
 #[derive(Debug, Clone)]
 pub struct ParsedLink {
@@ -357,7 +402,7 @@ impl LinkFile {
         let file: LinkFile = toml::from_str(text).map_err(|e| LinkError {
             file: path.to_path_buf(),
             line_col: e.span().map(|s| line_col(text, s.start)),
-            message: crate::names::toml_message(e.message()),
+            message: toml_message(text, &e),
         })?;
         let parsed = ParsedLink {
             path: path.to_path_buf(),
@@ -786,7 +831,8 @@ impl ParsedLink {
     ) -> Result<N::Var, LinkError> {
         neural.resolve(name).or_else(|msg| {
             let mut msg = format!("{what}: {msg}");
-            if !msg.contains("did you mean") {
+            // a POINTER or an array named without its index is a real name: nothing to suggest
+            if !msg.contains("did you mean") && !msg.contains("POINTER") && !msg.contains("array") {
                 let known = neural.known_variables();
                 if let Some(c) = names::closest(name, known.iter().map(String::as_str)) {
                     msg.push_str(&format!("; did you mean `{c}`?"));
@@ -951,6 +997,20 @@ impl ParsedLink {
                     );
                 }
                 let var = self.neural_var(neural, t, s.to.span(), &what)?;
+                if let Some((_, _, earlier)) = written.iter().find(|(v, j, _)| *v == var && *j == i)
+                {
+                    let same = if earlier == t {
+                        String::new()
+                    } else {
+                        format!(" (also as `{earlier}`)")
+                    };
+                    return self.err_at(
+                        s.to.span(),
+                        format!(
+                            "{what}: `{t}` is listed twice in `to`{same}; name each variable once"
+                        ),
+                    );
+                }
                 if let Some((_, j, earlier)) = written.iter().find(|(v, j, _)| *v == var && *j != i)
                 {
                     let same = if earlier == t {
@@ -977,6 +1037,24 @@ impl ParsedLink {
                         warnings.push(self.warning_at(
                             s.to.span(),
                             format!("{what}: `{t}` is assigned by {mechanism}'s {block} every step, so the sensed value is overwritten within each step (only statements that run before that assignment see it); sense into a PARAMETER (declared RANGE) instead"),
+                        ));
+                    }
+                    Some(Overwritten::ParameterByMechanism { mechanism, block }) => {
+                        warnings.push(self.warning_at(
+                            s.to.span(),
+                            format!("{what}: `{t}` is a PARAMETER, but {mechanism}'s {block} assigns it every step, so the sensed value is overwritten within each step (only statements that run before that assignment see it); sense into a PARAMETER no block assigns instead"),
+                        ));
+                    }
+                    Some(Overwritten::State { mechanism }) => {
+                        warnings.push(self.warning_at(
+                            s.to.span(),
+                            format!("{what}: `{t}` is a STATE of {mechanism}, which integrates it every step: the sensed value only becomes the starting point of that step's update and is replaced by its result (the sense resets the state every step); sense into a PARAMETER (declared RANGE) that the mechanism uses instead"),
+                        ));
+                    }
+                    Some(Overwritten::MembranePotential) => {
+                        warnings.push(self.warning_at(
+                            s.to.span(),
+                            format!("{what}: `{t}` is a membrane potential: the sense sets it every step, like a voltage clamp without a clamp current (no current is injected or recorded, and the cable solve replaces the value within the step); to move the potential, sense into a current source's PARAMETER (an IClamp's amp, or a mechanism's) instead"),
                         ));
                     }
                     None => {}

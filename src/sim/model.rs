@@ -375,21 +375,42 @@ pub fn warnings(path: &Path, m: &ModelFile) -> Vec<ModelError> {
 
 /// A TOML error in the file's words, with the key it is about where the file shows it.
 fn toml_error(path: &Path, text: &str, e: &toml::de::Error) -> ModelError {
-    let span = e.span();
-    let raw = e.message().trim();
-    let mut error = ModelError::new(path, "", crate::names::toml_message(raw));
-    error.line_col = span
-        .as_ref()
+    let (key, message) = toml_key_and_message(text, e);
+    let mut error = ModelError::new(path, key, message);
+    error.line_col = e
+        .span()
         .map(|span| crate::body::link::line_col(text, span.start));
-    let Some(span) = span else { return error };
+    error
+}
+
+/// The dotted key a TOML error is about (empty when unknown) and its message in the file's words
+/// (also used for link.toml).
+pub(crate) fn toml_key_and_message(text: &str, e: &toml::de::Error) -> (String, String) {
+    let raw = e.message().trim();
+    let message = crate::names::toml_message(raw);
+    let Some(span) = e.span() else {
+        return (String::new(), message);
+    };
     let literal = text.get(span.clone()).unwrap_or("").trim();
     if raw.starts_with("duplicate key") {
-        error.message = duplicate_key_message(text, span.start, literal);
-        return error;
+        return (
+            String::new(),
+            duplicate_key_message(text, span.start, literal),
+        );
     }
-    error.key = key_at(text, span.start).unwrap_or_default();
-    error.message = toml_value_message(&error.message, &error.key, literal);
-    error
+    let mut key = key_at(text, span.clone()).unwrap_or_default();
+    if raw.starts_with("missing field") && span.start == 0 {
+        // the whole file's table starts there too (and a table's span is not the first one's)
+        key.clear();
+    }
+    if raw.starts_with("unknown field") {
+        // the message names the field: the key is the table it is in
+        key = key
+            .rsplit_once('.')
+            .map_or(String::new(), |(table, _)| table.to_string());
+    }
+    let message = toml_value_message(&message, &key, literal);
+    (key, message)
 }
 
 /// "expected a number, got the string \"5\"" for serde's "invalid type: string \"5\", expected
@@ -491,13 +512,15 @@ fn duplicate_key_message(text: &str, offset: usize, key: &str) -> String {
     }
 }
 
-/// The dotted key (`section[1].nseg`) of the value or key at `offset` in model-file text: the
+/// The dotted key (`section[1].nseg`) of the value or key at `at` in model-file text: the
 /// innermost one whose span holds it.
-fn key_at(text: &str, offset: usize) -> Option<String> {
+fn key_at(text: &str, at: std::ops::Range<usize>) -> Option<String> {
     use toml::de::{DeTable, DeValue};
-    fn visit(value: &DeValue<'_>, path: &str, offset: usize, best: &mut Option<(usize, String)>) {
-        let consider = |best: &mut Option<(usize, String)>, span: std::ops::Range<usize>, key| {
-            if span.contains(&offset) && best.as_ref().is_none_or(|(len, _)| span.len() <= *len) {
+    type Range = std::ops::Range<usize>;
+    fn visit(value: &DeValue<'_>, path: &str, at: &Range, best: &mut Option<(usize, String)>) {
+        let consider = |best: &mut Option<(usize, String)>, span: Range, key| {
+            let holds = span.start <= at.start && at.end <= span.end && at.start < span.end;
+            if holds && best.as_ref().is_none_or(|(len, _)| span.len() <= *len) {
                 *best = Some((span.len(), key));
             }
         };
@@ -511,14 +534,14 @@ fn key_at(text: &str, offset: usize) -> Option<String> {
                     };
                     consider(best, k.span(), key.clone());
                     consider(best, v.span(), key.clone());
-                    visit(v.get_ref(), &key, offset, best);
+                    visit(v.get_ref(), &key, at, best);
                 }
             }
             DeValue::Array(items) => {
                 for (i, v) in items.iter().enumerate() {
                     let key = format!("{path}[{i}]");
                     consider(best, v.span(), key.clone());
-                    visit(v.get_ref(), &key, offset, best);
+                    visit(v.get_ref(), &key, at, best);
                 }
             }
             _ => {}
@@ -527,7 +550,7 @@ fn key_at(text: &str, offset: usize) -> Option<String> {
     let root = DeTable::parse(text).ok()?;
     let root = DeValue::Table(root.into_inner());
     let mut best = None;
-    visit(&root, "", offset, &mut best);
+    visit(&root, "", &at, &mut best);
     best.map(|(_, key)| key)
 }
 
