@@ -395,6 +395,11 @@ fn run_linked_with_writes_the_outputs() {
     // without [analysis] the figure still shows the body: a panel per kind of recorded quantity,
     // after the neural traces' panels
     let svg = std::fs::read_to_string(out.join("figure.svg")).unwrap();
+    // the texts in drawing order, so that a label drawn on two lines reads as one
+    let texts: Vec<&str> = (svg.split("</text>"))
+        .filter_map(|piece| piece.rsplit_once('>').map(|(_, text)| text))
+        .collect();
+    let texts = texts.join(" ");
     for label in [
         "fake_L1",
         "joint position (rad)",
@@ -403,7 +408,7 @@ fn run_linked_with_writes_the_outputs() {
         "extensor_length",
         "extensor_m_ctrl",
     ] {
-        assert!(svg.contains(label), "figure.svg lacks `{label}`");
+        assert!(texts.contains(label), "figure.svg lacks `{label}`: {texts}");
     }
 }
 
@@ -593,11 +598,11 @@ fn an_unstable_body_stops_the_run_on_either_thread_count_at_the_same_step() {
     for (scale, expect) in [
         (
             "1e10",
-            "step 13 (t = 0.000325 s) met a NaN, infinite or huge acceleration (dof 0), so MuJoCo reset the simulation",
+            "step 13 (t = 0.000325 s) met a NaN, infinite or huge acceleration (dof 0 of joint `hip`), so MuJoCo reset the simulation",
         ),
         (
             "1e30",
-            "step 2 (t = 0.000050 s) met a NaN, infinite or huge control (actuator 0), so MuJoCo set it to zero",
+            "step 2 (t = 0.000050 s) met a NaN, infinite or huge control (actuator `extensor_m`), so MuJoCo set it to zero",
         ),
     ] {
         let text = format!(

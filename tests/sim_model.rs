@@ -248,8 +248,10 @@ fn record_interval_samples_every_k_steps() {
 
 #[test]
 fn nan_stops_the_run_with_the_place_and_time() {
-    let text = BASE.replace("[section.insert.hh]", "[section.insert.hh]\ngnabar = inf");
-    let mut sim = build(&text).unwrap();
+    // (an infinite number in the model file is refused: set it after the build)
+    let mut sim = build(BASE).unwrap();
+    let g = sim.resolve("soma(0.5).hh.gnabar").unwrap();
+    sim.set(g, f64::INFINITY);
     let e = sim.run().unwrap_err().to_string();
     assert!(e.contains("soma") && e.contains("t = "), "{e}");
 }

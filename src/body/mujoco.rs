@@ -635,14 +635,44 @@ impl Body {
                 } else {
                     "so MuJoCo set it to zero"
                 };
+                let place = match index {
+                    "actuator" => self.actuator_label(w.lastinfo),
+                    _ => self.dof_label(w.lastinfo),
+                };
                 return Err(BodyError::Unstable(format!(
-                    "{}: MuJoCo step {step} (t = {t:.6} s) met a NaN, infinite or huge {what} ({index} {}), {effect}: the body became unstable (a smaller timestep, more damping or smaller forces may help)",
+                    "{}: MuJoCo step {step} (t = {t:.6} s) met a NaN, infinite or huge {what} ({place}), {effect}: the body became unstable (a smaller timestep, more damping or smaller forces may help)",
                     self.path.display(),
-                    w.lastinfo
                 )));
             }
         }
         Ok(())
+    }
+
+    /// "actuator `slide_m`" for MuJoCo's actuator index (`actuator 4` when it has no name).
+    fn actuator_label(&self, id: i32) -> String {
+        match usize::try_from(id)
+            .ok()
+            .and_then(|i| self.names(ObjectKind::Actuator).get(i).cloned())
+        {
+            Some(name) if !name.starts_with('#') => format!("actuator `{name}`"),
+            _ => format!("actuator {id}"),
+        }
+    }
+
+    /// "dof 3 of joint `elbow`" for MuJoCo's dof index.
+    fn dof_label(&self, dof: i32) -> String {
+        let m = self.model().ffi();
+        let joint = (0..m.nv).contains(&i64::from(dof)).then(|| {
+            // SAFETY: dof_jntid has nv entries and dof is within [0, nv)
+            unsafe { *m.dof_jntid.add(dof as usize) }
+        });
+        let name = joint
+            .and_then(|j| usize::try_from(j).ok())
+            .and_then(|j| self.names(ObjectKind::Joint).get(j).cloned());
+        match name {
+            Some(name) if !name.starts_with('#') => format!("dof {dof} of joint `{name}`"),
+            _ => format!("dof {dof}"),
+        }
     }
 
     /// `mj_forward`: recompute positions, tendon lengths, forces and sensors without advancing time.
