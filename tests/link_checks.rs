@@ -423,12 +423,23 @@ fn a_sense_into_an_assigned_variable_the_breakpoint_sets_is_warned_about() {
             "{file}:4:6: warning: sense #1: `pr(0.5).probe.out` is assigned by probe's BREAKPOINT (or a block it SOLVEs) every step, so the sensed value is overwritten within each step (only statements that run before that assignment see it); sense into a PARAMETER (declared RANGE) instead"
         )]
     );
-    // hh's m is a STATE, its gnabar a PARAMETER: no warning; its gna (ASSIGNED, set in BREAKPOINT)
-    // is warned about
+    // hh's gnabar is a PARAMETER hh only reads: no warning; its m, a STATE cnexp integrates, and
+    // its gna (ASSIGNED, set in BREAKPOINT) are warned about, as is a membrane potential
     let (_dir, link) = resolved(&format!(
-        "{HEAD}[[sense]]\njoint = \"shoulder\"\nto = [\"n1(0.5).hh.m\", \"n1(0.5).hh.gnabar\", \"pr(0.5).probe.a\"]\n"
+        "{HEAD}[[sense]]\njoint = \"shoulder\"\nto = [\"n1(0.5).hh.gnabar\", \"pr(0.5).probe.a\"]\n"
     ));
     assert!(link.warnings.is_empty(), "{:?}", link.warnings);
+    let (_dir, link) = resolved(&format!(
+        "{HEAD}[[sense]]\njoint = \"shoulder\"\nto = [\"n1(0.5).hh.m\", \"n1(0.5).v\"]\n"
+    ));
+    assert_eq!(link.warnings.len(), 2, "{:?}", link.warnings);
+    assert!(
+        link.warnings[0]
+            .contains("`n1(0.5).hh.m` is a STATE of hh, which integrates it every step")
+            && link.warnings[1].contains("`n1(0.5).v`"),
+        "{:?}",
+        link.warnings
+    );
     let (_dir, link) = resolved(&format!(
         "{HEAD}[[sense]]\njoint = \"shoulder\"\nto = \"n1(0.5).hh.gna\"\n"
     ));

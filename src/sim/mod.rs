@@ -543,14 +543,27 @@ unsafe impl crate::body::NeuralSide for Simulation {
             VarRef::Column { mech, column, .. } => {
                 let ir = self.mechs.get(mech as usize)?.exe.ir();
                 let class = ir.columns.get(column as usize)?.class;
-                if !matches!(class, VarClass::Assigned | VarClass::IonCurrent) {
-                    return None;
+                let mechanism = ir.name.clone();
+                match class {
+                    VarClass::Assigned | VarClass::IonCurrent => Some(Overwritten::ByMechanism {
+                        mechanism,
+                        block: ir.assigns_every_step(column)?,
+                    }),
+                    VarClass::Parameter => Some(Overwritten::ParameterByMechanism {
+                        mechanism,
+                        block: ir.assigns_every_step(column)?,
+                    }),
+                    // a STATE with an equation the state update integrates (a STATE without one,
+                    // such as a length the mechanism only reads, takes a sensed value as it is);
+                    // writes inside derivimplicit's or sparse's Newton loop are not seen
+                    VarClass::State => {
+                        ir.assigns_every_step(column)?;
+                        Some(Overwritten::State { mechanism })
+                    }
+                    _ => None,
                 }
-                Some(Overwritten::ByMechanism {
-                    mechanism: ir.name.clone(),
-                    block: ir.assigns_every_step(column)?,
-                })
             }
+            VarRef::V(_) => Some(Overwritten::MembranePotential),
             _ => None,
         }
     }
