@@ -436,3 +436,36 @@ fn a_latin1_mod_file_is_found() {
     let mut sim = Simulation::from_model_file(&file).unwrap_or_else(|e| panic!("{e}"));
     sim.run().unwrap();
 }
+
+/// An array variable is named by element (`a[0]`, `a[2]`); its bare name and a POINTER (which has
+/// no value of its own) get errors that say so.
+#[test]
+fn arrays_by_element_and_pointers_are_explained() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("arr.mod"),
+        "NEURON { SUFFIX arr RANGE a POINTER p }\nASSIGNED { a[3] p }\nINITIAL { a[0] = 1 a[2] = 3 }\n",
+    )
+    .unwrap();
+    let model = |var: &str| {
+        format!(
+            "[simulation]\ntstop = 0.1\nmechanisms = [\".\"]\n\n[[section]]\nname = \"soma\"\n[section.insert.arr]\n\n[[record]]\nname = \"x\"\nvar = \"soma(0.5).arr.{var}\"\n"
+        )
+    };
+    let file = dir.path().join("model.toml");
+    let first = |var: &str| {
+        std::fs::write(&file, model(var)).unwrap();
+        let mut sim = Simulation::from_model_file(&file).map_err(|e| e.to_string())?;
+        sim.run().unwrap();
+        Ok::<f64, String>(sim.traces().column("x").unwrap()[0])
+    };
+    assert_eq!(first("a[0]"), Ok(1.0));
+    assert_eq!(first("a[2]"), Ok(3.0));
+    let e = first("a").unwrap_err();
+    assert!(
+        e.contains("`a` is an array of 3 elements in `arr`: name one, `a[0]` to `a[2]`"),
+        "{e}"
+    );
+    let e = first("p").unwrap_err();
+    assert!(e.contains("`p` is a POINTER of `arr`"), "{e}");
+}

@@ -1095,7 +1095,20 @@ impl Simulation {
     fn column_ref(&self, target: Target, var: &str) -> Result<VarRef, String> {
         let ir = self.mechs[target.mech as usize].exe.ir();
         let visible = |c: &crate::mech::ir::Column| c.class != VarClass::Internal;
-        if let Some(c) = ir.columns.iter().position(|c| c.name == var && visible(c)) {
+        // an array's first element is the column of the array's name
+        let name = var.strip_suffix("[0]").unwrap_or(var);
+        let named = |c: &crate::mech::ir::Column| {
+            visible(c) && (c.name == var || (c.name == name && c.array_len > 1))
+        };
+        if let Some(c) = ir.columns.iter().position(named) {
+            let len = ir.columns[c].array_len;
+            if len > 1 && name == var {
+                return Err(format!(
+                    "`{var}` is an array of {len} elements in `{}`: name one, `{var}[0]` to `{var}[{}]`",
+                    ir.name,
+                    len - 1
+                ));
+            }
             return Ok(VarRef::Column {
                 mech: target.mech,
                 column: c as u32,
@@ -1111,6 +1124,12 @@ impl Simulation {
                 mech: target.mech,
                 global: g as u32,
             });
+        }
+        if ir.pointers.iter().any(|p| p.name == var) {
+            return Err(format!(
+                "`{var}` is a POINTER of `{}`: it has no value of its own; name the variable it points to (its [[pointer]] target)",
+                ir.name
+            ));
         }
         let known: Vec<String> = ir
             .columns
