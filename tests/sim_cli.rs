@@ -168,3 +168,21 @@ fn a_model_file_of_another_name_is_linked_only_with_link() {
     assert_eq!(output.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&output.stderr).contains("--link nope.toml: no such file"));
 }
+
+/// `--tstop` shorter than one step (the model file's tstop is checked so too) is refused.
+#[test]
+fn a_tstop_shorter_than_one_step_is_refused() {
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/validation/hh_soma");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let output = sinew_run(&model, &out, &["--quiet", "--tstop=0.01"]);
+    assert_eq!(output.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        stderr.contains(
+            "--tstop 0.01: a stop time of 0.01 ms is shorter than one step of dt = 0.025 ms"
+        ),
+        "{stderr}"
+    );
+    assert!(!out.exists());
+}
