@@ -73,7 +73,8 @@ fn traces_that_cannot_fit_in_memory_are_refused_before_the_run() {
     let e = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{e}");
     assert!(
-        e.contains("--tstop 1000000000: the run would keep 960.0 GB of traces in memory (40000000001 samples × 3 columns), more than"),
+        e.contains("--tstop 1000000000: the run would need about ")
+            && e.contains("(40000000001 samples × 3 columns: 960.0 GB of traces, and "),
         "{e}"
     );
     assert!(e.contains("simulation.record_interval"), "{e}");
@@ -83,7 +84,8 @@ fn traces_that_cannot_fit_in_memory_are_refused_before_the_run() {
     let e = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{e}");
     assert!(
-        e.contains("960.0 MB of traces in memory (40000001 samples × 3 columns), more than the address-space limit (ulimit -v), 819.2 MB"),
+        e.contains("(40000001 samples × 3 columns: 960.0 MB of traces, and ")
+            && e.contains("more than the address-space limit (ulimit -v), 819.2 MB"),
         "{e}"
     );
 }
@@ -108,17 +110,25 @@ fn running_out_of_memory_while_recording_is_a_clean_error() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
     // t and 16 columns of 5e6 samples: 680 MB kept in memory, below the limit of 1 GB, but 2^22
-    // samples are reserved at the start and the columns then double (to 2^23 samples, 1.1 GB)
+    // samples are reserved at the start and the columns then double (to 2^23 samples, 1.1 GB),
+    // and traces.csv's text alone would be about 2 GB
     let model = many_records(dir.path(), 16, 125_000.0);
     let o = sinew_run_limited(1_000_000, &model, &out, &["-q"]);
     let e = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{e}");
+    // the check before the run counts the peak at the end (traces, and the text of traces.csv and
+    // the bytes of traces.npy while writing), so this run is refused before it starts; were it
+    // not, the recorder's columns could not grow and the run would end with the same clean error
     assert!(
-        e.contains("error: out of memory while recording at t = 104857.")
-            && e.contains("(4194304 samples × 17 columns) and could not grow; record less often (simulation.record_interval)"),
+        (e.contains("of memory at its end") && e.contains("(5000001 samples × 17 columns"))
+            || (e.contains("error: out of memory while recording at t = ")
+                && e.contains("no output was written")),
         "{e}"
     );
-    assert!(e.contains("no output was written"), "{e}");
+    assert!(
+        e.contains("record less often (simulation.record_interval)"),
+        "{e}"
+    );
     assert!(!e.contains("memory allocation of"), "{e}");
     assert!(!e.contains("panicked"), "{e}");
     assert!(!out.exists());

@@ -144,13 +144,19 @@ pub fn check_traces(
     let reduce = format!(
         "record less often (simulation.record_interval), record fewer variables ([[record]]) or shorten the run ({key})"
     );
+    // the peak is at the end: the traces, and while writing, the text of traces.csv and the
+    // bytes of traces.npy beside them
+    let peak = e.memory_bytes() + e.csv_bytes() + e.npy_bytes();
     if let Some((bytes, what)) = memory
-        && e.memory_bytes() > bytes
+        && peak > bytes
     {
         return Err(format!(
-            "the run would keep {} of traces in memory ({}), more than {what}, {}; {reduce}",
-            human_bytes(e.memory_bytes()),
+            "the run would need about {} of memory at its end ({}: {} of traces, and {} and {} while writing traces.csv and traces.npy), more than {what}, {}; {reduce}",
+            human_bytes(peak),
             e.shape(),
+            human_bytes(e.memory_bytes()),
+            human_bytes(e.csv_bytes()),
+            human_bytes(e.npy_bytes()),
             human_bytes(bytes)
         ));
     }
@@ -189,10 +195,19 @@ mod tests {
         // 4e8 steps × 3 columns × 8 bytes = 9.6 GB
         let e = check_traces(4e8, of, gb, "--tstop").unwrap_err();
         assert!(e.contains("shorten the run (--tstop)"), "{e}");
-        assert!(e.contains("9.6 GB of traces in memory (400000001 samples × 3 columns), more than the memory available, 1.0 GB"), "{e}");
+        assert!(
+            e.contains("(400000001 samples × 3 columns: 9.6 GB of traces, and "),
+            "{e}"
+        );
+        assert!(e.contains("more than the memory available, 1.0 GB"), "{e}");
+        // 4e6 steps: 96 MB of traces, 240 MB of text and 96 MB of npy, together above 400 MB
+        let small = Some((400_000_000u128, "the memory available"));
+        let e = check_traces(4e6, of, small, "--tstop").unwrap_err();
+        assert!(e.contains("of memory at its end"), "{e}");
         assert!(e.contains("simulation.record_interval"), "{e}");
         // 4e7 steps: 0.96 GB in memory, 2.4 GB of text: a note
-        let note = check_traces(4e7, of, gb, "--tstop").unwrap().unwrap();
+        let plenty = Some((100_000_000_000u128, "the memory available"));
+        let note = check_traces(4e7, of, plenty, "--tstop").unwrap().unwrap();
         assert!(note.contains("traces.csv about 2.4 GB"), "{note}");
         assert_eq!(check_traces(4e3, of, gb, "k"), Ok(None));
         // nothing recorded: any length of run is fine
