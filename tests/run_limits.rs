@@ -209,6 +209,14 @@ fn temporary_files_of_a_killed_run_are_removed_by_the_next() {
     let dead = gone.id();
     let stale = out.join(format!(".traces.csv.tmp-{dead}"));
     std::fs::write(&stale, "t,v\n").unwrap();
+    let two_hours_ago = std::time::SystemTime::now() - std::time::Duration::from_secs(7200);
+    let file = std::fs::File::options().write(true).open(&stale).unwrap();
+    file.set_modified(two_hours_ago).unwrap();
+    drop(file);
+    // of a dead pid but modified a moment ago (perhaps a run on another machine sharing the
+    // folder): kept
+    let recent = out.join(format!(".traces.npy.tmp-{dead}"));
+    std::fs::write(&recent, "x").unwrap();
     // not sinew's, or of a live process: kept
     let foreign = out.join(format!(".notes.txt.tmp-{dead}"));
     std::fs::write(&foreign, "mine").unwrap();
@@ -218,7 +226,7 @@ fn temporary_files_of_a_killed_run_are_removed_by_the_next() {
     let e = stderr(&o);
     assert!(o.status.success(), "{e}");
     assert!(!stale.exists());
-    assert!(foreign.exists() && live.exists());
+    assert!(foreign.exists() && live.exists() && recent.exists());
     assert!(
         e.contains("note: removed 1 temporary file left in")
             && e.contains("by an earlier run that was killed"),

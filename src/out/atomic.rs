@@ -77,10 +77,15 @@ fn process_alive(pid: u32) -> bool {
     }
 }
 
+/// A temporary file modified more recently than this may belong to a run on another machine (a
+/// folder shared over NFS, a container's bind mount), whose pid means nothing here: it is left.
+const STALE_AFTER: std::time::Duration = std::time::Duration::from_secs(3600);
+
 /// Removes, from the output folder `dir`, the temporary files of sinew runs that were killed
 /// before they could clean up: files named as sinew names its temporaries
-/// (`.traces.csv.tmp-<pid>`, …, `.sinew-write-check-<pid>`) whose process no longer exists.
-/// Nothing else is touched. Returns the files removed.
+/// (`.traces.csv.tmp-<pid>`, …, `.sinew-write-check-<pid>`) whose process no longer exists and
+/// that have not been modified for [`STALE_AFTER`]. Nothing else is touched. Returns the files
+/// removed.
 pub fn remove_stale_temporaries(dir: &Path) -> Vec<PathBuf> {
     let mut removed = Vec::new();
     let Ok(entries) = fs::read_dir(dir) else {
@@ -93,6 +98,14 @@ pub fn remove_stale_temporaries(dir: &Path) -> Vec<PathBuf> {
             continue;
         };
         if pid == own || process_alive(pid) || !entry.file_type().is_ok_and(|t| t.is_file()) {
+            continue;
+        }
+        let age = entry
+            .metadata()
+            .and_then(|m| m.modified())
+            .ok()
+            .and_then(|t| t.elapsed().ok());
+        if age.is_none_or(|a| a < STALE_AFTER) {
             continue;
         }
         if fs::remove_file(entry.path()).is_ok() {
