@@ -59,6 +59,10 @@ pub unsafe trait NeuralSide: Send {
     fn dt(&self) -> f64;
     /// ms.
     fn tstop(&self) -> f64;
+    /// Why the recorded traces are incomplete (the recorder ran out of memory), if they are.
+    fn recording_error(&self) -> Option<String> {
+        None
+    }
     /// The neural recordings (time in ms), to be joined with the body's.
     fn traces(&self) -> Traces {
         Traces::default()
@@ -355,6 +359,11 @@ pub fn cosimulate<N: NeuralSide>(
     let wall_s = start.elapsed().as_secs_f64();
     run.progress.finish();
     outcome?;
+    if let Some(why) = neural.recording_error() {
+        return Err(CosimError::Neural(format!(
+            "{why}; record less often (simulation.record_interval) or fewer variables; no output was written"
+        )));
+    }
     let split = run.split(loop_ticks, wall_s, threads);
     let (body_cols, mujoco_steps) = (run.samples.cols, run.mujoco_steps);
 

@@ -572,6 +572,10 @@ unsafe impl crate::body::NeuralSide for Simulation {
         Simulation::resolve(self, name)
     }
 
+    fn recording_error(&self) -> Option<String> {
+        self.recorder.out_of_memory()
+    }
+
     fn known_variables(&self) -> Vec<String> {
         Simulation::known_variables(self)
     }
