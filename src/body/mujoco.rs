@@ -635,8 +635,11 @@ impl Body {
                 } else {
                     "so MuJoCo set it to zero"
                 };
-                let place = match index {
-                    "actuator" => self.actuator_label(w.lastinfo),
+                // MuJoCo's info is a qpos index for positions, a dof index for velocities and
+                // accelerations, an actuator index for controls
+                let place = match (kind, index) {
+                    (_, "actuator") => self.actuator_label(w.lastinfo),
+                    (mjtWarning::mjWARN_BADQPOS, _) => self.qpos_label(w.lastinfo),
                     _ => self.dof_label(w.lastinfo),
                 };
                 return Err(BodyError::Unstable(format!(
@@ -656,6 +659,24 @@ impl Body {
         {
             Some(name) if !name.starts_with('#') => format!("actuator `{name}`"),
             _ => format!("actuator {id}"),
+        }
+    }
+
+    /// "qpos 3 of joint `elbow`" for an index into qpos (a free or ball joint has several).
+    fn qpos_label(&self, index: i32) -> String {
+        let m = self.model().ffi();
+        let joints = usize::try_from(m.njnt).unwrap_or(0);
+        // the last joint whose first qpos is at or before the index
+        let joint = (0..joints).rev().find(|&j| {
+            // SAFETY: jnt_qposadr has njnt entries
+            unsafe { *m.jnt_qposadr.add(j) <= index }
+        });
+        let name = joint.and_then(|j| self.names(ObjectKind::Joint).get(j).cloned());
+        match name {
+            Some(name) if index >= 0 && !name.starts_with('#') => {
+                format!("qpos {index} of joint `{name}`")
+            }
+            _ => format!("qpos {index}"),
         }
     }
 
