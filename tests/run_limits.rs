@@ -318,3 +318,39 @@ fn an_mjcf_file_is_not_a_model() {
     let e = stderr(&sinew_run(&other, &out, &[]));
     assert!(e.contains("is an MJCF file"), "{e}");
 }
+
+/// A second SIGTERM ends the process at once, as without the handler: here the run is inside a
+/// mechanism's long loop in INITIAL, where the interrupt flag is not looked at.
+#[test]
+fn a_second_sigterm_ends_a_run_stuck_where_the_flag_is_not_polled() {
+    use std::os::unix::process::ExitStatusExt;
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("busy.mod"),
+        "NEURON { SUFFIX busy RANGE x }\nASSIGNED { x }\nINITIAL { LOCAL i, j\n x = 0\n FROM i = 0 TO 100000 { FROM j = 0 TO 100000 { x = x + 1 } } }\n",
+    )
+    .unwrap();
+    let model = dir.path().join("model.toml");
+    std::fs::write(
+        &model,
+        "[simulation]\ntstop = 1\nmechanisms = [\".\"]\n[[section]]\nname = \"soma\"\n[section.insert.busy]\n",
+    )
+    .unwrap();
+    let child = Command::new(env!("CARGO_BIN_EXE_sinew"))
+        .args(["run", "-q", "--out"])
+        .arg(dir.path().join("out"))
+        .arg(&model)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    for _ in 0..2 {
+        std::thread::sleep(std::time::Duration::from_millis(700));
+        let sent = Command::new("kill")
+            .args(["-TERM", &child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(sent.success());
+    }
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.signal(), Some(15), "{}", stderr(&o));
+}

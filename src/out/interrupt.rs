@@ -46,12 +46,29 @@ mod unix {
     /// SIG_IGN: a signal ignored when the process started (`nohup` ignores SIGHUP) stays ignored.
     const SIG_IGN: usize = 1;
 
+    /// SIG_DFL: the signal's default action (for these three: end the process).
+    const SIG_DFL: usize = 0;
+
     unsafe extern "C" {
         // POSIX signal(2); the handler is passed as a plain address. Returns the previous handler.
         fn signal(signum: i32, handler: usize) -> usize;
+        // POSIX raise(3)
+        fn raise(signum: i32) -> i32;
     }
 
     extern "C" fn on_signal(signum: i32) {
+        // A second signal ends the process at once, as without the handler: a run stuck where the
+        // flag is not polled (a long `while` in a mechanism, MuJoCo) can still be stopped without
+        // SIGKILL. signal() and raise() are async-signal-safe.
+        if REQUESTED.load(Ordering::Relaxed) {
+            // SAFETY: restores the default action and re-sends the signal to this process.
+            unsafe {
+                signal(signum, SIG_DFL);
+                raise(signum);
+            }
+            return;
+        }
+        // the signal first, so that whoever sees the flag also sees which signal set it
         SIGNAL.store(signum, Ordering::Relaxed);
         REQUESTED.store(true, Ordering::Relaxed);
     }
@@ -70,8 +87,8 @@ mod unix {
 }
 
 /// Installs the handler: Ctrl-C (SIGINT), SIGTERM and SIGHUP then set the flag instead of killing
-/// the process. A second signal is not special; the loop checks the flag often enough to stop
-/// promptly.
+/// the process; a second one (after the flag is set) ends the process as it would without the
+/// handler.
 pub fn install() {
     #[cfg(unix)]
     unix::install();
