@@ -142,13 +142,18 @@ fn ion_concentrations_and_valence() {
         &["≥ 0 mM", "-10"],
     );
     assert_error(&ions("co0 = -1"), "`ions.na.co0`", &["≥ 0 mM"]);
-    assert_error(
-        &ions("valence = 0"),
-        "inline.toml:33:11: `ions.na.valence`",
-        &["Nernst", "z = 0"],
+    // valence 0 is legal (an ion used only for its concentrations) but warned about, unless the
+    // reversal potential is fixed
+    let text = ions("valence = 0");
+    let w = model::warnings(&file(), &model::parse(&file(), &text).unwrap());
+    assert_eq!(w.len(), 1, "{w:?}");
+    let w = w[0].clone().at_key_in(&text).to_string();
+    assert!(
+        w.contains("inline.toml:33:11: `ions.na.valence`") && w.contains("z = 0"),
+        "{w}"
     );
-    // a fixed reversal potential needs no valence
-    model::parse(&file(), &ions("valence = 0\ne = 50")).unwrap();
+    let fixed = model::parse(&file(), &ions("valence = 0\ne = 50")).unwrap();
+    assert!(model::warnings(&file(), &fixed).is_empty());
     // 0 mM is legal (NEURON accepts it) but warned about
     let text = ions("ci0 = 0");
     let m = model::parse(&file(), &text).unwrap();

@@ -1098,7 +1098,7 @@ impl Simulation {
         // an array's first element is the column of the array's name
         let name = var.strip_suffix("[0]").unwrap_or(var);
         let named = |c: &crate::mech::ir::Column| {
-            visible(c) && (c.name == var || (c.name == name && c.array_len > 1))
+            visible(c) && (c.name == var || (c.name == name && c.array_len >= 1))
         };
         if let Some(c) = ir.columns.iter().position(named) {
             let len = ir.columns[c].array_len;

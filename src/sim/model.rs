@@ -359,8 +359,21 @@ pub fn parse(path: &Path, text: &str) -> Result<ModelFile, ModelError> {
 pub fn warnings(path: &Path, m: &ModelFile) -> Vec<ModelError> {
     let mut out = Vec::new();
     for (name, ion) in &m.ions {
+        // an ion used only for its concentrations (a second messenger) may have no charge
+        if ion.valence == Some(0.0) && ion.e.is_none() {
+            out.push(ModelError::new(
+                path,
+                format!("ions.{name}.valence"),
+                format!(
+                    "valence 0: where the reversal potential e{name} is computed from the \
+                     concentrations (Nernst, RT/(zF)·ln(co/ci)), it has no value for z = 0 and \
+                     NEURON uses 0 mV; give the ion's charge or a fixed `e = …` if a mechanism \
+                     reads e{name}"
+                ),
+            ));
+        }
         for (k, c) in [("ci0", ion.ci0), ("co0", ion.co0)] {
-            if c == Some(0.0) {
+            if c == Some(0.0) && ion.e.is_none() {
                 out.push(ModelError::new(
                     path,
                     format!("ions.{name}.{k}"),
@@ -641,17 +654,6 @@ fn check(path: &Path, m: &ModelFile) -> Result<(), ModelError> {
             {
                 return err(key(k), format!("expected a concentration ≥ 0 mM, got {c}"));
             }
-        }
-        if ion.valence == Some(0.0) && ion.e.is_none() {
-            return err(
-                key("valence"),
-                format!(
-                    "valence 0: the reversal potential e{name} is computed from the \
-                     concentrations with the Nernst equation, RT/(zF)·ln(co/ci), which has no \
-                     value for z = 0 (NEURON then uses 0 mV without a word); give the ion's \
-                     charge, or a fixed reversal potential `e = …`"
-                ),
-            );
         }
     }
     let mut names: BTreeMap<String, String> = BTreeMap::new();
