@@ -98,3 +98,14 @@ fn bench_flag() {
     assert_eq!(out.status.code(), Some(0));
     assert!(String::from_utf8_lossy(&out.stdout).contains("files/s"));
 }
+
+#[test]
+fn a_verbatim_block_before_a_self_call_may_return_so_no_recursion_warning() {
+    let out = sinew()
+        .args(["check", "tests/data/mod/recursion_after_verbatim.mod"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("unconditional-recursion"), "{stderr}");
+    assert!(stderr.contains("note[verbatim]"), "{stderr}");
+}

@@ -1092,7 +1092,10 @@ impl<'a> Checker<'a> {
             }
         }
         let name = f.name.name.as_str();
-        let call = f.body.stmts.iter().find_map(|st| match &st.kind {
+        // a VERBATIM block may `return` before the call: look only at the statements before one
+        let before_verbatim =
+            (f.body.stmts.iter()).take_while(|st| !matches!(st.kind, StmtKind::Verbatim(_)));
+        let call = before_verbatim.into_iter().find_map(|st| match &st.kind {
             StmtKind::Assign { target, value } => target
                 .index
                 .as_ref()
