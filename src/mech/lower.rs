@@ -2587,9 +2587,8 @@ impl<'m> Lowerer<'m> {
 
     /// derivimplicit: backward Euler by Newton on NEURON's residual `G = f(x) - (x - x_old)/dt`
     /// (nocmodl's generated `dynamics`), with a symbolic Jacobian `df/dx - I/dt` and NEURON's stopping
-    /// rule and chord iteration (`newton::neuron_newton_loop`).
-    /// derivimplicit: NEURON's Newton iteration on backward Euler. Gives each state with its
-    /// Dstate after the solve (f at the final states, from the last run of the block).
+    /// rule and chord iteration (`newton::neuron_newton_loop`). Gives each state with its Dstate
+    /// after the solve (f at the final states, from the last run of the block).
     fn implicit(
         &mut self,
         ctx: &mut Ctx,
