@@ -483,6 +483,24 @@ class NeuronModel:
         sec, x = self.section_and_x(f"{found.group('sec')}({found.group('x')})", where)
         return sec(x)._ref_v, sec
 
+    def source_node(self, source):
+        """(section, node index) of a voltage source, or None for a cell or a bad reference."""
+        if source in self.cells:
+            return None
+        found = SEGMENT_REF.match(source.strip())
+        if not found or found.group("sec") not in self.sections:
+            return None
+        try:
+            x = float(found.group("x"))
+        except ValueError:
+            return None
+        if not 0.0 <= x <= 1.0:
+            return None
+        # the node NEURON takes for x: the section's ends for 0 and 1, else the segment holding x
+        nseg = self.sections[found.group("sec")].nseg
+        node = "0" if x == 0.0 else "1" if x == 1.0 else min(int(x * nseg), nseg - 1)
+        return (found.group("sec"), node)
+
     def make_netcon(self, source, target, threshold, where):
         h = self.h
         try:
@@ -590,20 +608,36 @@ class NeuronModel:
             vec = h.Vector()
             vec.record(self.variable_ref(text(entry, "var", where), f"{where}: key 'var'"))
             self.records.append((name, text(entry, "var", where), vec))
+        # A spike record with a threshold of its own observes that threshold without changing the
+        # NetCons' (sinew's rule). In NEURON a NetCon.record shares the source's PreSyn, whose
+        # threshold is the last one set: where that would not be the record's own (a NetCon or
+        # another record on the same node gives another), the crossings are found in the voltage,
+        # sampled every step with t, by the PreSyn's rule instead (spike_times_from_trace).
+        netcon_threshold = {}  # node -> the NetCons' threshold: the last given, else 10 mV
+        for i, entry in enumerate(array_of_tables(self.data, "netcon", self.file)):
+            key = self.source_node(text(entry, "source", f"{self.file}: [[netcon]] #{i + 1}"))
+            if key is not None:
+                threshold = entry.get("threshold")
+                if threshold is not None:
+                    netcon_threshold[key] = float(threshold)
+                else:
+                    netcon_threshold.setdefault(key, 10.0)
+        given = {k: {t} for k, t in netcon_threshold.items()}  # node -> every threshold it has
+        for i, entry in enumerate(array_of_tables(self.data, "spikes", self.file)):
+            key = self.source_node(text(entry, "source", f"{self.file}: [[spikes]] #{i + 1}"))
+            if key is not None and entry.get("threshold") is not None:
+                given.setdefault(key, set()).add(float(entry["threshold"]))
         for i, entry in enumerate(array_of_tables(self.data, "spikes", self.file)):
             where = f"{self.file}: [[spikes]] #{i + 1}"
             name = text(entry, "name", where)
             source = text(entry, "source", where)
             threshold = optional_number(entry, "threshold", where)
-            if threshold is not None and source not in self.cells:
-                # A spike record with a threshold of its own observes that threshold without
-                # changing the NetCons' (sinew's rule). In NEURON a NetCon.record would share the
-                # source's PreSyn and move its threshold, so the crossings are found in the voltage,
-                # sampled every step, by the PreSyn's rule instead (spike_times_from_trace).
+            if threshold is not None and given.get(self.source_node(source), set()) != {threshold}:
                 ref, _ = self.voltage_source(source, where)
-                vec = h.Vector()
+                vec, t = h.Vector(), h.Vector()
                 vec.record(ref)
-                self.spike_trains.append((name, ("trace", vec, threshold)))
+                t.record(h._ref_t)
+                self.spike_trains.append((name, ("trace", vec, threshold, t)))
                 continue
             nc = self.make_netcon(source, None, threshold, where)
             vec = h.Vector()
@@ -650,7 +684,7 @@ class NeuronModel:
             if how[0] == "netcon":
                 trains[name] = list(how[1])
             else:
-                trains[name] = spike_times_from_trace(list(self.t_vec), list(how[1]), how[2])
+                trains[name] = spike_times_from_trace(list(how[3]), list(how[1]), how[2])
         return trains
 
 
