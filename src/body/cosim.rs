@@ -361,7 +361,8 @@ pub fn cosimulate<N: NeuralSide>(
     outcome?;
     if let Some(why) = neural.recording_error() {
         return Err(CosimError::Neural(format!(
-            "{why}; record less often (simulation.record_interval) or fewer variables; no output was written"
+            "{why}; {}; no output was written",
+            out::limits::how_to_record_less("simulation.tstop or --tstop")
         )));
     }
     let split = run.split(loop_ticks, wall_s, threads);
@@ -471,9 +472,10 @@ impl Loop {
             let mut col: Vec<f64> = Vec::new();
             col.try_reserve_exact(nsteps as usize + 1).map_err(|_| {
                 CosimError::Neural(format!(
-                    "out of memory: the body's {columns} recorded columns of {} samples ({:.1} GB) do not fit; shorten tstop or record less",
+                    "out of memory: the body's {columns} recorded columns of {} samples ({}) do not fit; {}",
                     nsteps + 1,
-                    (columns as f64) * (nsteps as f64 + 1.0) * 8.0 / 1e9
+                    out::limits::human_bytes(columns as u128 * (nsteps as u128 + 1) * 8),
+                    out::limits::how_to_record_less("simulation.tstop or --tstop")
                 ))
             })?;
             cols.push(col);

@@ -186,7 +186,8 @@ fn run_model(args: &RunArgs) -> Result<(), String> {
         if let Some(why) = sim.recorder.out_of_memory() {
             progress.finish();
             return Err(format!(
-                "{why}; record less often (simulation.record_interval), record fewer variables ([[record]]) or shorten the run ({key}); no output was written"
+                "{why}; {}; no output was written",
+                out::limits::how_to_record_less(key)
             ));
         }
         done += 1;
@@ -218,8 +219,9 @@ fn run_model(args: &RunArgs) -> Result<(), String> {
     out::write_run(&args.out, &traces, &sim.spikes(), &summary, &figure).map_err(|e| {
         if e.kind() == std::io::ErrorKind::OutOfMemory {
             format!(
-                "writing {}: {e}; no output was written (record less often, simulation.record_interval, or fewer variables)",
-                args.out.display()
+                "writing {}: {e}; no output was written; {}",
+                args.out.display(),
+                out::limits::how_to_record_less(key)
             )
         } else {
             format!("writing {}: {e}", args.out.display())

@@ -123,6 +123,14 @@ fn address_space_limit() -> Option<u128> {
     None
 }
 
+/// The advice for a run whose outputs are too large; `key` names its stop time (`--tstop`,
+/// `simulation.tstop`).
+pub fn how_to_record_less(key: &str) -> String {
+    format!(
+        "record less often (simulation.record_interval), record fewer variables ([[record]]) or shorten the run ({key})"
+    )
+}
+
 /// Checks, before a run, the number of steps (`steps`, tstop / dt, unrounded) and the traces
 /// `estimate` gives for it. `key` names the stop time where it was set (`--tstop` or
 /// `simulation.tstop`), for the advice. Returns a note to print when the outputs will be large, or
@@ -141,9 +149,7 @@ pub fn check_traces(
         ));
     }
     let e = estimate(steps.round() as u64);
-    let reduce = format!(
-        "record less often (simulation.record_interval), record fewer variables ([[record]]) or shorten the run ({key})"
-    );
+    let reduce = how_to_record_less(key);
     // the peak is at the end: the traces, and while writing, the text of traces.csv and the
     // bytes of traces.npy beside them
     let peak = e.memory_bytes() + e.csv_bytes() + e.npy_bytes();
