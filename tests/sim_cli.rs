@@ -179,9 +179,7 @@ fn a_tstop_shorter_than_one_step_is_refused() {
     assert_eq!(output.status.code(), Some(1));
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(
-        stderr.contains(
-            "--tstop 0.01: a stop time of 0.01 ms is shorter than one step of dt = 0.025 ms"
-        ),
+        stderr.contains("--tstop 0.01: tstop 0.01 ms is shorter than one step of dt = 0.025 ms"),
         "{stderr}"
     );
     assert!(!out.exists());

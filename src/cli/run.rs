@@ -102,13 +102,8 @@ fn run_model(args: &RunArgs) -> Result<(), String> {
             None => "expected a finite stop time > 0 ms (or pass --tstop)",
         }));
     }
-    if sim.tstop() < sim.dt() {
-        // as model.toml's tstop: no step at all, or one that ends past tstop
-        return Err(tstop_error(&format!(
-            "a stop time of {} ms is shorter than one step of dt = {} ms; make it longer or dt shorter",
-            out::format_f64(sim.tstop()),
-            out::format_f64(sim.dt())
-        )));
+    if let Some(why) = crate::sim::model::shorter_than_one_step(sim.tstop(), sim.dt()) {
+        return Err(tstop_error(&why));
     }
     let link = linking_file(args, &dir, &file)?;
     // the traces are kept in memory until the end: a run whose traces cannot fit is refused now

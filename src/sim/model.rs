@@ -599,21 +599,10 @@ fn check(path: &Path, m: &ModelFile) -> Result<(), ModelError> {
             format!("expected a stop time ≥ 0 ms, got {}", s.tstop),
         );
     }
-    if s.tstop > 0.0 && s.tstop < s.dt {
-        return err(
-            "simulation.tstop".into(),
-            format!(
-                "tstop {} ms is shorter than one step of dt = {} ms: the run would {}; make \
-                 tstop longer or dt shorter",
-                s.tstop,
-                s.dt,
-                if s.tstop <= 0.5 * s.dt {
-                    "take no step at all"
-                } else {
-                    "end at t = dt, past tstop"
-                }
-            ),
-        );
+    if s.tstop > 0.0
+        && let Some(why) = shorter_than_one_step(s.tstop, s.dt)
+    {
+        return err("simulation.tstop".into(), why);
     }
     for (k, v) in [("celsius", s.celsius), ("v_init", s.v_init)] {
         finite(v, format!("simulation.{k}"))?;
@@ -776,6 +765,22 @@ fn is_identifier(s: &str) -> bool {
     let mut chars = s.chars();
     matches!(chars.next(), Some(c) if c.is_ascii_alphabetic() || c == '_')
         && chars.all(|c| c.is_ascii_alphanumeric() || c == '_')
+}
+
+/// Why a stop time shorter than one step of `dt` cannot run (no step at all, or one that ends past
+/// it), for model.toml's tstop and `--tstop`.
+pub fn shorter_than_one_step(tstop: f64, dt: f64) -> Option<String> {
+    (tstop < dt).then(|| {
+        format!(
+            "tstop {tstop} ms is shorter than one step of dt = {dt} ms: the run would {}; make \
+             tstop longer or dt shorter",
+            if tstop <= 0.5 * dt {
+                "take no step at all"
+            } else {
+                "end at t = dt, past tstop"
+            }
+        )
+    })
 }
 
 /// "`x` is not a … ; did you mean `y`? (… are: a, b, c)": the tail of an unknown-name message.
