@@ -23,6 +23,8 @@ struct Fake {
     /// Before these steps, writing L1 takes 2 ms: outside the steps, so to the loop it looks like
     /// a thread that lost its CPU (a slow step would be real work, not a stall).
     slow_steps: std::ops::Range<u64>,
+    /// Its trace is sampled every this many steps (a record_interval).
+    record_every: u64,
 }
 
 impl Fake {
@@ -47,6 +49,7 @@ impl Fake {
             sets_of_l1: 0,
             fail_at: None,
             slow_steps: 0..0,
+            record_every: 1,
         }
     }
     fn force(step: u64) -> f64 {
@@ -119,16 +122,24 @@ unsafe impl NeuralSide for Fake {
             _ => None,
         }
     }
-    /// One trace, the extensor's L as each step saw it (the first sample repeated at t = 0).
+    /// One trace, the extensor's L as each step saw it (the first sample repeated at t = 0),
+    /// every `record_every`-th step.
     fn traces(&self) -> sinew::out::Traces {
         let first = self.seen_l1.first().copied().unwrap_or(0.0);
         let mut column = vec![first];
         column.extend(&self.seen_l1);
+        let every = self.record_every as usize;
         sinew::out::Traces {
             names: vec!["fake_L1".into()],
-            t: (0..=self.steps).map(|i| i as f64 * self.dt).collect(),
-            columns: vec![column],
+            t: (0..=self.steps)
+                .step_by(every)
+                .map(|i| i as f64 * self.dt)
+                .collect(),
+            columns: vec![column.into_iter().step_by(every).collect()],
         }
+    }
+    fn record_every(&self) -> u64 {
+        self.record_every
     }
 }
 
@@ -525,6 +536,34 @@ fn one_and_two_threads_give_the_same_run_bit_for_bit() {
             let parsed = multi_rate_link_sensing(dir.path(), every, sense, integrator);
             let case = format!("k = {every}, {sense:?}, {integrator}");
             same_run_on_one_and_two_threads(&parsed, tstop, &case);
+        }
+    }
+}
+
+#[test]
+fn with_a_record_interval_the_body_is_sampled_at_the_neural_samples_steps() {
+    let dir = tempfile::tempdir().unwrap();
+    // k = 3 with samples every 4 steps: samples inside intervals and at their ends; 10.01 ms
+    // (400 steps) leaves a last interval of one step without mj_step
+    for (k, every) in [(1usize, 4u64), (3, 4), (4, 4), (10, 3)] {
+        let parsed = multi_rate_link(dir.path(), k);
+        for threads in [1usize, 2] {
+            let case = format!("k = {k}, every {every} steps, {threads} thread(s)");
+            let mut all = Fake::new(0.025, 10.01);
+            let full = run_fake(&parsed, &mut all, threads).unwrap();
+            let mut fake = Fake::new(0.025, 10.01);
+            fake.record_every = every;
+            let sampled = run_fake(&parsed, &mut fake, threads).unwrap();
+            assert_eq!(sampled.traces.names, full.traces.names, "{case}");
+            assert_eq!(sampled.traces.t.len(), 400 / every as usize + 1, "{case}");
+            for name in &full.traces.names {
+                let want: Vec<f64> = (full.traces.column(name).unwrap().iter())
+                    .step_by(every as usize)
+                    .copied()
+                    .collect();
+                let got = sampled.traces.column(name).unwrap();
+                assert_same_bits(got, &want, &format!("{case}: {name}"));
+            }
         }
     }
 }

@@ -354,3 +354,59 @@ fn a_second_sigterm_ends_a_run_stuck_where_the_flag_is_not_polled() {
     let o = child.wait_with_output().unwrap();
     assert_eq!(o.status.signal(), Some(15), "{}", stderr(&o));
 }
+
+/// models/closedloop_cpg copied into `dir` (its mechanisms and leg named by absolute paths) with
+/// `record_interval` (ms) in its [simulation].
+fn closed_loop_recording_every(dir: &Path, record_interval: f64) -> PathBuf {
+    let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("models");
+    let read = |name: &str| std::fs::read_to_string(models.join("closedloop_cpg").join(name));
+    let model = read("model.toml").unwrap().replace(
+        "mechanisms = [\"../mechanisms\"]",
+        &format!(
+            "mechanisms = [{:?}]\nrecord_interval = {record_interval}",
+            models.join("mechanisms")
+        ),
+    );
+    let link = read("link.toml").unwrap().replace(
+        "\"../rat_hindlimb/",
+        &format!("\"{}/", models.join("rat_hindlimb").display()),
+    );
+    let folder = dir.join("cpg");
+    std::fs::create_dir_all(&folder).unwrap();
+    std::fs::write(folder.join("model.toml"), model).unwrap();
+    std::fs::write(folder.join("link.toml"), link).unwrap();
+    folder
+}
+
+#[test]
+fn a_linked_run_is_sized_by_its_record_interval_and_all_its_columns() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    // 11 columns besides t: 4 neural records, hip, L1, L2, two controls, two derived pulls
+    let every_step = closed_loop_recording_every(dir.path(), 0.025);
+    let o = sinew_run_limited(3_000_000, &every_step, &out, &["--tstop", "1e6", "-q"]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("--tstop 1000000: the run would need about ")
+            && e.contains("(40000001 samples × 12 columns: 3.8 GB of traces, and "),
+        "{e}"
+    );
+    assert!(!out.exists());
+    // sampled every ms: 40 times fewer samples, and the run fits
+    let every_ms = closed_loop_recording_every(dir.path(), 1.0);
+    let o = sinew_run_limited(3_000_000, &every_ms, &out, &["--tstop", "2000", "-q"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    assert!(summary.contains("\"steps\": 80000"), "{summary}");
+    let csv = std::fs::read_to_string(out.join("traces.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 2001);
+    // and a run of 4e7 samples at 1 ms would not fit: its own numbers in the message
+    let o = sinew_run_limited(3_000_000, &every_ms, &out, &["--tstop", "4e7", "-q"]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("(40000001 samples × 12 columns: 3.8 GB of traces, and "),
+        "{e}"
+    );
+}

@@ -325,17 +325,27 @@ impl Analysis {
     /// Adds the derived trace columns (the pulling tension in N of every muscle whose force column
     /// has a scale other than 1), so the figure shows forces in N.
     pub fn add_derived_traces(&self, traces: &mut Traces) {
-        for (name, col, scale) in &self.muscles {
-            let derived = Analysis::tension_column(name);
-            if *scale == 1.0 || traces.column(&derived).is_some() {
-                continue;
-            }
+        let names = traces.names.clone();
+        for (derived, col, scale) in self.derived_columns(&names) {
             if let Some(f) = traces.column(col) {
                 // `+ 0.0`: no force gives 0, not the -0 of a negative scale
                 let values = f.iter().map(|x| scale * x + 0.0).collect();
                 traces.push(derived, values);
             }
         }
+    }
+
+    /// The derived columns [`Analysis::add_derived_traces`] adds to traces with the columns
+    /// `names`: (its name, the force column, the scale).
+    pub fn derived_columns<'a>(
+        &'a self,
+        names: &'a [String],
+    ) -> impl Iterator<Item = (String, &'a str, f64)> + 'a {
+        self.muscles.iter().filter_map(move |(name, col, scale)| {
+            let derived = Analysis::tension_column(name);
+            let wanted = *scale != 1.0 && names.contains(col) && !names.contains(&derived);
+            wanted.then_some((derived, col.as_str(), *scale))
+        })
     }
 
     /// The figure: neuron voltages on top, muscle tensions (N) in the middle, joint angles below.

@@ -67,6 +67,20 @@ pub unsafe trait NeuralSide: Send {
     fn traces(&self) -> Traces {
         Traces::default()
     }
+    /// The names of the neural recordings (without `t`).
+    fn trace_names(&self) -> Vec<String> {
+        self.traces().names
+    }
+    /// The neural recordings at the end of the run, moved out where the implementor can (a long
+    /// recording is then not held twice while the outputs are written).
+    fn take_traces(&mut self) -> Traces {
+        self.traces()
+    }
+    /// The neural recordings are sampled once every this many steps (and after the
+    /// initialisation); the body's samples are kept at the same steps.
+    fn record_every(&self) -> u64 {
+        1
+    }
     fn spikes(&self) -> Vec<Spike> {
         Vec::new()
     }
@@ -321,7 +335,7 @@ pub fn cosimulate<N: NeuralSide>(
     };
     // the body's columns join the neural ones in one table: names must be unique, and not `t`
     // (a linking file's own records were checked with their place in it; these are the defaults)
-    let neural_traces = neural.traces().names;
+    let neural_traces = neural.trace_names();
     let body_columns = (records.iter().map(|r| &r.name)).chain(ctrl_names.iter().map(|(n, _)| n));
     for name in body_columns {
         if name == "t" || neural_traces.contains(name) {
@@ -345,7 +359,8 @@ pub fn cosimulate<N: NeuralSide>(
     neural.initialize().map_err(CosimError::Neural)?;
 
     let threads = opts.threads.unwrap_or(link.threads).clamp(1, 2);
-    let mut run = Loop::new(plan.columns(), k, nsteps, opts.quiet)?;
+    let every = neural.record_every().max(1);
+    let mut run = Loop::new(plan.columns(), k, nsteps, every, opts.quiet)?;
     plan.sample(&mut run.samples.row);
     run.samples.push(1);
     let start = Instant::now();
@@ -368,29 +383,26 @@ pub fn cosimulate<N: NeuralSide>(
     let split = run.split(loop_ticks, wall_s, threads);
     let (body_cols, mujoco_steps) = (run.samples.cols, run.mujoco_steps);
 
-    // join: the neural traces' times pick the body samples (one per neural step)
-    let mut traces = neural.traces();
+    // join: the body was sampled at the neural samples' steps, so the columns line up row by row
+    let mut traces = neural.take_traces();
     if traces.t.is_empty() && traces.names.is_empty() {
-        traces.t = (0..=nsteps).map(|i| i as f64 * dt).collect();
+        traces.t = (0..=nsteps)
+            .step_by(every as usize)
+            .map(|i| i as f64 * dt)
+            .collect();
     }
-    let index: Vec<usize> = traces
-        .t
-        .iter()
-        .map(|t| ((t / dt).round().max(0.0) as usize).min(nsteps as usize))
-        .collect();
-    // the usual case, one neural sample per step: the body columns are used as they are
-    let every_step =
-        index.len() == nsteps as usize + 1 && index.iter().enumerate().all(|(i, &j)| i == j);
     let names = records
         .iter()
         .map(|r| r.name.clone())
         .chain(ctrl_names.iter().map(|(n, _)| n.clone()));
     for (name, col) in names.zip(body_cols) {
-        let col = if every_step {
-            col
-        } else {
-            index.iter().map(|&i| col[i]).collect()
-        };
+        if col.len() != traces.t.len() {
+            return Err(CosimError::Neural(format!(
+                "internal error: the body's recording `{name}` has {} samples, the neural traces {}",
+                col.len(),
+                traces.t.len()
+            )));
+        }
         traces.push(name, col);
     }
     let spikes = neural.spikes();
@@ -416,18 +428,26 @@ pub fn cosimulate<N: NeuralSide>(
     })
 }
 
-/// The body recordings, one column each, and the reading that is pushed next.
+/// The body recordings, one column each, and the reading that is pushed next. A reading is
+/// offered for every neural step (and one for the initialisation) and kept at the steps the neural
+/// recorder samples, every `every`-th.
 struct BodySamples {
     cols: Vec<Vec<f64>>,
     row: Vec<f64>,
+    every: u64,
+    /// Readings offered so far (the initialisation's is number 0).
+    offered: u64,
 }
 
 impl BodySamples {
-    /// The last reading, `times` times (0 in lockstep before `mj_step`: nothing to do).
+    /// The last reading for the next `times` steps (0 in lockstep before `mj_step`: nothing to do).
     fn push(&mut self, times: u64) {
-        match times {
+        let first = self.offered;
+        self.offered += times;
+        // the multiples of `every` in first .. offered
+        let kept = self.offered.div_ceil(self.every) - first.div_ceil(self.every);
+        match kept {
             0 => {}
-            // lockstep: every step, so the plain push
             1 => {
                 for (c, &x) in self.cols.iter_mut().zip(&self.row) {
                     c.push(x);
@@ -435,7 +455,7 @@ impl BodySamples {
             }
             _ => {
                 for (c, &x) in self.cols.iter_mut().zip(&self.row) {
-                    c.extend(std::iter::repeat_n(x, times as usize));
+                    c.extend(std::iter::repeat_n(x, kept as usize));
                 }
             }
         }
@@ -466,15 +486,21 @@ struct Loop {
 impl Loop {
     /// The body's sample columns are reserved for the whole run here, so that a run too long for
     /// the memory fails before it starts, with a message rather than an abort.
-    fn new(columns: usize, k: u64, nsteps: u64, quiet: bool) -> Result<Loop, CosimError> {
+    fn new(
+        columns: usize,
+        k: u64,
+        nsteps: u64,
+        every: u64,
+        quiet: bool,
+    ) -> Result<Loop, CosimError> {
+        let samples = nsteps / every + 1;
         let mut cols = Vec::with_capacity(columns);
         for _ in 0..columns {
             let mut col: Vec<f64> = Vec::new();
-            col.try_reserve_exact(nsteps as usize + 1).map_err(|_| {
+            col.try_reserve_exact(samples as usize).map_err(|_| {
                 CosimError::Neural(format!(
-                    "out of memory: the body's {columns} recorded columns of {} samples ({}) do not fit; {}",
-                    nsteps + 1,
-                    out::limits::human_bytes(columns as u128 * (nsteps as u128 + 1) * 8),
+                    "out of memory: the body's {columns} recorded columns of {samples} samples ({}) do not fit; {}",
+                    out::limits::human_bytes(columns as u128 * u128::from(samples) * 8),
                     out::limits::how_to_record_less("simulation.tstop or --tstop")
                 ))
             })?;
@@ -488,6 +514,8 @@ impl Loop {
             samples: BodySamples {
                 cols,
                 row: vec![0.0; columns],
+                every,
+                offered: 0,
             },
             progress: out::progress::Progress::new(nsteps, quiet),
             clock: Ticks::new(),
@@ -1207,7 +1235,7 @@ pub fn run_linked_with<N: NeuralSide>(
     for w in &link.warnings {
         eprintln!("{w}");
     }
-    let mut columns = neural.traces().names;
+    let mut columns = neural.trace_names();
     if link.records.is_empty() {
         // the default body records: their names must not be taken by the neural model's
         let defaults = default_columns(&body, &link);
@@ -1236,6 +1264,10 @@ pub fn run_linked_with<N: NeuralSide>(
         Some(spec) => Some(spec.resolve(&parsed.path, &parsed.text, &columns)?),
         None => None,
     };
+    let derived = analysis
+        .as_ref()
+        .map_or(0, |a| a.derived_columns(&columns).count());
+    check_trace_size(neural, model_file, opts, columns.len() + derived)?;
     out::interrupt::install();
     let mut result = cosimulate(neural, &mut body, &link, opts)?;
     let mut figure = opts.figure.clone();
@@ -1292,6 +1324,41 @@ pub fn run_linked_with<N: NeuralSide>(
         }
     }
     Ok(result)
+}
+
+/// Refuses a run whose traces (`columns` besides t, sampled as the neural recorder samples) would
+/// not fit in memory, before it starts, and notes one whose outputs will be large
+/// ([`out::limits::check_traces`]).
+fn check_trace_size<N: NeuralSide>(
+    neural: &N,
+    model_file: &Path,
+    opts: &RunOptions,
+    columns: usize,
+) -> Result<(), CosimError> {
+    let tstop = opts.tstop.unwrap_or_else(|| neural.tstop());
+    let every = neural.record_every().max(1);
+    let key = match opts.tstop {
+        Some(_) => "--tstop",
+        None => "simulation.tstop",
+    };
+    let estimate = |steps| out::limits::Estimate::of_run(steps, every, columns);
+    let memory = out::limits::available_memory();
+    match out::limits::check_traces(tstop / neural.dt(), estimate, memory, key) {
+        Ok(None) => Ok(()),
+        Ok(Some(note)) => {
+            // shown with --quiet too: it is about the machine's disk and memory
+            eprintln!("note: {note}");
+            Ok(())
+        }
+        Err(why) => Err(CosimError::Neural(match opts.tstop {
+            Some(t) => format!("--tstop {}: {why}", out::format_f64(t)),
+            None => {
+                let text = std::fs::read_to_string(model_file).unwrap_or_default();
+                let error = crate::sim::model::ModelError::new(model_file, key, why);
+                error.at_key_in(&text).to_string()
+            }
+        })),
+    }
 }
 
 /// Builds the neural side from `model_dir/model.toml` and runs [`run_linked_with`].

@@ -1080,7 +1080,7 @@ impl ParsedLink {
     ) -> Result<Vec<Record>, LinkError> {
         let f = &self.file;
         let mut records = Vec::new();
-        let neural_traces = neural.traces().names;
+        let neural_traces = neural.trace_names();
         for (i, spanned) in f.records.iter().enumerate() {
             let r = spanned.get_ref();
             let what = format!("record #{} (`{}`)", i + 1, r.name.get_ref());

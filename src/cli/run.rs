@@ -106,28 +106,23 @@ fn run_model(args: &RunArgs) -> Result<(), String> {
         return Err(tstop_error(&why));
     }
     let link = linking_file(args, &dir, &file)?;
-    // the traces are kept in memory until the end: a run whose traces cannot fit is refused now
-    let (every, recordings) = (sim.recorder.every, sim.recorder.names.len());
-    let linked = link.is_some();
-    let estimate = |steps: u64| {
-        if linked {
-            // the body's recordings are kept every step: at least one column of them
-            out::limits::Estimate::of_run(steps, 1, recordings + 1)
-        } else {
-            out::limits::Estimate::of_run(steps, every, recordings)
-        }
-    };
     let key = if args.tstop.is_some() {
         "--tstop"
     } else {
         "simulation.tstop"
     };
-    let memory = out::limits::available_memory();
-    let note = out::limits::check_traces(sim.tstop() / sim.dt(), estimate, memory, key)
-        .map_err(|e| tstop_error(&e))?;
-    // shown with --quiet too: it is about the machine's disk and memory, not the run's progress
-    if let Some(note) = note {
-        eprintln!("note: {note}");
+    // the traces are kept in memory until the end: a run whose traces cannot fit is refused now
+    // (a linked run is checked once its body's columns are known, in body::cosim)
+    if link.is_none() {
+        let (every, recordings) = (sim.recorder.every, sim.recorder.names.len());
+        let estimate = |steps| out::limits::Estimate::of_run(steps, every, recordings);
+        let memory = out::limits::available_memory();
+        let note = out::limits::check_traces(sim.tstop() / sim.dt(), estimate, memory, key)
+            .map_err(|e| tstop_error(&e))?;
+        // shown with --quiet too: it is about the machine's disk and memory, not the run's progress
+        if let Some(note) = note {
+            eprintln!("note: {note}");
+        }
     }
     // before the run, not after it: a long run must not end in "cannot create output folder"
     out::atomic::check_output_folder(&args.out).map_err(|e| format!("--out: {e}"))?;

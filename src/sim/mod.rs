@@ -618,6 +618,18 @@ unsafe impl crate::body::NeuralSide for Simulation {
         Simulation::traces(self)
     }
 
+    fn trace_names(&self) -> Vec<String> {
+        self.recorder.names.clone()
+    }
+
+    fn take_traces(&mut self) -> crate::out::Traces {
+        self.recorder.take_traces()
+    }
+
+    fn record_every(&self) -> u64 {
+        self.recorder.every
+    }
+
     fn spikes(&self) -> Vec<crate::out::Spike> {
         Simulation::spikes(self)
     }
