@@ -179,26 +179,6 @@ fn duplicate_spike_names_are_refused_at_the_second() {
 }
 
 #[test]
-fn a_run_shorter_than_one_step_is_refused() {
-    assert_error(
-        &BASE.replace("tstop = 5", "tstop = 5\ndt = 10"),
-        "inline.toml:2:9: `simulation.tstop`",
-        &[
-            "tstop 5 ms is shorter than one step of dt = 10 ms",
-            "no step",
-        ],
-    );
-    assert_error(
-        &BASE.replace("tstop = 5", "tstop = 7\ndt = 10"),
-        "`simulation.tstop`",
-        &["past tstop"],
-    );
-    // tstop = dt is one step; tstop omitted (0) is left to the caller
-    model::parse(&file(), &BASE.replace("tstop = 5", "tstop = 10\ndt = 10")).unwrap();
-    model::parse(&file(), &BASE.replace("tstop = 5", "dt = 10")).unwrap();
-}
-
-#[test]
 fn toml_type_errors_name_the_key() {
     assert_error(
         &BASE.replace("tstop = 5", "tstop = \"5\""),

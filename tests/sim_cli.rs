@@ -183,4 +183,31 @@ fn a_tstop_shorter_than_one_step_is_refused() {
         "{stderr}"
     );
     assert!(!out.exists());
+    // in model.toml: its place; no step at all, or one past tstop
+    let text = std::fs::read_to_string(model.join("model.toml")).unwrap();
+    let (head, tail) = text.split_once("tstop = ").unwrap();
+    let rest = tail.split_once('\n').unwrap().1;
+    let line = head.lines().count() + 1;
+    let short = dir.path().join("model.toml");
+    for (tstop, why) in [
+        ("0.01", "take no step at all"),
+        ("0.02", "end at t = dt, past tstop"),
+    ] {
+        let edited = format!("{head}tstop = {tstop}\n{rest}").replace(
+            "mechanisms = [\"",
+            &format!("mechanisms = [\"{}/", model.display()),
+        );
+        std::fs::write(&short, edited).unwrap();
+        let output = sinew_run(&short, &out, &["--quiet"]);
+        assert_eq!(output.status.code(), Some(1));
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        let place = format!("model.toml:{line}:9: `simulation.tstop`: tstop {tstop} ms is shorter");
+        assert!(stderr.contains(&place) && stderr.contains(why), "{stderr}");
+        assert!(!out.exists());
+        // --tstop replaces it
+        let output = sinew_run(&short, &out, &["--quiet", "--tstop=1"]);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(0), "{stderr}");
+        std::fs::remove_dir_all(&out).unwrap();
+    }
 }

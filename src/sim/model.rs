@@ -599,11 +599,6 @@ fn check(path: &Path, m: &ModelFile) -> Result<(), ModelError> {
             format!("expected a stop time ≥ 0 ms, got {}", s.tstop),
         );
     }
-    if s.tstop > 0.0
-        && let Some(why) = shorter_than_one_step(s.tstop, s.dt)
-    {
-        return err("simulation.tstop".into(), why);
-    }
     for (k, v) in [("celsius", s.celsius), ("v_init", s.v_init)] {
         finite(v, format!("simulation.{k}"))?;
     }
