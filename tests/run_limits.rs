@@ -410,3 +410,33 @@ fn a_linked_run_is_sized_by_its_record_interval_and_all_its_columns() {
         "{e}"
     );
 }
+
+#[test]
+fn sigterm_stops_a_linked_run_and_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    // 4e7 steps, hardly anything recorded
+    let model = closed_loop_recording_every(dir.path(), 1000.0);
+    let child = Command::new(env!("CARGO_BIN_EXE_sinew"))
+        .args(["run", "-q", "--tstop", "1e6", "--out"])
+        .arg(&out)
+        .arg(&model)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let killed = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let o = child.wait_with_output().unwrap();
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("error: terminated (SIGTERM) at t = "), "{e}");
+    assert!(
+        e.contains("no output was written") && !e.contains("NaN"),
+        "{e}"
+    );
+    assert!(!out.exists());
+}

@@ -132,9 +132,10 @@ pub enum CosimError {
     Body(BodyError),
     Neural(String),
     Io(std::io::Error),
-    /// Ctrl-C: the loop stopped and no output was written.
+    /// Ctrl-C or SIGTERM/SIGHUP: the loop stopped at `t` (ms), or (`None`) the outputs were being
+    /// written; none was written.
     Interrupted {
-        t: f64,
+        t: Option<f64>,
     },
 }
 
@@ -145,9 +146,16 @@ impl fmt::Display for CosimError {
             CosimError::Body(e) => write!(f, "{e}"),
             CosimError::Neural(e) => write!(f, "{e}"),
             CosimError::Io(e) => write!(f, "{e}"),
-            CosimError::Interrupted { t } => {
-                write!(f, "interrupted at t = {t} ms; no output was written")
-            }
+            CosimError::Interrupted { t: Some(t) } => write!(
+                f,
+                "{} at t = {t} ms; no output was written",
+                out::interrupt::what()
+            ),
+            CosimError::Interrupted { t: None } => write!(
+                f,
+                "{} while the outputs were written; no output was written",
+                out::interrupt::what()
+            ),
         }
     }
 }
@@ -167,7 +175,7 @@ impl From<BodyError> for CosimError {
 impl From<std::io::Error> for CosimError {
     fn from(e: std::io::Error) -> Self {
         if e.kind() == std::io::ErrorKind::Interrupted {
-            CosimError::Interrupted { t: f64::NAN }
+            CosimError::Interrupted { t: None }
         } else {
             CosimError::Io(e)
         }
@@ -624,7 +632,9 @@ impl Loop {
                 self.samples.push(len);
             }
             if self.finish_interval(len) {
-                return Err(CosimError::Interrupted { t: neural.t() });
+                return Err(CosimError::Interrupted {
+                    t: Some(neural.t()),
+                });
             }
         }
         Ok(())
@@ -682,7 +692,7 @@ impl Loop {
             Ok(stalled) => Ok(stalled),
             // the neural thread may have run the next interval before it saw the stop
             Err(CosimError::Interrupted { .. }) => Err(CosimError::Interrupted {
-                t: self.done as f64 * neural.dt(),
+                t: Some(self.done as f64 * neural.dt()),
             }),
             Err(e) => Err(e),
         }
@@ -788,7 +798,7 @@ impl Loop {
                 hand_over(self);
             }
             if self.finish_interval(len) {
-                return Err(CosimError::Interrupted { t: f64::NAN });
+                return Err(CosimError::Interrupted { t: None });
             }
         }
         // the neural thread's last round: its steps are part of the run (or of the one-thread rest)
@@ -1270,6 +1280,12 @@ pub fn run_linked_with<N: NeuralSide>(
     check_trace_size(neural, model_file, opts, columns.len() + derived)?;
     out::interrupt::install();
     let mut result = cosimulate(neural, &mut body, &link, opts)?;
+    // a signal after the loop's last look at the flag: the run is not reported as done
+    if out::interrupt::requested() {
+        return Err(CosimError::Interrupted {
+            t: Some(neural.t()),
+        });
+    }
     let mut figure = opts.figure.clone();
     if let Some(a) = &analysis {
         result.summary.extra.extend(a.summarize(&result.traces));
