@@ -1008,9 +1008,9 @@ impl Scalar<'_, '_, '_> {
                 let var = self.local(*l)?;
                 self.b.def_var(var, v);
             }
-            // t, dt, celsius and flag are inputs of the kernel: writes to them are dropped (as the
-            // interpreter does).
-            Place::Time | Place::Dt | Place::Celsius | Place::Flag => {}
+            // dt, celsius and flag are inputs of the kernel: writes to them are dropped (as the
+            // interpreter does). t is written back (runge moves it), and later instances see it.
+            Place::Dt | Place::Celsius | Place::Flag => {}
             Place::Node(NodeField::Area | NodeField::Diam) => {
                 return Err(self.sh.err("writes to a node's area or diameter"));
             }

@@ -276,6 +276,8 @@ impl Instances {
         };
         // SAFETY: every array above has the length the mechanism's layout and `count` require.
         unsafe { exe.run(kind, &mut data) };
+        // A kernel may move t (METHOD runge): the next kernel starts from the t this one left.
+        self.t = data.t;
     }
 
     /// Every f64 of the storage in a fixed order, with a label for messages.
@@ -326,6 +328,7 @@ impl Instances {
                 .enumerate()
                 .map(|(k, &x)| (format!("net arg {k}"), x)),
         );
+        out.push(("t".to_string(), self.t));
         out
     }
 }

@@ -35,15 +35,20 @@ impl Executable for Interpreted {
             KernelKind::NetReceive | KernelKind::NetReceiveInit => data.instance..data.instance + 1,
             _ => 0..data.count,
         };
+        // t as the kernel moves it (runge), carried from one instance to the next.
+        let mut t = data.t;
         for instance in instances {
             let mut m = Machine {
                 mech: &self.mechanism,
                 data,
                 instance,
+                t,
             };
             let mut frame = vec![0.0; kernel.locals.len()];
             m.stmts(&kernel.body, &mut frame);
+            t = m.t;
         }
+        data.t = t;
     }
 }
 
@@ -51,6 +56,7 @@ struct Machine<'a> {
     mech: &'a Mechanism,
     data: &'a KernelData,
     instance: u64,
+    t: f64,
 }
 
 enum Flow {
@@ -121,7 +127,7 @@ impl Machine<'_> {
     fn read(&mut self, p: &Place, frame: &mut [f64]) -> f64 {
         match p {
             Place::Local(l) => frame[*l as usize],
-            Place::Time => self.data.t,
+            Place::Time => self.t,
             Place::Dt => self.data.dt,
             Place::Celsius => self.data.celsius,
             Place::Flag => self.data.flag,
@@ -133,8 +139,9 @@ impl Machine<'_> {
     fn write(&mut self, p: &Place, value: f64, frame: &mut [f64]) {
         match p {
             Place::Local(l) => frame[*l as usize] = value,
-            // Time, dt, celsius and flag are inputs of the kernel; writes to them stay local to the call.
-            Place::Time | Place::Dt | Place::Celsius | Place::Flag => {}
+            // dt, celsius and flag are inputs of the kernel; writes to them stay local to the call.
+            Place::Dt | Place::Celsius | Place::Flag => {}
+            Place::Time => self.t = value,
             _ => {
                 if let Some(a) = self.address(p, frame) {
                     // SAFETY: see `address`.
@@ -258,9 +265,7 @@ impl Machine<'_> {
                     RuntimeFn::Exponential => runtime::sinew_exponential(rt, i, arg(0)),
                     RuntimeFn::Poisson => runtime::sinew_poisson(rt, i, arg(0)),
                     RuntimeFn::SetSeed => runtime::sinew_set_seed(rt, i, arg(0)),
-                    RuntimeFn::AtTime => {
-                        runtime::at_time_fixed_step(self.data.t, self.data.dt, arg(0))
-                    }
+                    RuntimeFn::AtTime => runtime::at_time_fixed_step(self.t, self.data.dt, arg(0)),
                     RuntimeFn::Fail => runtime::sinew_fail(rt, i, arg(0), arg(1)),
                 }
             }

@@ -155,7 +155,9 @@ pub enum Place {
     /// Argument `k` of NET_RECEIVE: the delivering NetCon's weight vector (`KernelData::net_args`).
     NetArg(u32),
     /// Simulation time (ms): t_old + dt/2 in `current`, the new t in `state`, the event time in
-    /// `net_receive`.
+    /// `net_receive`. A write (METHOD runge moves t, as NEURON's `runge` does) changes t for the
+    /// rest of the call, the later instances included; the simulator takes the t a `state` kernel
+    /// leaves as the simulation's t.
     Time,
     Dt,
     Celsius,

@@ -2496,7 +2496,7 @@ impl<'m> Lowerer<'m> {
         }
         if matches!((bk, method), (BlockKind::Derivative, Some("runge"))) {
             // NEURON runs the block once more at the final states (nocmodl's `s()` after runge),
-            // so what the block assigns belongs to them.
+            // so what the block assigns belongs to them; t is runge's restored t by then.
             let n = dstate.len();
             let states = dstate.into_iter().map(|(x, _)| x).collect();
             self.with_sink(
@@ -2720,9 +2720,9 @@ impl<'m> Lowerer<'m> {
         dstate
     }
 
-    /// euler (forward) and runge (classic RK4, in the order of NEURON's `runge`). Gives each state
-    /// with its Dstate after the solve as NEURON leaves it: euler's slope at the old states, runge's
-    /// slope of its last stage.
+    /// euler (forward) and runge (classic RK4, in the order of NEURON's `runge`, t moved as it moves
+    /// it). Gives each state with its Dstate after the solve as NEURON leaves it: euler's slope at
+    /// the old states, runge's slope of its last stage.
     fn explicit(
         &mut self,
         ctx: &mut Ctx,
@@ -2770,7 +2770,19 @@ impl<'m> Lowerer<'m> {
         let x0 = |i: usize| load(&Place::Local(x0[i]));
         let sum_of = |i: usize| load(&Place::Local(sum[i]));
         let mut last = vec![];
+        // NEURON's runge moves the simulation's t itself: on by h/2 before the second and the
+        // fourth stage and back by h at the end, so t may come back an ulp or so away from where it
+        // was (`Place::Time`: the next instance, the rest of the step and later steps see that t).
+        let half_step = || {
+            ir::Stmt::Assign(
+                Place::Time,
+                add(load(&Place::Time), div(dt.clone(), c(2.0))),
+            )
+        };
         for stage in 0..4 {
+            if stage == 1 || stage == 3 {
+                out.push(half_step());
+            }
             let f = eval(self, ctx, out);
             // Keep the stage's slopes in locals: the next stage's block overwrites the captures.
             let k: Vec<LocalId> = (0..n)
@@ -2804,6 +2816,10 @@ impl<'m> Lowerer<'m> {
             }
             last = k;
         }
+        out.push(ir::Stmt::Assign(
+            Place::Time,
+            sub(load(&Place::Time), dt.clone()),
+        ));
         states.into_iter().zip(last).collect()
     }
 

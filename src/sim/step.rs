@@ -474,8 +474,11 @@ impl Simulation {
         self.run_all(kind, t)
     }
 
+    /// A State kernel may move t (METHOD runge does, as NEURON's `runge` moves nrn_threads->_t,
+    /// which need not come back exactly): each mechanism gets the t the one before left, and the
+    /// last one's is the simulation's t from then on.
     #[inline(never)]
-    fn run_all(&mut self, kind: KernelKind, t: f64) -> Result<(), SimError> {
+    fn run_all(&mut self, kind: KernelKind, mut t: f64) -> Result<(), SimError> {
         let list = self.plan.mechs(kind);
         let start = self.counters.start();
         let mut result = Ok(());
@@ -499,6 +502,14 @@ impl Simulation {
             if result.is_err() {
                 break;
             }
+            if kind == KernelKind::State
+                && let Some(data) = &self.mechs[m as usize].abi.data
+            {
+                t = data.t;
+            }
+        }
+        if kind == KernelKind::State {
+            self.t = t;
         }
         self.counters.add_kernel_time(kind, start);
         result
@@ -659,8 +670,9 @@ impl Simulation {
             self.solve_and_update_v();
         }
         self.t += 0.5 * dt;
+        self.all(KernelKind::State, self.t)?;
+        // after runge's moves of t (`run_all`)
         let t = self.t;
-        self.all(KernelKind::State, t)?;
         if self.diffusion.used() {
             self.longitudinal_diffusion(t)?;
         }
