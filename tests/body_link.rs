@@ -89,7 +89,7 @@ unsafe impl NeuralSide for Fake {
     }
     fn step(&mut self) -> Result<(), String> {
         if self.fail_at == Some(self.steps + 1) {
-            return Err("the fake gave up".into());
+            return Err(format!("at t = {} ms: the fake gave up", self.t()));
         }
 
         self.seen_l1.push(self.values[2]);
@@ -565,6 +565,32 @@ fn with_a_record_interval_the_body_is_sampled_at_the_neural_samples_steps() {
                 assert_same_bits(got, &want, &format!("{case}: {name}"));
             }
         }
+    }
+}
+
+#[test]
+fn a_failed_step_names_a_sensed_value_out_of_all_proportion() {
+    let dir = tempfile::tempdir().unwrap();
+    let sense = "tendon = \"flexor\"\nscale = 1e300";
+    for threads in [1usize, 2] {
+        let parsed = multi_rate_link_sensing(dir.path(), 1, sense, "Euler");
+        let mut fake = Fake::new(0.025, 10.0);
+        fake.fail_at = Some(10);
+        let err = run_fake(&parsed, &mut fake, threads).expect_err("the run must fail");
+        let err = err.to_string();
+        assert!(
+            err.starts_with(
+                "at t = 0.225 ms: the fake gave up; the body's senses last set flx(0.5).yt.L = "
+            ) && err.contains("e29")
+                && err.contains("from sense #2 (tendon flexor length) (check the sense's scale"),
+            "{err}"
+        );
+        // a sensible scale: nothing added
+        let parsed = multi_rate_link_sensing(dir.path(), 1, "tendon = \"flexor\"", "Euler");
+        let mut fake = Fake::new(0.025, 10.0);
+        fake.fail_at = Some(10);
+        let err = run_fake(&parsed, &mut fake, threads).expect_err("the run must fail");
+        assert_eq!(err.to_string(), "at t = 0.225 ms: the fake gave up");
     }
 }
 

@@ -51,7 +51,8 @@ pub unsafe trait NeuralSide: Send {
     }
     /// `finitialize`.
     fn initialize(&mut self) -> Result<(), String>;
-    /// One fixed step (`fadvance`).
+    /// One fixed step (`fadvance`). An error says when it happened (`at t = … ms: …`): the loop
+    /// reports it as it is.
     fn step(&mut self) -> Result<(), String>;
     /// ms.
     fn t(&self) -> f64;
@@ -381,6 +382,10 @@ pub fn cosimulate<N: NeuralSide>(
     let loop_ticks = run.clock.now().saturating_sub(start_tick);
     let wall_s = start.elapsed().as_secs_f64();
     run.progress.finish();
+    let outcome = outcome.map_err(|e| match e {
+        CosimError::Neural(why) => CosimError::Neural(why + &wild_senses(neural, link)),
+        e => e,
+    });
     outcome?;
     if let Some(why) = neural.recording_error() {
         return Err(CosimError::Neural(format!(
@@ -434,6 +439,28 @@ pub fn cosimulate<N: NeuralSide>(
         traces,
         spikes,
     })
+}
+
+/// For the error of a failed neural step: the sensed variables that hold a value that is not
+/// finite or beyond ±1e15 (`""` when none does), since a value the body fed in is a likely cause.
+fn wild_senses<N: NeuralSide>(neural: &N, link: &Link<N::Var>) -> String {
+    let wild: Vec<String> = (link.senses.iter().enumerate())
+        .flat_map(|(i, s)| {
+            (s.targets.iter().zip(&s.target_names)).filter_map(move |(&var, name)| {
+                let x = neural.get(var);
+                (!x.is_finite() || x.abs() > 1e15)
+                    .then(|| format!("{name} = {x:e} from sense #{} ({})", i + 1, s.label))
+            })
+        })
+        .collect();
+    if wild.is_empty() {
+        return String::new();
+    }
+    format!(
+        "; the body's senses last set {} (check the sense's scale and offset in {})",
+        wild.join(", "),
+        link.file.display()
+    )
 }
 
 /// The body recordings, one column each, and the reading that is pushed next. A reading is
@@ -621,9 +648,7 @@ impl Loop {
             }
             let t = self.clock.now();
             for _ in 0..len {
-                neural
-                    .step()
-                    .map_err(|e| CosimError::Neural(format!("at t = {} ms: {e}", neural.t())))?;
+                neural.step().map_err(CosimError::Neural)?;
             }
             self.neural_ticks += self.clock.now().saturating_sub(t);
             if stepped {
@@ -884,7 +909,7 @@ fn neural_thread<N: NeuralSide>(
         let t = clock.now();
         for _ in 0..steps {
             if let Err(e) = neural.step() {
-                to_body.fail(format!("at t = {} ms: {e}", neural.t()));
+                to_body.fail(e);
                 std::mem::forget(guard);
                 return ticks;
             }
