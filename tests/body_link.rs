@@ -594,6 +594,81 @@ fn a_failed_step_names_a_sensed_value_out_of_all_proportion() {
     }
 }
 
+/// A link in `dir` to a copy of the leg with `keyframes` (XML inside <keyframe>) and the linking
+/// file's `keyframe` line (may be empty).
+fn keyframe_link(dir: &Path, keyframes: &str, line: &str) -> sinew::body::link::ParsedLink {
+    let xml = std::fs::read_to_string("models/rat_hindlimb/rat_hindlimb_closedloop.xml").unwrap();
+    let xml = if keyframes.is_empty() {
+        xml
+    } else {
+        xml.replace(
+            "</mujoco>",
+            &format!("<keyframe>{keyframes}</keyframe></mujoco>"),
+        )
+    };
+    std::fs::write(dir.join("leg.xml"), xml).unwrap();
+    let text = format!(
+        "mjcf = \"leg.xml\"\n{line}\n[[drive]]\nfrom = \"ext.F\"\nactuator = \"extensor_m\"\n[[sense]]\ntendon = \"extensor\"\nto = \"ext(0.5).yt.L\"\nreference = true\n"
+    );
+    LinkFile::parse(&text, &dir.join("link.toml")).unwrap()
+}
+
+#[test]
+fn the_body_starts_from_the_keyframe_the_linking_file_names() {
+    let dir = tempfile::tempdir().unwrap();
+    let keys = r#"<key name="bent" qpos="0.2"/><key qpos="-0.1" qvel="0.5"/>"#;
+    for (line, hip0) in [
+        ("keyframe = \"bent\"", 0.2),
+        ("keyframe = \"#1\"", -0.1),
+        ("", 0.0),
+    ] {
+        let parsed = keyframe_link(dir.path(), keys, line);
+        let mut body = body_for(&parsed);
+        let mut fake = Fake::new(0.025, 1.0);
+        let link = parsed.resolve(&mut body, &fake).unwrap();
+        let note = link
+            .warnings
+            .iter()
+            .any(|w| w.contains("note: the MJCF has keyframes (bent, #1)"));
+        assert_eq!(note, line.is_empty(), "{line}: {:?}", link.warnings);
+        let res = cosim::cosimulate(
+            &mut fake,
+            &mut body,
+            &link,
+            &RunOptions {
+                quiet: true,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let hip = res.traces.column("hip").unwrap();
+        assert_eq!(hip[0], hip0, "{line}");
+        // the reference of `reference = true` stays the model's own configuration (qpos0): at
+        // hip 0 the sensed value is 0, so away from it, it is not
+        assert_eq!(
+            fake.seen_l1[0] == 0.0,
+            hip0 == 0.0,
+            "{line}: {}",
+            fake.seen_l1[0]
+        );
+    }
+    // names that are not there
+    let parsed = keyframe_link(dir.path(), keys, "keyframe = \"bnet\"");
+    let e = parsed
+        .resolve(&mut body_for(&parsed), &Fake::new(0.025, 1.0))
+        .unwrap_err();
+    let e = e.to_string();
+    assert!(
+        e.contains("link.toml:2:12: ") && e.contains("did you mean `bent`"),
+        "{e}"
+    );
+    let parsed = keyframe_link(dir.path(), "", "keyframe = \"bent\"");
+    let e = parsed
+        .resolve(&mut body_for(&parsed), &Fake::new(0.025, 1.0))
+        .unwrap_err();
+    assert!(e.to_string().contains("has no keyframes"), "{e}");
+}
+
 /// `a` and `b` are the same numbers bit for bit; otherwise says where they first differ.
 fn assert_same_bits(a: &[f64], b: &[f64], what: &str) {
     assert_eq!(a.len(), b.len(), "{what}: lengths");

@@ -361,7 +361,7 @@ pub fn cosimulate<N: NeuralSide>(
     let ctrl_ids: Vec<usize> = ctrl_names.iter().map(|(_, a)| *a).collect();
     let plan = Plan::new(neural, body, link, &records, &ctrl_ids)?;
 
-    body.reset();
+    body.reset_to(link.keyframe)?;
     body.forward();
     // the sensed values are in place before the neural initialisation (INITIAL blocks may use them)
     plan.sense(neural, &mut vec![0.0; plan.neural.senses()]);

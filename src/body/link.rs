@@ -77,6 +77,10 @@ pub(crate) fn number(x: &Option<Spanned<f64>>, default: f64) -> f64 {
 pub struct LinkFile {
     /// The MJCF file, relative to the linking file's folder.
     pub mjcf: Spanned<String>,
+    /// The MJCF keyframe the body starts from (its name, or `#i` for the i-th); absent: the
+    /// model's reference configuration (qpos0), as `mj_resetData` leaves it.
+    #[serde(default)]
+    pub keyframe: Option<Spanned<String>>,
     #[serde(default)]
     pub coupling: CouplingSpec,
     #[serde(default, rename = "drive")]
@@ -324,6 +328,8 @@ pub struct Record {
 pub struct Link<V> {
     pub file: PathBuf,
     pub mjcf: PathBuf,
+    /// The MJCF keyframe the body starts from (`None`: qpos0).
+    pub keyframe: Option<usize>,
     pub mujoco_every: usize,
     /// 1 or 2 (`[coupling] threads`, resolved).
     pub threads: usize,
@@ -855,11 +861,13 @@ impl ParsedLink {
         let drives = self.resolve_drives(body, neural, &mut warnings)?;
         let senses = self.resolve_senses(body, neural, &mut warnings)?;
         let records = self.resolve_records(body, neural)?;
+        let keyframe = self.resolve_keyframe(body, &mut warnings)?;
         let k = f.coupling.every();
         body.reset();
         Ok(Link {
             file: self.path.clone(),
             mjcf: self.mjcf_path(),
+            keyframe,
             mujoco_every: k,
             threads: f
                 .coupling
@@ -871,6 +879,46 @@ impl ParsedLink {
             records,
             warnings,
         })
+    }
+
+    /// The keyframe's id: a name of the MJCF's keyframes, or `#i`. Without one, a note when the
+    /// MJCF has keyframes (the run does not start from them unless asked).
+    fn resolve_keyframe(
+        &self,
+        body: &Body,
+        warnings: &mut Vec<String>,
+    ) -> Result<Option<usize>, LinkError> {
+        let names = body.names(ObjectKind::Keyframe);
+        let Some(key) = &self.file.keyframe else {
+            if !names.is_empty() {
+                let (l, c) = line_col(&self.text, self.file.mjcf.span().start);
+                warnings.push(format!(
+                    "{}:{l}:{c}: note: the MJCF has keyframes ({}), but the run starts from the model's reference configuration (qpos0), as mj_resetData leaves it; to start from one, add keyframe = \"{}\" to the linking file",
+                    self.path.display(),
+                    names.join(", "),
+                    names[0]
+                ));
+            }
+            return Ok(None);
+        };
+        let name = key.get_ref();
+        let by_index = (name.strip_prefix('#').and_then(|i| i.parse::<usize>().ok()))
+            .filter(|&i| i < names.len());
+        if let Some(i) = by_index {
+            return Ok(Some(i));
+        }
+        if names.is_empty() {
+            return self.err_at(
+                key.span(),
+                format!(
+                    "keyframe `{name}`: {} has no keyframes (<keyframe><key …/></keyframe>)",
+                    body.path().display()
+                ),
+            );
+        }
+        body.id(ObjectKind::Keyframe, name)
+            .map(Some)
+            .or_else(|e| self.err_at(key.span(), e.to_string()))
     }
 
     /// MuJoCo's timestep must be `mujoco_every` neural steps.

@@ -19,6 +19,7 @@ pub enum ObjectKind {
     Tendon,
     Joint,
     Sensor,
+    Keyframe,
 }
 
 impl ObjectKind {
@@ -28,6 +29,7 @@ impl ObjectKind {
             ObjectKind::Tendon => MjtObjBase::mjOBJ_TENDON,
             ObjectKind::Joint => MjtObjBase::mjOBJ_JOINT,
             ObjectKind::Sensor => MjtObjBase::mjOBJ_SENSOR,
+            ObjectKind::Keyframe => MjtObjBase::mjOBJ_KEY,
         }
     }
 
@@ -37,6 +39,7 @@ impl ObjectKind {
             ObjectKind::Tendon => "tendon",
             ObjectKind::Joint => "joint",
             ObjectKind::Sensor => "sensor",
+            ObjectKind::Keyframe => "keyframe",
         }
     }
 }
@@ -356,13 +359,14 @@ impl Body {
         self.data.model()
     }
 
-    fn count(&self, kind: ObjectKind) -> usize {
+    pub fn count(&self, kind: ObjectKind) -> usize {
         let m = self.model().ffi();
         let n = match kind {
             ObjectKind::Actuator => m.nu,
             ObjectKind::Tendon => m.ntendon,
             ObjectKind::Joint => m.njnt,
             ObjectKind::Sensor => m.nsensor,
+            ObjectKind::Keyframe => m.nkey,
         };
         n.max(0) as usize
     }
@@ -705,6 +709,18 @@ impl Body {
     /// Back to the model's initial state (qpos0, zero velocity and controls, time 0).
     pub fn reset(&mut self) {
         self.data.reset();
+    }
+
+    /// Back to the initial state, then (`Some(id)`) to keyframe `id` of the MJCF
+    /// (`mj_resetDataKeyframe`: its time, positions, velocities, controls, …).
+    pub fn reset_to(&mut self, keyframe: Option<usize>) -> Result<(), BodyError> {
+        self.data.reset();
+        match keyframe {
+            None => Ok(()),
+            Some(id) => self.data.reset_keyframe(id).map_err(|e| {
+                BodyError::Unsupported(format!("{}: keyframe #{id}: {e}", self.path.display()))
+            }),
+        }
     }
 
     /// Simulated time, s.
