@@ -599,15 +599,15 @@ fn type_errors_name_the_entry_and_what_is_expected() {
     let drive = "[[drive]]\nfrom = \"n1(0.5).v\"\nactuator = \"m\"\n";
     assert_eq!(
         parse_err(&format!("{HEAD}{drive}clamp = \"0..30\"\n")),
-        "link.toml:5:9: `drive[0].clamp`: expected a list of two numbers `[lo, hi]`, got the string \"0..30\""
+        "link.toml:5:9: drive #1, `clamp`: expected a list of two numbers `[lo, hi]`, got the string \"0..30\""
     );
     assert_eq!(
         parse_err(&format!("{HEAD}{drive}scale = \"0.2\"\n")),
-        "link.toml:5:9: `drive[0].scale`: expected a number, got the string \"0.2\""
+        "link.toml:5:9: drive #1, `scale`: expected a number, got the string \"0.2\""
     );
     assert_eq!(
         parse_err(&format!("{HEAD}{drive}[[drive]]\nactuator = \"free\"\n")),
-        "link.toml:5:1: `drive[1]`: missing field `from`"
+        "link.toml:5:1: drive #2: missing field `from`"
     );
     for bad in ["1.5", "-1"] {
         let e = parse_err(&format!("{HEAD}[coupling]\nmujoco_every = {bad}\n"));

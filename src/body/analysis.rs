@@ -502,9 +502,30 @@ impl Analysis {
     }
 }
 
+/// A value for the terminal: 3 decimals, or 3 significant digits where those would show 0.000.
+fn value(x: f64) -> String {
+    if x != 0.0 && x.abs() < 0.0005 {
+        format!("{x:.2e}")
+    } else {
+        format!("{:.3}", x + 0.0)
+    }
+}
+
+/// A time for the terminal: to 0.001 ms, without trailing zeros beyond the first decimal
+/// (`6511.2`, `640.0`, `0.025`).
+fn time_ms(t: f64) -> String {
+    let text = format!("{t:.3}");
+    let trimmed = text.trim_end_matches('0');
+    if trimmed.ends_with('.') {
+        format!("{trimmed}0")
+    } else {
+        trimmed.to_string()
+    }
+}
+
 /// The results of [`Analysis::summarize`] in lines for the terminal, e.g.
 /// `spikes: n1 3, n2 3` / `extensor peak 0.229 N at 6511.2 ms; flexor peak 0.375 N at 8430.3 ms` /
-/// `hip -0.384 rad (8504.5 ms) … 0.121 rad (6589.6 ms)` / `cycle 3554.8 ms, CV 0.023 %, 3 crossings`.
+/// `hip -0.384 rad (8504.5 ms) … 0.121 rad (6589.6 ms)` / `cycle 3554.769 ms, CV 0.023 %, 3 crossings`.
 /// Entries the summary lacks (or without a value) are left out.
 pub fn results_lines(summary: &serde_json::Map<String, Value>) -> Vec<String> {
     let num = |v: &Value, key: &str| v.get(key).and_then(Value::as_f64);
@@ -521,7 +542,9 @@ pub fn results_lines(summary: &serde_json::Map<String, Value>) -> Vec<String> {
         && start >= end
     {
         lines.push(format!(
-            "the analysis starts at {start:.1} ms, after the run's end ({end:.1} ms): no peaks or ranges"
+            "the analysis starts at {} ms, after the run's end ({} ms): no peaks or ranges",
+            time_ms(start),
+            time_ms(end)
         ));
     }
     if let Some(Value::Object(spikes)) = summary.get("spikes") {
@@ -532,7 +555,7 @@ pub fn results_lines(summary: &serde_json::Map<String, Value>) -> Vec<String> {
         let each: Vec<String> = (muscles.iter())
             .filter_map(|(n, m)| {
                 let (f, t) = (num(m, "peak_force_N")?, num(m, "peak_time_ms")?);
-                Some(format!("{n} peak {f:.3} N at {t:.1} ms"))
+                Some(format!("{n} peak {} N at {} ms", value(f), time_ms(t)))
             })
             .collect();
         if !each.is_empty() {
@@ -550,7 +573,11 @@ pub fn results_lines(summary: &serde_json::Map<String, Value>) -> Vec<String> {
                 continue;
             };
             lines.push(format!(
-                "{n} {lo:.3} rad ({tlo:.1} ms) … {hi:.3} rad ({thi:.1} ms)"
+                "{n} {} rad ({} ms) … {} rad ({} ms)",
+                value(lo),
+                time_ms(tlo),
+                value(hi),
+                time_ms(thi)
             ));
         }
     }
@@ -558,7 +585,8 @@ pub fn results_lines(summary: &serde_json::Map<String, Value>) -> Vec<String> {
         let count = c.get("count").and_then(Value::as_u64).unwrap_or(0);
         match (num(c, "period_ms"), num(c, "cv")) {
             (Some(p), Some(cv)) => lines.push(format!(
-                "cycle {p:.1} ms, CV {:.3} %, {count} crossings",
+                "cycle {} ms, CV {:.3} %, {count} crossings",
+                time_ms(p),
                 100.0 * cv
             )),
             _ => lines.push(format!("cycle: {count} crossings, too few for a period")),
@@ -588,7 +616,20 @@ mod tests {
                 "spikes: n1 3, n2 2",
                 "extensor peak 0.229 N at 6511.2 ms",
                 "hip -0.384 rad (8504.5 ms) … 0.121 rad (6589.6 ms)",
-                "cycle 3554.8 ms, CV 0.023 %, 3 crossings",
+                "cycle 3554.77 ms, CV 0.023 %, 3 crossings",
+            ]
+        );
+        // a joint that hardly moves, a run of one step
+        let still = json!({
+            "joint": {"hip": {"min_rad": -1.2e-5, "min_time_ms": 0.025,
+                              "max_rad": 0.0, "max_time_ms": 0.0}},
+            "analysis_window_ms": [640.0, 0.025],
+        });
+        assert_eq!(
+            results_lines(still.as_object().unwrap()),
+            [
+                "the analysis starts at 640.0 ms, after the run's end (0.025 ms): no peaks or ranges",
+                "hip -1.20e-5 rad (0.025 ms) … 0.000 rad (0.0 ms)",
             ]
         );
         let none = json!({"cycle": {"period_ms": null, "cv": null, "count": 1}});

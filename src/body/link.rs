@@ -349,8 +349,8 @@ pub(crate) fn line_col(text: &str, offset: usize) -> (usize, usize) {
     (line, col)
 }
 
-/// A TOML error of a linking file in its words: the entry it is about (`drive[0].clamp: expected
-/// a list, got …`), and for a table written with the wrong brackets, the right ones.
+/// A TOML error of a linking file in its words: the entry it is about (``drive #1, `clamp`: expected
+/// a list, got …``), and for a table written with the wrong brackets, the right ones.
 fn toml_message(text: &str, e: &toml::de::Error) -> String {
     let (key, message) = crate::sim::model::toml_key_and_message(text, e);
     let header = e.span().and_then(|span| {
@@ -389,8 +389,24 @@ fn toml_message(text: &str, e: &toml::de::Error) -> String {
                 ),
                 _ => message,
             };
-            format!("`{key}`: {message}")
+            format!("{}: {message}", entry_words(&key))
         }
+    }
+}
+
+/// A TOML key path in the words the other errors of a linking file use: `drive[0].clamp` →
+/// ``drive #1, `clamp` ``, `sense[4]` → `sense #5` (entries count from 1); other keys quoted.
+fn entry_words(key: &str) -> String {
+    let entry = ["drive", "sense", "record"].iter().find_map(|list| {
+        let rest = key.strip_prefix(list)?.strip_prefix('[')?;
+        let (index, rest) = rest.split_once(']')?;
+        let n = index.parse::<usize>().ok()?;
+        Some((list, n + 1, rest.strip_prefix('.').unwrap_or(rest)))
+    });
+    match entry {
+        Some((list, n, "")) => format!("{list} #{n}"),
+        Some((list, n, field)) => format!("{list} #{n}, `{field}`"),
+        None => format!("`{key}`"),
     }
 }
 
