@@ -15,7 +15,7 @@
 
 use super::ir::Mechanism;
 use super::lower::{LowerOptions, lower};
-use crate::nmodl::ast::Module;
+use crate::nmodl::ast::{ItemKind, Module};
 use crate::nmodl::check::{CheckOptions, check};
 use crate::nmodl::diag::Diagnostic;
 use crate::nmodl::parse::{ParseOptions, parse};
@@ -163,6 +163,10 @@ fn lower_module(
             if options.optimize {
                 super::opt::optimize(&mut mechanism);
             }
+            // After the optimiser, so the guard stays exactly as written.
+            super::recursion::guard(&mut mechanism, &|name| {
+                definition_site(&sources, module, name)
+            });
             diagnostics.extend(more);
             Ok(Loaded {
                 mechanism,
@@ -178,4 +182,19 @@ fn lower_module(
             })
         }
     }
+}
+
+/// Where the FUNCTION or PROCEDURE `name` is defined: `file:line:col` of its name.
+fn definition_site(sources: &SourceMap, module: &Module, name: &str) -> Option<String> {
+    module
+        .flat_items()
+        .into_iter()
+        .find_map(|item| match &item.kind {
+            ItemKind::Function(f) | ItemKind::Procedure(f) if f.name.name == name => {
+                let file = sources.files().get(f.name.span.file.0 as usize)?;
+                let (line, col) = file.line_col(f.name.span.start as usize);
+                Some(format!("{}:{line}:{col}", file.path.display()))
+            }
+            _ => None,
+        })
 }

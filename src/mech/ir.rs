@@ -65,6 +65,12 @@ pub struct Column {
 /// argument; `_ft_f_n1`, `_ft_f_n2`, `_ft_f_x1[100]`, `_ft_f_x2[100]`, `_ft_f_y[10000]` (row-major)
 /// for two (see `crate::mech::ftable`). LOCAL arrays of kernels and functions are internal globals
 /// `_local<k>_<name>` used as scratch.
+///
+/// (Added after lowering, by [`crate::mech::recursion`]:) a mechanism whose FUNCTIONs/PROCEDUREs
+/// call one another in a cycle has, per cycle, the internal global `_recursion_depth_<g>` (`g` the
+/// cycle's first function: the calls of the cycle's functions under way) and, for each function
+/// `f` on a cycle, `_recursion_at_f`, whose value is the depth limit and whose `unit` is where `f`
+/// is defined (`file:line:col`), for the message.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Global {
     pub name: String,
@@ -261,6 +267,9 @@ pub enum FailCode {
     LoopLimit = 4,
     /// A LAG history needs more points than its ring holds (the value: the ring's capacity).
     LagHistoryFull = 5,
+    /// A FUNCTION or PROCEDURE on a call cycle was called while more calls of such functions than
+    /// the limit were under way (the value: its [`FunctionId`]); see [`crate::mech::recursion`].
+    RecursionLimit = 6,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize)]

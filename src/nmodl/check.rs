@@ -1068,7 +1068,8 @@ impl<'a> Checker<'a> {
 
     /// A FUNCTION or PROCEDURE that calls itself in a statement of its body's top level (not inside
     /// an `if`, a loop body or the right side of `&&`/`||`) recurses on every call: it never returns
-    /// and overflows the stack (nocmodl accepts it).
+    /// and overflows NEURON's stack (nocmodl accepts it; sinew's run stops at its depth limit,
+    /// `crate::mech::recursion`).
     fn unconditional_recursion(&mut self, f: &Function) {
         fn call_of<'e>(e: &'e Expr, name: &str) -> Option<&'e Ident> {
             match &e.kind {
@@ -1114,8 +1115,9 @@ impl<'a> Checker<'a> {
                 .with_label(call.span, "this call is always made")
                 .with_label(f.name.span, format!("`{name}` defined here"))
                 .with_help(
-                    "the recursion ends only when the stack overflows and the process aborts; \
-                     put the call inside an `if` that stops it",
+                    "in NEURON the recursion ends only when the stack overflows and the process \
+                     aborts (sinew stops the run with an error); put the call inside an `if` that \
+                     stops it",
                 ),
             );
         }

@@ -308,6 +308,9 @@ fn kernel_failure(set: &MechSet, call: Call, (instance, code, value): (u64, u32,
              points (tau longer than about {value} time steps); use a shorter tau or a \
              larger dt"
         ),
+        c if c == FailCode::RecursionLimit as u32 => {
+            crate::mech::recursion::describe_failure(set.exe.ir(), value)
+        }
         _ => format!("failure code {code} (value {value})"),
     };
     let label = set
