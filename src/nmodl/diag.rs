@@ -128,16 +128,17 @@ pub fn render(sources: &SourceMap, diagnostics: &[Diagnostic], color: bool) -> S
     cut_long_lines(&String::from_utf8_lossy(&out), color)
 }
 
-/// Rendered lines are cut after this many characters: a diagnostic on a file with an 800 KB line
-/// must not echo the whole line (the `file:line:col` header still gives the place).
+/// Source lines (and their underlines) of a rendered diagnostic are cut after this many visible
+/// characters: a diagnostic on a file with an 800 KB line must not echo the whole line (the
+/// `file:line:col` header still gives the place). Message and help lines are never cut.
 const MAX_RENDERED_LINE: usize = 300;
 
 fn cut_long_lines(text: &str, color: bool) -> String {
     let mut out = String::with_capacity(text.len().min(1 << 20));
     for line in text.split_inclusive('\n') {
         let body = line.strip_suffix('\n').unwrap_or(line);
-        match body.char_indices().nth(MAX_RENDERED_LINE) {
-            Some((cut, _)) => {
+        match visible_cut(body).filter(|_| is_snippet_line(body)) {
+            Some(cut) => {
                 out.push_str(&body[..cut]);
                 out.push_str(" …");
                 if color {
@@ -151,6 +152,43 @@ fn cut_long_lines(text: &str, color: bool) -> String {
         }
     }
     out
+}
+
+/// The characters of `line` outside ANSI escape sequences (`ESC [ … letter`).
+fn visible_chars(line: &str) -> impl Iterator<Item = (usize, char)> + '_ {
+    let mut in_escape = false;
+    line.char_indices().filter(move |&(_, ch)| {
+        if in_escape {
+            in_escape = !ch.is_ascii_alphabetic();
+            false
+        } else if ch == '\x1b' {
+            in_escape = true;
+            false
+        } else {
+            true
+        }
+    })
+}
+
+/// Where to cut `line` (a byte offset) when it has more than [`MAX_RENDERED_LINE`] visible
+/// characters.
+fn visible_cut(line: &str) -> Option<usize> {
+    visible_chars(line).nth(MAX_RENDERED_LINE).map(|(i, _)| i)
+}
+
+/// Whether a rendered line shows source: a gutter (`12 │ …`, `   │ …`, `   · …`) before the text.
+fn is_snippet_line(line: &str) -> bool {
+    let mut rest = visible_chars(line)
+        .map(|(_, c)| c)
+        .skip_while(|c| *c == ' ');
+    let mut next = rest.next();
+    while next.is_some_and(|c| c.is_ascii_digit()) {
+        next = rest.next();
+    }
+    while next == Some(' ') {
+        next = rest.next();
+    }
+    matches!(next, Some('│' | '·'))
 }
 
 /// One diagnostic as JSON: `{severity, code, message, file, line, column, end_line, end_column, labels, help}`.
@@ -181,4 +219,33 @@ pub fn to_json(sources: &SourceMap, d: &Diagnostic) -> serde_json::Value {
         v.as_object_mut().unwrap().extend(extra);
     }
     v
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_source_lines_are_cut() {
+        let long = "x".repeat(1000);
+        let text = format!(
+            "error[E1]: {long}\n  ┌─ a.mod:1:5\n  │\n1 │ {long}\n  │     ^^^^ {long}\n  = help: {long}\n"
+        );
+        let cut = cut_long_lines(&text, false);
+        let lines: Vec<&str> = cut.lines().collect();
+        assert_eq!(
+            lines[0].len(),
+            "error[E1]: ".len() + 1000,
+            "the message stays whole"
+        );
+        assert!(lines[3].starts_with("1 │ xxx") && lines[3].ends_with(" …"));
+        assert_eq!(lines[3].chars().count(), MAX_RENDERED_LINE + 2);
+        assert!(lines[4].ends_with(" …"), "the underline is source too");
+        assert!(lines[5].ends_with("xxx"), "help stays whole");
+        // with colour, escapes do not count
+        let colored = format!("\x1b[34m1\x1b[0m \x1b[34m│\x1b[0m {long}\n");
+        let cut = cut_long_lines(&colored, true);
+        let shown: String = visible_chars(&cut).map(|(_, c)| c).collect();
+        assert_eq!(shown.trim_end().chars().count(), MAX_RENDERED_LINE + 2);
+    }
 }
