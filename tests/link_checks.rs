@@ -630,3 +630,26 @@ fn a_variable_listed_twice_in_one_sense_is_refused() {
         "DIR/link.toml:4:6: sense #1: `pr(0.5).probe.a` is listed twice in `to`; name each variable once"
     );
 }
+
+#[test]
+fn a_sense_into_a_state_solved_in_a_newton_loop_is_warned_about() {
+    let model = format!("{MODEL}\n[[section]]\nname = \"d\"\n[section.insert.decay]\n");
+    let link = format!(
+        "{HEAD}[[sense]]\njoint = \"shoulder\"\nto = [\"d(0.5).decay.x\", \"d(0.5).decay.k\"]\n"
+    );
+    let dir = folder(&model, &link);
+    let decay = "NEURON { SUFFIX decay RANGE k }\nPARAMETER { k = 1 }\nSTATE { x }\nINITIAL { x = 1 }\nBREAKPOINT { SOLVE d METHOD derivimplicit }\nDERIVATIVE d { x' = -k*x*x }\n";
+    std::fs::write(dir.path().join("decay.mod"), decay).unwrap();
+    let sim = neural(dir.path());
+    let parsed = LinkFile::load(&dir.path().join("link.toml")).unwrap();
+    let mut body = parsed.load_body().unwrap();
+    let link = parsed.resolve(&mut body, &sim).unwrap();
+    // x (integrated inside derivimplicit's Newton loop) is warned about, k (read only) is not
+    assert_eq!(link.warnings.len(), 1, "{:?}", link.warnings);
+    assert!(
+        link.warnings[0]
+            .contains("`d(0.5).decay.x` is a STATE of decay, which integrates it every step"),
+        "{:?}",
+        link.warnings
+    );
+}

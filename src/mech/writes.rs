@@ -27,6 +27,57 @@ impl Mechanism {
     }
 }
 
+impl Mechanism {
+    /// Whether the state update (the State kernel, with what it calls) assigns column `col`
+    /// anywhere, on any path: for a STATE, that it has an equation there (a STATE solved inside a
+    /// Newton loop or under an IF is not seen by [`Mechanism::assigns_every_step`]).
+    pub fn state_update_may_assign(&self, col: u32) -> bool {
+        self.kernel(KernelKind::State)
+            .is_some_and(|k| may_write(self, &k.body, col, 0))
+    }
+}
+
+/// Whether `stmts` assign column `col` on some path (calls followed [`MAX_DEPTH`] levels).
+fn may_write(ir: &Mechanism, stmts: &[Stmt], col: u32, depth: u32) -> bool {
+    let in_expr = |e: &Expr| expr_may_write(ir, e, col, depth);
+    depth <= MAX_DEPTH
+        && stmts.iter().any(|s| match s {
+            Stmt::Assign(place, e) => *place == Place::Column(col) || in_expr(e),
+            Stmt::Eval(e) => in_expr(e),
+            Stmt::If {
+                cond,
+                then,
+                otherwise,
+            } => {
+                in_expr(cond)
+                    || may_write(ir, then, col, depth)
+                    || may_write(ir, otherwise, col, depth)
+            }
+            Stmt::While { cond, body } => in_expr(cond) || may_write(ir, body, col, depth),
+            Stmt::SolveDense { .. } | Stmt::Return => false,
+        })
+}
+
+/// Whether evaluating `e` may call a function that assigns column `col`.
+fn expr_may_write(ir: &Mechanism, e: &Expr, col: u32, depth: u32) -> bool {
+    match e {
+        Expr::Const(_) | Expr::Load(_) => false,
+        Expr::Unary(_, a) => expr_may_write(ir, a, col, depth),
+        Expr::Binary(_, a, b) => {
+            expr_may_write(ir, a, col, depth) || expr_may_write(ir, b, col, depth)
+        }
+        Expr::Select(c, a, b) => [c, a, b].iter().any(|x| expr_may_write(ir, x, col, depth)),
+        Expr::Math(_, args) | Expr::Runtime(_, args) => {
+            args.iter().any(|a| expr_may_write(ir, a, col, depth))
+        }
+        Expr::Call(f, args) => {
+            args.iter().any(|a| expr_may_write(ir, a, col, depth))
+                || (ir.functions.get(*f as usize))
+                    .is_some_and(|f| may_write(ir, &f.body, col, depth + 1))
+        }
+    }
+}
+
 /// Whether running `stmts` to their end assigns column `col` on every path (a write inside an `if`
 /// counts only when both branches make it).
 fn always_writes(ir: &Mechanism, stmts: &[Stmt], col: u32, depth: u32) -> bool {

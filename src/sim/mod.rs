@@ -554,12 +554,11 @@ unsafe impl crate::body::NeuralSide for Simulation {
                         block: ir.assigns_every_step(column)?,
                     }),
                     // a STATE with an equation the state update integrates (a STATE without one,
-                    // such as a length the mechanism only reads, takes a sensed value as it is);
-                    // writes inside derivimplicit's or sparse's Newton loop are not seen
-                    VarClass::State => {
-                        ir.assigns_every_step(column)?;
-                        Some(Overwritten::State { mechanism })
-                    }
+                    // such as a length the mechanism only reads, takes a sensed value as it is),
+                    // also inside derivimplicit's or sparse's Newton loop
+                    VarClass::State => (ir.assigns_every_step(column).is_some()
+                        || ir.state_update_may_assign(column))
+                    .then_some(Overwritten::State { mechanism }),
                     _ => None,
                 }
             }
@@ -620,6 +619,10 @@ unsafe impl crate::body::NeuralSide for Simulation {
 
     fn trace_names(&self) -> Vec<String> {
         self.recorder.names.clone()
+    }
+
+    fn trace_units(&self) -> Vec<Option<String>> {
+        crate::out::units::of_recordings(self)
     }
 
     fn take_traces(&mut self) -> crate::out::Traces {
