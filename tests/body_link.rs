@@ -403,6 +403,23 @@ fn run_linked_with_writes_the_outputs() {
         header,
         "t,fake_L1,hip,extensor_length,flexor_length,extensor_m_ctrl"
     );
+    // summary.json names traces.npy's columns, in traces.csv's order, with their units (the
+    // default body records: a hinge in rad, a spatial tendon's length in m, a control without)
+    assert_eq!(
+        json["columns"],
+        serde_json::json!(header.split(',').collect::<Vec<_>>())
+    );
+    assert_eq!(
+        json["units"],
+        serde_json::json!({
+            "t": "ms",
+            "fake_L1": null,
+            "hip": "rad",
+            "extensor_length": "m",
+            "flexor_length": "m",
+            "extensor_m_ctrl": null,
+        })
+    );
     // without [analysis] the figure still shows the body: a panel per kind of recorded quantity,
     // after the neural traces' panels
     let svg = std::fs::read_to_string(out.join("figure.svg")).unwrap();

@@ -596,6 +596,31 @@ fn summary_and_figure_of_the_closed_loop() {
     for label in ["V (mV)", "force (N)", "hip (rad)", "n1_V", "flexor_pull"] {
         assert!(svg.contains(label), "figure.svg lacks `{label}`");
     }
+    // the columns of traces.npy, named in traces.csv's order, and their units
+    let mut columns = vec!["t".to_string()];
+    columns.extend(r.traces.names.iter().cloned());
+    assert_eq!(s["columns"], serde_json::json!(columns));
+    let units = &s["units"];
+    for (name, unit) in [
+        ("t", "ms"),
+        // ml_halfcentre declares `V (mV)`, yt_muscle `F (mN)`
+        ("n1_V", "mV"),
+        ("extensor_F", "mN"),
+        ("hip", "rad"),
+        ("extensor_pull", "N"),
+    ] {
+        assert_eq!(units[name], unit, "unit of `{name}`: {units}");
+    }
+    // L1 = 1000 · (length − length₀) + 50: scaled, so of no known unit
+    assert!(units["L1"].is_null(), "{units}");
+    assert_eq!(
+        units.as_object().map(|u| u.len()),
+        Some(columns.len()),
+        "{units}"
+    );
+    // model.toml has no [[spikes]]: spikes.csv has its header only
+    let spikes = std::fs::read_to_string(r.out.join("spikes.csv")).unwrap();
+    assert_eq!(spikes, "source,t\n");
 }
 
 /// A run that ends before `[analysis] start_ms` has a summary of nulls: `-q` must still say why.

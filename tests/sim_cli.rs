@@ -36,6 +36,80 @@ fn run_writes_traces_spikes_summary_and_figure() {
             .unwrap();
     assert_eq!(summary["steps"], 1600);
     assert_eq!(summary["spike_counts"]["ns"], 3);
+    // traces.npy has no header: summary.json names its columns, in traces.csv's order, and units
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    assert_eq!(summary["columns"], serde_json::json!(header));
+    assert_eq!(
+        summary["units"],
+        serde_json::json!({"t": "ms", "v": "mV", "g": "uS"})
+    );
+}
+
+/// summary.json's `units` of a model without a body: NEURON's for `t`, voltages, ion variables and
+/// currents, the .mod file's declaration for other variables of mechanisms, null without one.
+#[test]
+fn summary_gives_each_columns_unit() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("model.toml");
+    let records = [
+        ("v", "soma(0.5).v"),
+        ("time", "t"),
+        ("syn_i", "syn.i"),
+        ("stim_i", "stim.i"),
+        ("stim_amp", "stim.amp"),
+        ("ina_hh", "soma(0.5).hh.ina"),
+        ("il_hh", "soma(0.5).hh.il"),
+        ("pas_i", "soma(0.5).pas.i"),
+        ("ina", "soma(0.5).ina"),
+        ("ena", "soma(0.5).ena"),
+        ("nai", "soma(0.5).nai"),
+        ("gnabar", "soma(0.5).hh.gnabar"),
+        ("m", "soma(0.5).hh.m"),
+    ];
+    let mut text = String::from(
+        "[simulation]\ntstop = 1\n[[section]]\nname = \"soma\"\n[section.insert.hh]\n[section.insert.pas]\n\
+         [[point]]\nname = \"syn\"\nmechanism = \"ExpSyn\"\nat = \"soma(0.5)\"\n\
+         [[point]]\nname = \"stim\"\nmechanism = \"IClamp\"\nat = \"soma(0.5)\"\n",
+    );
+    for (name, var) in records {
+        text += &format!("[[record]]\nname = \"{name}\"\nvar = \"{var}\"\n");
+    }
+    std::fs::write(&file, text).unwrap();
+    let out = dir.path().join("out");
+    let output = sinew_run(&file, &out, &["--quiet"]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let csv = std::fs::read_to_string(out.join("traces.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    assert_eq!(summary["columns"], serde_json::json!(header));
+    assert_eq!(header.len(), 1 + records.len());
+    let units = &summary["units"];
+    for (name, unit) in [
+        ("t", "ms"),
+        ("v", "mV"),
+        ("time", "ms"),
+        // a point process's currents are in nA (ExpSyn declares `i (nanoamp)`)
+        ("syn_i", "nA"),
+        ("stim_i", "nA"),
+        ("stim_amp", "nA"),
+        // a density mechanism's in mA/cm2
+        ("ina_hh", "mA/cm2"),
+        ("il_hh", "mA/cm2"),
+        ("pas_i", "mA/cm2"),
+        ("ina", "mA/cm2"),
+        ("ena", "mV"),
+        ("nai", "mM"),
+        ("gnabar", "S/cm2"),
+    ] {
+        assert_eq!(units[name], unit, "unit of `{name}`: {units}");
+    }
+    // hh declares no unit for its gates
+    assert!(units["m"].is_null(), "{units}");
 }
 
 #[test]

@@ -72,6 +72,11 @@ pub unsafe trait NeuralSide: Send {
     fn trace_names(&self) -> Vec<String> {
         self.traces().names
     }
+    /// The units of the neural recordings, in the order of [`NeuralSide::trace_names`] (`None`:
+    /// not known; missing ones count as `None`), for summary.json's `units`.
+    fn trace_units(&self) -> Vec<Option<String>> {
+        Vec::new()
+    }
     /// The neural recordings at the end of the run, moved out where the implementor can (a long
     /// recording is then not held twice while the outputs are written).
     fn take_traces(&mut self) -> Traces {
@@ -1141,34 +1146,47 @@ const TWO_THREAD_TRIES: u32 = 5;
 /// A wait longer than the partner's work by this much is a stall.
 const STALL: Duration = Duration::from_millis(1);
 
+/// What a body record reads, as the figure's panels name it (`joint position`, …), and its unit,
+/// as the panels' labels and summary.json's `units` give it: MuJoCo's own (rad or m for a joint's
+/// position, rad/s or m/s for its velocity, m and m/s for a spatial tendon), `None` where it is not
+/// known: a fixed tendon (a linear combination of joint positions), an actuator's force (a force
+/// or a torque, as its transmission makes it) or control, a sensor (units by its type), and a
+/// record with a scale or an offset (subtracting its `reference` keeps the unit).
+fn body_quantity(body: &Body, r: &Record) -> (&'static str, Option<&'static str>) {
+    let native = r.source.scale == 1.0 && r.source.offset == 0.0;
+    let slide = |p| body.joint_is_slide(p);
+    let (what, unit) = match r.source.read {
+        Reading::Probe(p @ Probe::TendonLength(_)) => {
+            ("tendon length", body.tendon_in_metres(p).then_some("m"))
+        }
+        Reading::Probe(p @ Probe::TendonVelocity(_)) => {
+            ("tendon velocity", body.tendon_in_metres(p).then_some("m/s"))
+        }
+        Reading::Probe(p @ Probe::JointPosition(_)) => {
+            ("joint position", Some(if slide(p) { "m" } else { "rad" }))
+        }
+        Reading::Probe(p @ Probe::JointVelocity(_)) => (
+            "joint velocity",
+            Some(if slide(p) { "m/s" } else { "rad/s" }),
+        ),
+        Reading::Probe(Probe::ActuatorForce(_)) => ("actuator force", None),
+        Reading::Probe(Probe::Sensor(_)) => ("sensor", None),
+        Reading::Ctrl { .. } => ("actuator ctrl", None),
+    };
+    (what, unit.filter(|_| native))
+}
+
 /// The figure's panels for the body's traces when `[analysis]` does not choose them: one panel per
-/// kind of quantity (joint positions, tendon lengths, …, in the order first recorded; each sensor,
-/// whose units depend on its type, on a panel of its own), then the actuator controls `ctrl` (the
-/// default records' `<actuator>_ctrl` columns).
+/// kind of quantity (joint positions, tendon lengths, …, in the order first recorded, labelled with
+/// [`body_quantity`]'s unit; each sensor, whose units depend on its type, on a panel of its own),
+/// then the actuator controls `ctrl` (the default records' `<actuator>_ctrl` columns).
 fn body_panels(body: &Body, records: &[Record], ctrl: Vec<String>) -> Vec<PanelSpec> {
     let mut panels: Vec<PanelSpec> = Vec::new();
     for r in records {
-        // MuJoCo's own units, unless the record scales or shifts the quantity
-        let native = r.source.scale == 1.0 && r.source.offset == 0.0 && r.source.reference == 0.0;
-        let joint = |what: &str, per_s: &str, p: Probe| match (native, body.joint_is_slide(p)) {
-            (false, _) => what.to_string(),
-            (true, true) => format!("{what} (m{per_s})"),
-            (true, false) => format!("{what} (rad{per_s})"),
-        };
-        let label = match r.source.read {
-            Reading::Probe(p @ Probe::TendonLength(_)) if native && body.tendon_in_metres(p) => {
-                "tendon length (m)".into()
-            }
-            Reading::Probe(Probe::TendonLength(_)) => "tendon length".into(),
-            Reading::Probe(p @ Probe::TendonVelocity(_)) if native && body.tendon_in_metres(p) => {
-                "tendon velocity (m/s)".into()
-            }
-            Reading::Probe(Probe::TendonVelocity(_)) => "tendon velocity".into(),
-            Reading::Probe(p @ Probe::JointPosition(_)) => joint("joint position", "", p),
-            Reading::Probe(p @ Probe::JointVelocity(_)) => joint("joint velocity", "/s", p),
-            Reading::Probe(Probe::ActuatorForce(_)) => "actuator force".into(),
-            Reading::Probe(Probe::Sensor(_)) => r.name.clone(),
-            Reading::Ctrl { .. } => "actuator ctrl".into(),
+        let label = match (r.source.read, body_quantity(body, r)) {
+            (Reading::Probe(Probe::Sensor(_)), _) => r.name.clone(),
+            (_, (what, Some(unit))) => format!("{what} ({unit})"),
+            (_, (what, None)) => what.to_string(),
         };
         match panels.iter_mut().find(|p| p.y_label == label) {
             Some(p) => p.columns.push(r.name.clone()),
@@ -1185,6 +1203,33 @@ fn body_panels(body: &Body, records: &[Record], ctrl: Vec<String>) -> Vec<PanelS
         });
     }
     panels
+}
+
+/// The unit of every column of `traces` (without `t`), for summary.json's `units`: the neural
+/// recordings' (`neural`, in their order), the body records' ([`body_quantity`]), `None` for the
+/// default records' `<actuator>_ctrl` columns and N for `[analysis]`'s `<muscle>_pull` columns
+/// (`derived`).
+fn column_units(
+    traces: &Traces,
+    neural: (&[String], Vec<Option<String>>),
+    body: &Body,
+    records: &[Record],
+    derived: &[String],
+) -> Vec<Option<String>> {
+    let mut known: BTreeMap<&str, Option<String>> = BTreeMap::new();
+    let (names, mut units) = neural;
+    units.resize(names.len(), None);
+    known.extend(names.iter().map(String::as_str).zip(units));
+    for r in records {
+        let unit = body_quantity(body, r).1.map(str::to_string);
+        known.insert(&r.name, unit);
+    }
+    for d in derived {
+        known.insert(d, Some("N".into()));
+    }
+    (traces.names.iter())
+        .map(|n| known.get(n.as_str()).cloned().flatten())
+        .collect()
 }
 
 /// The body's columns when the linking file has no `[[record]]`: [`default_records`], then
@@ -1312,17 +1357,27 @@ pub fn run_linked_with<N: NeuralSide>(
         });
     }
     let mut figure = opts.figure.clone();
+    let body_records = if link.records.is_empty() {
+        default_records(&body)
+    } else {
+        link.records.clone()
+    };
+    let mut derived: Vec<String> = Vec::new();
     if let Some(a) = &analysis {
         result.summary.extra.extend(a.summarize(&result.traces));
+        derived.extend(a.derived_columns(&result.traces.names).map(|(d, _, _)| d));
         a.add_derived_traces(&mut result.traces);
         figure = a.figure_spec(&opts.figure.title);
     } else {
-        let of_the_body = if link.records.is_empty() {
-            let ctrl = default_ctrl_columns(&link).into_iter().map(|(n, _)| n);
-            body_panels(&body, &default_records(&body), ctrl.collect())
+        let ctrl = if link.records.is_empty() {
+            default_ctrl_columns(&link)
+                .into_iter()
+                .map(|(n, _)| n)
+                .collect()
         } else {
-            body_panels(&body, &link.records, Vec::new())
+            Vec::new()
         };
+        let of_the_body = body_panels(&body, &body_records, ctrl);
         if figure.panels.is_empty() {
             // no panels means one per trace: keep that for the neural traces
             let of_body = |name: &String| of_the_body.iter().any(|p| p.columns.contains(name));
@@ -1339,6 +1394,10 @@ pub fn run_linked_with<N: NeuralSide>(
         "mjcf".into(),
         serde_json::Value::String(link.mjcf.display().to_string()),
     );
+    let neural_names = neural.trace_names();
+    let neural_units = (&neural_names[..], neural.trace_units());
+    let units = column_units(&result.traces, neural_units, &body, &body_records, &derived);
+    out::units::describe_columns(&mut result.summary.extra, &result.traces.names, &units);
     let lines = super::analysis::results_lines(&result.summary.extra);
     if !opts.quiet {
         eprintln!("{}", result.summary.time_split_line());
@@ -1491,5 +1550,135 @@ mod tests {
             h.wait(7);
         });
         assert_eq!(h.failure().as_deref(), Some("broke"));
+    }
+
+    #[test]
+    fn body_records_get_their_quantitys_unit_in_the_panels_and_the_summary() {
+        let xml = r#"<mujoco><worldbody><site name="a"/>
+          <body><joint name="h" type="hinge"/><geom size="0.1" mass="1"/><site name="b" pos="0 0 -0.1"/>
+          <body><joint name="s" type="slide"/><geom size="0.1" mass="1"/></body></body>
+          </worldbody><tendon><fixed name="f"><joint joint="h" coef="1"/></fixed>
+          <spatial name="sp"><site site="a"/><site site="b"/></spatial></tendon>
+          <actuator><motor name="m" tendon="sp"/></actuator></mujoco>"#;
+        let body = Body::from_xml_string(xml, "units.xml").unwrap();
+        let record = |name: &str, probe, scale, offset, reference| Record {
+            name: name.into(),
+            source: Mapped {
+                read: Reading::Probe(probe),
+                scale,
+                offset,
+                reference,
+            },
+        };
+        let hinge = body.joint_position_probe("h").unwrap();
+        let records = [
+            record("h", hinge, 1.0, 0.0, 0.0),
+            record(
+                "h_vel",
+                body.joint_velocity_probe("h").unwrap(),
+                1.0,
+                0.0,
+                0.0,
+            ),
+            record("s", body.joint_position_probe("s").unwrap(), 1.0, 0.0, 0.0),
+            record(
+                "s_vel",
+                body.joint_velocity_probe("s").unwrap(),
+                1.0,
+                0.0,
+                0.0,
+            ),
+            record("sp", body.tendon_length_probe("sp").unwrap(), 1.0, 0.0, 0.0),
+            // a change from the initial length is still in m
+            record(
+                "sp_rel",
+                body.tendon_length_probe("sp").unwrap(),
+                1.0,
+                0.0,
+                0.2,
+            ),
+            record(
+                "sp_v",
+                body.tendon_velocity_probe("sp").unwrap(),
+                1.0,
+                0.0,
+                0.0,
+            ),
+            record("f", body.tendon_length_probe("f").unwrap(), 1.0, 0.0, 0.0),
+            record("h_deg", hinge, 57.3, 0.0, 0.0),
+            record("h_off", hinge, 1.0, 1.0, 0.0),
+            record(
+                "m_force",
+                body.actuator_force_probe("m").unwrap(),
+                1.0,
+                0.0,
+                0.0,
+            ),
+            Record {
+                name: "m_ctrl".into(),
+                source: Mapped {
+                    read: Reading::Ctrl {
+                        actuator: 0,
+                        range: None,
+                    },
+                    scale: 1.0,
+                    offset: 0.0,
+                    reference: 0.0,
+                },
+            },
+        ];
+        let units: Vec<Option<&str>> = records.iter().map(|r| body_quantity(&body, r).1).collect();
+        let m = Some("m");
+        assert_eq!(
+            units,
+            [
+                Some("rad"),
+                Some("rad/s"),
+                m,
+                Some("m/s"),
+                m,
+                m,
+                Some("m/s"),
+                None,
+                None,
+                None,
+                None,
+                None
+            ]
+        );
+        let labels: Vec<String> = (body_panels(&body, &records, Vec::new()).into_iter())
+            .map(|p| p.y_label)
+            .collect();
+        assert_eq!(
+            labels,
+            [
+                "joint position (rad)",
+                "joint velocity (rad/s)",
+                "joint position (m)",
+                "joint velocity (m/s)",
+                "tendon length (m)",
+                "tendon velocity (m/s)",
+                "tendon length",
+                "joint position",
+                "actuator force",
+                "actuator ctrl"
+            ]
+        );
+        // the summary's units of a run's columns: neural ones as the neural side gives them,
+        // derived `_pull` ones in N
+        let traces = Traces {
+            names: ["v", "x", "h", "f", "m_pull"].map(String::from).to_vec(),
+            ..Traces::default()
+        };
+        let neural = ["v".to_string(), "x".to_string()];
+        let units = column_units(
+            &traces,
+            (&neural, vec![Some("mV".into())]),
+            &body,
+            &records,
+            &["m_pull".to_string()],
+        );
+        let units: Vec<Option<&str>> = units.iter().map(Option::as_deref).collect();
+        assert_eq!(units, [Some("mV"), None, Some("rad"), None, Some("N")]);
     }
 }

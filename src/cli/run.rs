@@ -190,7 +190,7 @@ fn run_model(args: &RunArgs) -> Result<(), String> {
         .iter()
         .map(|r| (r.name.clone(), r.times.len().into()))
         .collect();
-    let summary = serde_json::json!({
+    let mut summary = serde_json::json!({
         "model": file.display().to_string(),
         "backend": if args.interp { "interp" } else { "jit" },
         "steps": done,
@@ -206,6 +206,9 @@ fn run_model(args: &RunArgs) -> Result<(), String> {
     let figure = sim.figure_spec();
     // moved out, not copied: a long recording is not held twice while the files are written
     let traces = sim.recorder.take_traces();
+    if let Some(map) = summary.as_object_mut() {
+        out::units::describe_columns(map, &traces.names, &out::units::of_recordings(&sim));
+    }
     out::write_run(&args.out, &traces, &sim.spikes(), &summary, &figure).map_err(|e| {
         if e.kind() == std::io::ErrorKind::OutOfMemory {
             format!(

@@ -375,6 +375,17 @@ impl<'m> Lowerer<'m> {
         id
     }
 
+    /// The unit of the mechanism's currents (USEION WRITE i<ion>, NONSPECIFIC_CURRENT,
+    /// ELECTRODE_CURRENT), NEURON's, whatever the .mod file declares: mA/cm2 for a density
+    /// mechanism, nA for a point process. Their columns carry it as their `unit`.
+    fn current_unit(&self) -> Option<String> {
+        match self.mech.kind {
+            MechanismKind::Density => Some("mA/cm2".into()),
+            MechanismKind::PointProcess => Some("nA".into()),
+            MechanismKind::ArtificialCell => None,
+        }
+    }
+
     fn add_global(
         &mut self,
         name: &str,
@@ -626,7 +637,8 @@ impl<'m> Lowerer<'m> {
                         let sym = if current_names.contains(name)
                             && !written_currents.contains(name)
                         {
-                            let id = self.add_column(name, class, true, value, unit(&d.unit), len);
+                            let id =
+                                self.add_column(name, class, true, value, self.current_unit(), len);
                             Sym::Column { id, len }
                         } else if written_currents.contains(name) {
                             let id = self.add_column(
@@ -634,7 +646,7 @@ impl<'m> Lowerer<'m> {
                                 VarClass::IonCurrent,
                                 true,
                                 0.0,
-                                unit(&d.unit),
+                                self.current_unit(),
                                 len,
                             );
                             Sym::Column { id, len }
@@ -701,7 +713,7 @@ impl<'m> Lowerer<'m> {
                 } else {
                     VarClass::Assigned
                 };
-                let id = self.add_column(&name, class, true, 0.0, None, 0);
+                let id = self.add_column(&name, class, true, 0.0, self.current_unit(), 0);
                 self.syms.insert(name, Sym::Column { id, len: 0 });
             }
         }

@@ -12,6 +12,7 @@ pub mod limits;
 pub mod npy;
 pub mod progress;
 mod raster;
+pub mod units;
 
 use std::fmt::Write as _;
 use std::io;
