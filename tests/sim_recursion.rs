@@ -258,3 +258,37 @@ fn a_recursion_in_net_receive_is_stopped() {
         ],
     );
 }
+
+#[test]
+fn an_endless_recursion_on_the_neural_thread_of_a_linked_run_is_stopped_too() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = model(dir.path(), 4);
+    let leg = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("models/rat_hindlimb/rat_hindlimb_closedloop.xml");
+    let link = dir.path().join("link.toml");
+    std::fs::write(
+        &link,
+        format!(
+            "mjcf = {:?}\n[coupling]\nthreads = 2\n[[drive]]\nfrom = \"soma(0.5).y_rec\"\nactuator = \"extensor_m\"\n",
+            leg.display().to_string()
+        ),
+    )
+    .unwrap();
+    for interp in [false, true] {
+        let out = dir.path().join(format!("linked_{interp}"));
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_sinew"));
+        cmd.args(["run", "--quiet", "--link"]).arg(&link);
+        cmd.arg("--out").arg(&out).arg(&file);
+        if interp {
+            cmd.arg("--interp");
+        }
+        let output = cmd.output().unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(1), "interp {interp}: {stderr}");
+        assert!(
+            stderr.contains("FUNCTION down recursed deeper than 10000 calls"),
+            "interp {interp}: {stderr}"
+        );
+        assert!(!out.exists(), "interp {interp}: output left behind");
+    }
+}

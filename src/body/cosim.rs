@@ -468,6 +468,9 @@ fn wild_senses<N: NeuralSide>(neural: &N, link: &Link<N::Var>) -> String {
     )
 }
 
+/// Stack of the neural thread of a two-thread run, bytes (reserved address space, not memory).
+const NEURAL_THREAD_STACK: usize = 256 << 20;
+
 /// The body recordings, one column each, and the reading that is pushed next. A reading is
 /// offered for every neural step (and one for the initialisation) and kept at the steps the neural
 /// recorder samples, every `every`-th.
@@ -707,7 +710,19 @@ impl Loop {
         let (outcome, neural_ticks) = std::thread::scope(|scope| {
             let ops = NeuralOpsRef(&plan.neural);
             let (to_neural, to_body, side) = (&to_neural, &to_body, &mut *neural);
-            let worker = scope.spawn(move || neural_thread(side, ops, to_neural, to_body));
+            // the stack of the CLI's worker thread (src/main.rs): a .mod recursion may go as deep
+            // as its run-time limit allows (src/mech/recursion.rs), also in the interpreter
+            let worker = std::thread::Builder::new()
+                .stack_size(NEURAL_THREAD_STACK)
+                .spawn_scoped(scope, move || neural_thread(side, ops, to_neural, to_body));
+            let Ok(worker) = worker else {
+                return (
+                    Err(CosimError::Neural(
+                        "cannot start the neural thread (--threads 1 runs without it)".into(),
+                    )),
+                    0,
+                );
+            };
             let outcome = {
                 // however the body thread's part ends (a panic included), the neural thread stops
                 let _stop = StopNeuralThread(to_neural);
