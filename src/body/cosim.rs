@@ -1184,7 +1184,9 @@ fn body_quantity(body: &Body, r: &Record) -> (&'static str, Option<&'static str>
             "joint velocity",
             Some(if slide(p) { "m/s" } else { "rad/s" }),
         ),
-        Reading::Probe(Probe::ActuatorForce(_)) => ("actuator force", None),
+        Reading::Probe(p @ Probe::ActuatorForce(_)) => {
+            ("actuator force", body.actuator_force_unit(p))
+        }
         Reading::Probe(Probe::Sensor(_)) => ("sensor", None),
         Reading::Ctrl { .. } => ("actuator ctrl", None),
     };
@@ -1574,7 +1576,8 @@ mod tests {
           <body><joint name="s" type="slide"/><geom size="0.1" mass="1"/></body></body>
           </worldbody><tendon><fixed name="f"><joint joint="h" coef="1"/></fixed>
           <spatial name="sp"><site site="a"/><site site="b"/></spatial></tendon>
-          <actuator><motor name="m" tendon="sp"/></actuator></mujoco>"#;
+          <actuator><motor name="m" tendon="sp"/><motor name="hm" joint="h"/>
+          <motor name="fm" tendon="f"/></actuator></mujoco>"#;
         let body = Body::from_xml_string(xml, "units.xml").unwrap();
         let record = |name: &str, probe, scale, offset, reference| Record {
             name: name.into(),
@@ -1629,6 +1632,20 @@ mod tests {
                 0.0,
                 0.0,
             ),
+            record(
+                "hm_force",
+                body.actuator_force_probe("hm").unwrap(),
+                1.0,
+                0.0,
+                0.0,
+            ),
+            record(
+                "fm_force",
+                body.actuator_force_probe("fm").unwrap(),
+                1.0,
+                0.0,
+                0.0,
+            ),
             Record {
                 name: "m_ctrl".into(),
                 source: Mapped {
@@ -1657,6 +1674,8 @@ mod tests {
                 None,
                 None,
                 None,
+                Some("N"),
+                Some("N·m"),
                 None,
                 None
             ]
@@ -1675,6 +1694,8 @@ mod tests {
                 "tendon velocity (m/s)",
                 "tendon length",
                 "joint position",
+                "actuator force (N)",
+                "actuator force (N·m)",
                 "actuator force",
                 "actuator ctrl"
             ]

@@ -486,6 +486,30 @@ impl Body {
             .any(|w| wraps.get(w) == Some(&mujoco_rs::mujoco_c::mjtWrap::mjWRAP_JOINT))
     }
 
+    /// The unit of an actuator-force probe (`actuator_force`, in the actuator's transmission
+    /// space): N through a spatial tendon, a slide joint or a slider-crank, N·m through a hinge;
+    /// `None` for other transmissions (a fixed tendon, a site, a body, …) and other probes.
+    pub fn actuator_force_unit(&self, probe: Probe) -> Option<&'static str> {
+        use mujoco_rs::mujoco_c::mjtTrn;
+        let Probe::ActuatorForce(i) = probe else {
+            return None;
+        };
+        let m = self.model();
+        let target = usize::try_from(*m.actuator_trnid().get(i)?.first()?).ok()?;
+        match *m.actuator_trntype().get(i)? {
+            mjtTrn::mjTRN_TENDON => self
+                .tendon_in_metres(Probe::TendonLength(target))
+                .then_some("N"),
+            mjtTrn::mjTRN_JOINT => match *m.jnt_type().get(target)? {
+                mjtJoint::mjJNT_SLIDE => Some("N"),
+                mjtJoint::mjJNT_HINGE => Some("N·m"),
+                _ => None,
+            },
+            mjtTrn::mjTRN_SLIDERCRANK => Some("N"),
+            _ => None,
+        }
+    }
+
     /// Whether a joint probe reads a slide joint (m, m/s) rather than a hinge (rad, rad/s).
     pub fn joint_is_slide(&self, probe: Probe) -> bool {
         let m = self.model();
