@@ -863,31 +863,41 @@ fn after_a_stall_the_run_goes_back_to_two_threads_with_the_same_numbers() {
     // long enough for the 50 ms on one thread and more (the fake's steps cost next to nothing)
     for (every, tstop) in [(1usize, 5000.0), (4, 20000.05)] {
         let parsed = multi_rate_link(dir.path(), every);
-        let mut runs = Vec::new();
-        // L1 is written once per interval: 20 slow writes of 2 ms, past the stall budget
-        let slow = 100..100 + 20 * every as u64;
-        for (threads, slow) in [(1usize, 0..0), (2, slow)] {
-            let mut fake = Fake::new(0.025, tstop);
-            fake.slow_steps = slow;
-            runs.push(run_fake(&parsed, &mut fake, threads).unwrap());
+        // a busy machine makes stalls of its own, and a run whose every try at two threads stalls
+        // at once stays on one: then the run is tried again (the numbers must agree every time)
+        let mut back_on_two = None;
+        for _attempt in 0..4 {
+            let mut runs = Vec::new();
+            // L1 is written once per interval: 20 slow writes of 2 ms, past the stall budget
+            let slow = 100..100 + 20 * every as u64;
+            for (threads, slow) in [(1usize, 0..0), (2, slow)] {
+                let mut fake = Fake::new(0.025, tstop);
+                fake.slow_steps = slow;
+                runs.push(run_fake(&parsed, &mut fake, threads).unwrap());
+            }
+            let (steps, split) = (runs[1].summary.steps, &runs[1].summary.time_split);
+            assert!(
+                every == 1 || steps % every as u64 != 0,
+                "every {every}: a final incomplete interval"
+            );
+            assert!(
+                split.steps_on_two_threads < steps,
+                "every {every}: the threads stalled: {split:?}"
+            );
+            for name in &runs[0].traces.names {
+                let (a, b) = (runs[0].traces.column(name), runs[1].traces.column(name));
+                assert_same_bits(a.unwrap(), b.unwrap(), &format!("every {every}, {name}"));
+            }
+            back_on_two = Some(split.clone());
+            if split.steps_on_two_threads > 100 + 20 * every as u64 {
+                break;
+            }
         }
-        let (steps, split) = (runs[1].summary.steps, &runs[1].summary.time_split);
-        assert!(
-            every == 1 || steps % every as u64 != 0,
-            "every {every}: a final incomplete interval"
-        );
-        assert!(
-            split.steps_on_two_threads < steps,
-            "every {every}: the threads stalled: {split:?}"
-        );
+        let split = back_on_two.unwrap();
         assert!(
             split.steps_on_two_threads > 100 + 20 * every as u64,
-            "every {every}: two threads again after the stall: {split:?}"
+            "every {every}: two threads again after the stall (4 tries): {split:?}"
         );
-        for name in &runs[0].traces.names {
-            let (a, b) = (runs[0].traces.column(name), runs[1].traces.column(name));
-            assert_same_bits(a.unwrap(), b.unwrap(), &format!("every {every}, {name}"));
-        }
     }
 }
 

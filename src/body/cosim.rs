@@ -1164,9 +1164,10 @@ const STALL: Duration = Duration::from_millis(1);
 /// What a body record reads, as the figure's panels name it (`joint position`, …), and its unit,
 /// as the panels' labels and summary.json's `units` give it: MuJoCo's own (rad or m for a joint's
 /// position, rad/s or m/s for its velocity, m and m/s for a spatial tendon), `None` where it is not
-/// known: a fixed tendon (a linear combination of joint positions), an actuator's force (a force
-/// or a torque, as its transmission makes it) or control, a sensor (units by its type), and a
-/// record with a scale or an offset (subtracting its `reference` keeps the unit).
+/// known: a fixed tendon (a linear combination of joint positions), an actuator's force through
+/// a transmission other than a spatial tendon or a joint ([`Body::actuator_force_unit`]), a
+/// control, a sensor (units by its type), and a record with a scale or an offset (subtracting its
+/// `reference` keeps the unit).
 fn body_quantity(body: &Body, r: &Record) -> (&'static str, Option<&'static str>) {
     let native = r.source.scale == 1.0 && r.source.offset == 0.0;
     let slide = |p| body.joint_is_slide(p);
