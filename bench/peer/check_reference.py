@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Compare run_peer.py summaries with tests/data/paper_reference.json (the §9.3 tolerances).
+"""Compare run_peer.py summaries with tests/data/paper_reference.json (the reference tolerances of docs/paper-models.md).
 
 Usage: check_reference.py SUMMARY.json [SUMMARY.json ...]   (the JSON printed by run_peer.py)
 Prints one line per quantity and exits non-zero if any is outside its tolerance.

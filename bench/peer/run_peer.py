@@ -3,7 +3,7 @@
 
 Runs one of the three models of docs/paper-models.md with NEURON 9.0.2 and MuJoCo 3.17.0 (pip), the
 mechanisms of models/mechanisms/*.mod and the leg of models/rat_hindlimb/*.xml. NEURON and MuJoCo each
-advance one 0.025 ms step per loop iteration, in the order of paper-models.md section 9.2:
+advance one 0.025 ms step per loop iteration, in the order of docs/paper-models.md, "One step (all models)":
 
     read NEURON muscle forces -> write MuJoCo ctrl -> (closed loop) read tendon lengths, write L
     -> h.fadvance() -> mujoco.mj_step()

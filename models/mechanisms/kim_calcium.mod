@@ -4,7 +4,7 @@ COMMENT
 Spike-driven SR calcium release, SR buffering (calsequestrin), cytosolic buffering, troponin binding
 and the cross-bridge activation A of the Kim-Heckman muscle model, as used by the neuromuscular
 tutorial of Fietkiewicz et al. (2023) and the NEURON-MuJoCo paper (2025). Equations restated from
-sinew docs/paper-models.md section 4.1.
+sinew docs/paper-mechanisms.md, 1.1.
 
 Usage: one KimCalcium per muscle; a NetCon from the motoneuron's v (threshold -40 mV, delay 1 ms)
 delivers the spikes. Every received event is stored (time + axonDelay) in a buffer of 1000 entries;

@@ -3,7 +3,7 @@ TITLE Hill-Mashima muscle force driven by the Kim (2020) cross-bridge activation
 COMMENT
 Contractile element (CE) in series with a linear elastic element (SE), after Kim (2020) as used by the
 neuromuscular tutorial of Fietkiewicz et al. (2023). Equations restated from sinew
-docs/paper-models.md section 4.2.
+docs/paper-mechanisms.md, 1.2.
 
 POINTERs: Aptr -> KimCalcium.A (activation), xmptr -> KimCalcium.xm (muscle length, mm).
 Output: F (N), the series-element tension (>= 0), computed after the state update; it is the force the

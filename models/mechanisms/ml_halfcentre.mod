@@ -3,7 +3,7 @@ TITLE Morris-Lecar neuron of the Yu-Thomas (2021) half-centre oscillator
 COMMENT
 One neuron i of the half-centre CPG of Yu & Thomas (2021), as ported to NEURON by Fietkiewicz et al.
 (2023) and used in the closed-loop NEURON-MuJoCo model (2025); equations restated from sinew
-docs/paper-models.md section 5.1.
+docs/paper-mechanisms.md, 1.4.
 
 The neuron is an abstract unit: its "voltage" V is a STATE of this mechanism, not the membrane
 potential v of the section that holds it (the section only hosts the instance).

@@ -2,7 +2,7 @@ TITLE Purvis-Butera (2005) hypoglossal motoneuron: calcium currents I_T, I_N, I_
 
 COMMENT
 The three calcium currents of Purvis & Butera (2005) and the intracellular calcium pool they fill
-(sinew docs/paper-models.md sections 3.2-3.6):
+(sinew docs/paper-mechanisms.md, 1.3):
 
   I_T = gcat mT hT (v - e),  I_N = gcan mN hN (v - e),  I_P = gcap mP (v - e),  e = 40 mV (fixed)
   d[Ca]/dt = k1 I_Ca - k2 [Ca],  I_Ca = I_T + I_N + I_P in nA (inward negative),

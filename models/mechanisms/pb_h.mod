@@ -1,7 +1,7 @@
 TITLE Purvis-Butera (2005) hypoglossal motoneuron: hyperpolarisation-activated current I_h
 
 COMMENT
-I_h = gbar m (v - e); sinew docs/paper-models.md section 3.
+I_h = gbar m (v - e); sinew docs/paper-mechanisms.md, 1.3.
 Whole-cell 0.005 uS -> 1.25e-4 S/cm2 on the 4000 um2 compartment. Own reversal potential (-38.8 mV).
 ENDCOMMENT
 

@@ -1,7 +1,7 @@
 TITLE Purvis-Butera (2005) hypoglossal motoneuron: A-type potassium current I_A
 
 COMMENT
-I_A = gbar m h (v - e); sinew docs/paper-models.md section 3.
+I_A = gbar m h (v - e); sinew docs/paper-mechanisms.md, 1.3.
 Whole-cell 1.0 uS -> 0.025 S/cm2 on the 4000 um2 compartment. Own reversal potential (-80 mV).
 ENDCOMMENT
 

@@ -1,7 +1,7 @@
 TITLE Purvis-Butera (2005) hypoglossal motoneuron: delayed-rectifier potassium current I_K
 
 COMMENT
-I_K = gbar n^4 (v - e); sinew docs/paper-models.md section 3.
+I_K = gbar n^4 (v - e); sinew docs/paper-mechanisms.md, 1.3.
 Whole-cell 1.3 uS -> 0.0325 S/cm2 on the 4000 um2 compartment. Own reversal potential (-80 mV).
 ENDCOMMENT
 

@@ -1,7 +1,7 @@
 TITLE Purvis-Butera (2005) hypoglossal motoneuron: leak current
 
 COMMENT
-I_leak = g (v - e); sinew docs/paper-models.md section 3.
+I_leak = g (v - e); sinew docs/paper-mechanisms.md, 1.3.
 Whole-cell 0.005 uS -> 1.25e-4 S/cm2 on the 4000 um2 compartment; e = -50 mV.
 ENDCOMMENT
 

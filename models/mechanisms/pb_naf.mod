@@ -2,8 +2,8 @@ TITLE Purvis-Butera (2005) hypoglossal motoneuron: fast sodium current I_NaF
 
 COMMENT
 I_NaF = gbar m^3 h (v - e), whole-cell model of Purvis & Butera (2005) as restated in sinew
-docs/paper-models.md section 3 (gates section 3.4). Densities: whole-cell uS x 0.025 = S/cm2 for the
-4000 um2 single compartment of section 3.6 (0.7 uS -> 0.0175 S/cm2).
+docs/paper-mechanisms.md, 1.3. Densities: whole-cell uS x 0.025 = S/cm2 for the
+4000 um2 single compartment (0.7 uS -> 0.0175 S/cm2).
 The reversal potential is this mechanism's own parameter (NONSPECIFIC_CURRENT), so NEURON's
 na-ion rules never change it.
 ENDCOMMENT

@@ -1,7 +1,7 @@
 TITLE Purvis-Butera (2005) hypoglossal motoneuron: persistent sodium current I_NaP
 
 COMMENT
-I_NaP = gbar m h (v - e); sinew docs/paper-models.md section 3.
+I_NaP = gbar m h (v - e); sinew docs/paper-mechanisms.md, 1.3.
 Whole-cell 0.05 uS -> 0.00125 S/cm2 on the 4000 um2 compartment. Own reversal potential.
 ENDCOMMENT
 

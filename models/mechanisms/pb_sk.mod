@@ -2,7 +2,7 @@ TITLE Purvis-Butera (2005) hypoglossal motoneuron: calcium-activated potassium c
 
 COMMENT
 I_SK = gbar z^2 (v - e), z' = (zinf([Ca]) - z)/tau_z, zinf = 1/(1 + (kd/[Ca])^2), kd = 0.003 mM,
-tau_z = 1 ms (sinew docs/paper-models.md section 3). [Ca] is the pool pbcai of pb_ca (private ion
+tau_z = 1 ms (sinew docs/paper-mechanisms.md, 1.3). [Ca] is the pool pbcai of pb_ca (private ion
 "pbca", read only). Whole-cell 0.3 uS -> 0.0075 S/cm2 on the 4000 um2 compartment; own e = -80 mV.
 ENDCOMMENT
 

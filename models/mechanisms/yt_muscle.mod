@@ -2,7 +2,7 @@ TITLE Yu-Thomas (2021) muscle activation and force (Aplysia I2 muscle)
 
 COMMENT
 Activation and length-tension force of one muscle of Yu & Thomas (2021) as ported by Fietkiewicz et
-al. (2023); equations restated from sinew docs/paper-models.md section 5.2.
+al. (2023); equations restated from sinew docs/paper-mechanisms.md, 1.6.
 
   u  = Vd / 2                                 (neural drive; Vd = ml_halfcentre.V via POINTER)
   U  = (1.03 - 4.31 exp(-0.198 u)) H(u >= 8)
