@@ -644,10 +644,10 @@ fn the_body_starts_from_the_keyframe_the_linking_file_names() {
         let mut fake = Fake::new(0.025, 1.0);
         let link = parsed.resolve(&mut body, &fake).unwrap();
         let note = link
-            .warnings
+            .notes
             .iter()
             .any(|w| w.contains("note: the MJCF has keyframes (bent, #1)"));
-        assert_eq!(note, line.is_empty(), "{line}: {:?}", link.warnings);
+        assert_eq!(note, line.is_empty(), "{line}: {:?}", link.notes);
         let res = cosim::cosimulate(
             &mut fake,
             &mut body,

@@ -1330,7 +1330,8 @@ pub fn run_linked_with<N: NeuralSide>(
     let parsed = LinkFile::load(link_file)?;
     let mut body = parsed.load_body()?;
     let link = parsed.resolve(&mut body, neural)?;
-    for w in &link.warnings {
+    let notes = link.notes.iter().filter(|_| !opts.quiet);
+    for w in link.warnings.iter().chain(notes) {
         eprintln!("{w}");
     }
     let mut columns = neural.trace_names();

@@ -339,6 +339,9 @@ pub struct Link<V> {
     /// Things that are allowed but probably not meant, each `file:line:col: warning: …`; the run
     /// prints them once, before it starts.
     pub warnings: Vec<String>,
+    /// What the run does that the user may not expect, each `file:line:col: note: …`; printed
+    /// like the warnings, but not with `--quiet`.
+    pub notes: Vec<String>,
 }
 
 /// 1-based (line, column) of a byte offset.
@@ -877,7 +880,8 @@ impl ParsedLink {
         let drives = self.resolve_drives(body, neural, &mut warnings)?;
         let senses = self.resolve_senses(body, neural, &mut warnings)?;
         let records = self.resolve_records(body, neural)?;
-        let keyframe = self.resolve_keyframe(body, &mut warnings)?;
+        let mut notes = Vec::new();
+        let keyframe = self.resolve_keyframe(body, &mut notes)?;
         let k = f.coupling.every();
         body.reset();
         Ok(Link {
@@ -894,6 +898,7 @@ impl ParsedLink {
             senses,
             records,
             warnings,
+            notes,
         })
     }
 
@@ -902,13 +907,13 @@ impl ParsedLink {
     fn resolve_keyframe(
         &self,
         body: &Body,
-        warnings: &mut Vec<String>,
+        notes: &mut Vec<String>,
     ) -> Result<Option<usize>, LinkError> {
         let names = body.names(ObjectKind::Keyframe);
         let Some(key) = &self.file.keyframe else {
             if !names.is_empty() {
                 let (l, c) = line_col(&self.text, self.file.mjcf.span().start);
-                warnings.push(format!(
+                notes.push(format!(
                     "{}:{l}:{c}: note: the MJCF has keyframes ({}), but the run starts from the model's reference configuration (qpos0), as mj_resetData leaves it; to start from one, add keyframe = \"{}\" to the linking file",
                     self.path.display(),
                     names.join(", "),

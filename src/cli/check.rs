@@ -119,7 +119,7 @@ pub fn check(args: CheckArgs) -> ExitCode {
         return bench(&args.files);
     }
     let color = use_color(&args.color);
-    let mut io_error = false;
+    let mut unreadable = 0usize;
     let (mut checked, mut invalid, mut errors, mut warnings) = (0usize, 0usize, 0usize, 0usize);
     let stdout = std::io::stdout();
     let stderr = std::io::stderr();
@@ -128,7 +128,7 @@ pub fn check(args: CheckArgs) -> ExitCode {
             Ok(r) => r,
             Err(msg) => {
                 let _ = writeln!(stderr.lock(), "error: {msg}");
-                io_error = true;
+                unreadable += 1;
                 continue;
             }
         };
@@ -159,12 +159,19 @@ pub fn check(args: CheckArgs) -> ExitCode {
             }
         }
     }
-    let summary = summary(checked, invalid, errors, warnings);
+    let summary = match (checked, unreadable) {
+        (_, 0) => summary(checked, invalid, errors, warnings),
+        (0, n) => format!("checked no file: {n} could not be read"),
+        (_, n) => format!(
+            "{}; {n} more could not be read",
+            summary(checked, invalid, errors, warnings)
+        ),
+    };
     match args.format {
         Format::Human => println!("{summary}"),
         Format::Json => eprintln!("{summary}"),
     }
-    if io_error {
+    if unreadable > 0 {
         ExitCode::from(2)
     } else if invalid > 0 {
         ExitCode::from(1)
