@@ -6,10 +6,12 @@ first at `start`, then every `interval` ms. With noise = f in (0, 1] each interv
 (1 - f)*interval plus an exponentially distributed part with mean f*interval, and the first
 event comes on average at start + f*interval.
 
-With noise = 0 the event times are exactly NEURON's. With noise > 0 the random numbers come from
-the instance's own reproducible stream in sinew (exprand), which is not the sequence NEURON's
-NetStim draws (NEURON 9 uses a Random123 stream per instance), so noisy trains are statistically
-alike but not identical.
+The random part draws from the RANDOM variable `ranvar`, a Random123 stream as in NEURON 9:
+`random_negexp(ranvar)` gives NEURON's numbers, and INITIAL restarts the stream at sequence 0
+(`seed(0)`, as NEURON's NetStim does), so noisy trains are NEURON's spike for spike. The stream's
+ids are NEURON's defaults (1, 0, n), n counting the streams in the order NEURON makes them; the
+model file's `random = { ranvar = [id1, id2, id3] }` sets them as `noiseFromRandom123(id1, id2,
+id3)` does (docs/model-format.md).
 
 Events arriving through a NetCon: a positive weight (re)starts a train that is off, a negative
 weight stops the train. Self-events: flag 3 starts the train from INITIAL, flag 1 is a spike.
@@ -19,6 +21,7 @@ NEURON {
     ARTIFICIAL_CELL NetStim
     RANGE interval, number, start, noise
     THREADSAFE
+    RANDOM ranvar
 }
 
 PARAMETER {
@@ -35,6 +38,7 @@ ASSIGNED {
 }
 
 INITIAL {
+    seed(0)
     on = 0
     ispike = 0
     if (noise < 0) {
@@ -76,7 +80,7 @@ FUNCTION invl(mean (ms)) (ms) {
 
 : Exponentially distributed with mean 1.
 FUNCTION erand() {
-    erand = exprand(1)
+    erand = random_negexp(ranvar)
 }
 
 PROCEDURE next_invl() {
@@ -113,4 +117,9 @@ NET_RECEIVE(w) {
             net_send(event, 1)
         }
     }
+}
+
+: Restarts the stream at x = seq * 4 + which (NEURON's seed procedure).
+PROCEDURE seed(x) {
+    random_setseq(ranvar, x)
 }

@@ -89,6 +89,7 @@ fn mechanism(
         halve_dt_for_second_order: false,
         second_order_extrapolated_by: None,
         second_order_extrapolation: false,
+        randoms: vec![],
     }
 }
 

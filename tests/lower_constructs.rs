@@ -120,7 +120,8 @@ FUNCTION weighted(n) {
 
 #[test]
 fn random_functions_draw_from_the_instance_stream() {
-    // The test runtime answers uniform 0.5, normal → mean, exponential → mean.
+    // NEURON 9.0.2's numbers for the stream (1, 0, 1) from seq 1, word 1 (setseq 5), with NEURON's
+    // arithmetic around the draws (a + (b - a)·u, mean·negexp, mean + sd·normal).
     let src = "
 NEURON { SUFFIX rnd RANDOM r RANGE u, u2, e, e2, nrm, nrm2 }
 ASSIGNED { u u2 e e2 nrm nrm2 }
@@ -138,9 +139,17 @@ INITIAL {
     cell.run(KernelKind::Init);
     assert_eq!(
         [cell.col("u"), cell.col("u2"), cell.col("e"), cell.col("e2")],
-        [0.5, 4.0, 1.0, 3.0]
+        [
+            0.9524070753361082,
+            3.2671952011838568,
+            1.2429724896851366,
+            0.8088523602096778
+        ]
     );
-    assert_eq!([cell.col("nrm"), cell.col("nrm2")], [0.0, -1.0]);
+    assert_eq!(
+        [cell.col("nrm"), cell.col("nrm2")],
+        [-0.6957815442507314, -0.8011052755931845]
+    );
 }
 
 #[test]

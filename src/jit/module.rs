@@ -111,10 +111,11 @@ pub fn runtime_symbol(f: RuntimeFn) -> (&'static str, usize) {
         RuntimeFn::SetSeed => ("sinew_set_seed", 1),
         RuntimeFn::AtTime => ("sinew_at_time", 1),
         RuntimeFn::Fail => ("sinew_fail", 2),
+        RuntimeFn::Random => ("sinew_random", 5),
     }
 }
 
-const RUNTIME_FNS: [RuntimeFn; 10] = [
+const RUNTIME_FNS: [RuntimeFn; 11] = [
     RuntimeFn::NetSend,
     RuntimeFn::NetEvent,
     RuntimeFn::NetMove,
@@ -125,6 +126,7 @@ const RUNTIME_FNS: [RuntimeFn; 10] = [
     RuntimeFn::SetSeed,
     RuntimeFn::AtTime,
     RuntimeFn::Fail,
+    RuntimeFn::Random,
 ];
 
 fn libm_address(name: &str) -> *const u8 {
@@ -200,6 +202,7 @@ pub fn new_env() -> Result<JitEnv, JitError> {
     jb.symbol("sinew_set_seed", rt::sinew_set_seed as *const u8);
     jb.symbol("sinew_at_time", rt::sinew_at_time as *const u8);
     jb.symbol("sinew_fail", rt::sinew_fail as *const u8);
+    jb.symbol("sinew_random", rt::sinew_random as *const u8);
     jb.symbol("sinew_solve_dense", rt::sinew_solve_dense as *const u8);
     let mut module = JITModule::new(jb);
     let mut imports = HashMap::new();

@@ -267,6 +267,9 @@ impl Machine<'_> {
                     RuntimeFn::SetSeed => runtime::sinew_set_seed(rt, i, arg(0)),
                     RuntimeFn::AtTime => runtime::at_time_fixed_step(self.t, self.data.dt, arg(0)),
                     RuntimeFn::Fail => runtime::sinew_fail(rt, i, arg(0), arg(1)),
+                    RuntimeFn::Random => {
+                        runtime::sinew_random(rt, i, arg(0), arg(1), arg(2), arg(3), arg(4))
+                    }
                 }
             }
         }

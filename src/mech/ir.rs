@@ -248,6 +248,10 @@ pub enum RuntimeFn {
     SetSeed,
     /// `at_time(t)`: 1.0 when the step passes t (and tells the simulator about the discontinuity).
     AtTime,
+    /// NEURON 9's RANDOM functions on the instance's Random123 stream of one RANDOM variable:
+    /// args `[op, var, a, b, c]`, op a `crate::mech::random123::RandomOp` code, var the index into
+    /// [`Mechanism::randoms`], a–c the operation's arguments (0 when unused).
+    Random,
     /// Record a failure (`code`, `value`) for this instance; the simulator stops with a message.
     /// args `[code, value]`, codes in [`FailCode`].
     Fail,
@@ -403,6 +407,9 @@ pub struct Mechanism {
     /// mechanism gives NEURON's numbers only in a simulation whose secondorder matches (2 with it,
     /// 0 without it).
     pub second_order_extrapolation: bool,
+    /// The RANDOM variables (NEURON 9), in declaration order: each instance has one Random123
+    /// stream per variable.
+    pub randoms: Vec<String>,
 }
 
 impl Mechanism {

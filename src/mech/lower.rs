@@ -314,6 +314,7 @@ impl<'m> Lowerer<'m> {
                 halve_dt_for_second_order: false,
                 second_order_extrapolated_by: None,
                 second_order_extrapolation: false,
+                randoms: vec![],
             },
             diags: vec![],
             syms: HashMap::new(),
@@ -458,7 +459,8 @@ impl<'m> Lowerer<'m> {
                             }
                         }
                         NeuronStmtKind::Random(ids) => {
-                            self.randoms.extend(ids.iter().map(|i| i.name.clone()))
+                            self.randoms.extend(ids.iter().map(|i| i.name.clone()));
+                            self.mech.randoms = self.randoms.clone();
                         }
                         NeuronStmtKind::External(ids) => {
                             for i in ids {
@@ -3908,7 +3910,8 @@ impl<'m> Lowerer<'m> {
             && let Some(ExprKind::Name(r)) = args.first().map(|a| &a.kind)
             && self.randoms.contains(&r.name)
         {
-            return self.random_call(ctx, span, n, &args[1..]);
+            let var = self.randoms.iter().position(|v| *v == r.name).unwrap_or(0);
+            return self.random_call(ctx, span, n, var, &args[1..]);
         }
         let math = match n {
             "exp" => Some((MathFn::Exp, 1)),
@@ -3982,30 +3985,48 @@ impl<'m> Lowerer<'m> {
         Expr::Call(id, a)
     }
 
-    /// NEURON 9's RANDOM functions, on the instance's stream (`RuntimeFn::Uniform` etc.). sinew gives
-    /// each instance one stream shared by all its RANDOM variables; the numbers are not NEURON's
-    /// Random123 sequence. `random_setseq(r, n)` reseeds the stream with `n`.
-    fn random_call(&mut self, ctx: &mut Ctx, span: Span, n: &str, args: &[ast::Expr]) -> Expr {
+    /// NEURON 9's RANDOM functions, on the instance's Random123 stream of RANDOM variable `var`
+    /// (`RuntimeFn::Random`, `crate::mech::random123`), with NEURON's arithmetic around the draw:
+    /// `a + (b - a)·u`, `mean·negexp`, `mean + sd·normal`.
+    fn random_call(
+        &mut self,
+        ctx: &mut Ctx,
+        span: Span,
+        n: &str,
+        var: usize,
+        args: &[ast::Expr],
+    ) -> Expr {
+        use super::random123::RandomOp;
         let a: Vec<Expr> = args.iter().map(|a| self.expr(ctx, a)).collect();
+        let call = |op: RandomOp, extra: &[Expr]| {
+            let mut v = vec![c(op as u32 as f64), c(var as f64)];
+            v.extend(extra.iter().cloned());
+            v.resize(5, c(0.0));
+            Expr::Runtime(RuntimeFn::Random, v)
+        };
         match (n, a.len()) {
-            ("random_setseq", 1) => Expr::Runtime(RuntimeFn::SetSeed, a),
-            ("random_uniform", 0) => Expr::Runtime(RuntimeFn::Uniform, vec![]),
+            ("random_setseq", 1) => call(RandomOp::SetSeq, &a),
+            ("random_setids", 3) => call(RandomOp::SetIds, &a),
+            ("random_uniform" | "random_dpick", 0) => call(RandomOp::Uniform, &[]),
             ("random_uniform", 2) => add(
                 a[0].clone(),
                 mul(
                     sub(a[1].clone(), a[0].clone()),
-                    Expr::Runtime(RuntimeFn::Uniform, vec![]),
+                    call(RandomOp::Uniform, &[]),
                 ),
             ),
-            ("random_negexp", 0) => Expr::Runtime(RuntimeFn::Exponential, vec![c(1.0)]),
-            ("random_negexp", 1) => Expr::Runtime(RuntimeFn::Exponential, a),
-            ("random_normal", 0) => Expr::Runtime(RuntimeFn::Normal, vec![c(0.0), c(1.0)]),
-            ("random_normal", 2) => Expr::Runtime(RuntimeFn::Normal, a),
+            ("random_ipick", 0) => call(RandomOp::Ipick, &[]),
+            ("random_negexp", 0) => call(RandomOp::Negexp, &[]),
+            ("random_negexp", 1) => mul(a[0].clone(), call(RandomOp::Negexp, &[])),
+            ("random_normal", 0) => call(RandomOp::Normal, &[]),
+            ("random_normal", 2) => {
+                add(a[0].clone(), mul(a[1].clone(), call(RandomOp::Normal, &[])))
+            }
             _ => {
                 self.refuse(
                     span,
                     &format!("`{n}` with {} argument(s) after the RANDOM variable", a.len()),
-                    "implemented: random_setseq(r, n), random_uniform(r[, a, b]), random_negexp(r[, mean]), random_normal(r[, mean, sd])",
+                    "implemented: random_setseq(r, x), random_setids(r, id1, id2, id3), random_uniform(r[, a, b]), random_dpick(r), random_ipick(r), random_negexp(r[, mean]), random_normal(r[, mean, sd])",
                 );
                 c(0.0)
             }

@@ -9,6 +9,7 @@ pub mod ir;
 pub mod lower;
 pub mod opt;
 pub mod print;
+pub mod random123;
 pub mod recursion;
 pub mod runtime;
 pub mod solve;

@@ -58,6 +58,17 @@ pub trait Runtime {
     fn set_seed(&mut self, instance: u64, seed: f64);
     fn at_time(&mut self, instance: u64, t: f64) -> f64;
     fn fail(&mut self, instance: u64, code: u32, value: f64);
+    /// A RANDOM function (`RuntimeFn::Random`) on the stream of RANDOM variable `var` of the
+    /// instance. Runtimes without RANDOM streams answer 0.
+    fn random(
+        &mut self,
+        _instance: u64,
+        _op: super::random123::RandomOp,
+        _var: u32,
+        _args: [f64; 3],
+    ) -> f64 {
+        0.0
+    }
 }
 
 /// A thin pointer to a `dyn Runtime`, so JIT code can carry it as one machine word.
@@ -135,6 +146,23 @@ pub extern "C" fn sinew_poisson(rt: *mut c_void, instance: u64, mean: f64) -> f6
 pub extern "C" fn sinew_set_seed(rt: *mut c_void, instance: u64, seed: f64) -> f64 {
     with_runtime!(rt, |r| r.set_seed(instance, seed));
     0.0
+}
+
+/// `RuntimeFn::Random`: `op` a `RandomOp` code, `var` the RANDOM variable's index. An unknown
+/// code (no lowering makes one) answers NaN.
+pub extern "C" fn sinew_random(
+    rt: *mut c_void,
+    instance: u64,
+    op: f64,
+    var: f64,
+    a: f64,
+    b: f64,
+    c: f64,
+) -> f64 {
+    match super::random123::RandomOp::from_code(op) {
+        Some(op) => with_runtime!(rt, |r| r.random(instance, op, var as u32, [a, b, c])),
+        None => f64::NAN,
+    }
 }
 
 /// `at_time(te)` under NEURON's fixed step: 1 when te (less 1e-11) lies in (t − dt, t], else 0. It

@@ -656,6 +656,11 @@ impl Simulation {
                     .collect(),
             );
         }
+        let randoms = {
+            let vars: Vec<Vec<String>> = sets.iter().map(|s| s.exe.ir().randoms.clone()).collect();
+            let counts: Vec<usize> = sets.iter().map(|s| s.count).collect();
+            super::random::streams(file, model, &vars, &counts, &mech_index)?
+        };
         let every = match model.simulation.record_interval {
             None => 1,
             Some(ri) => {
@@ -688,6 +693,7 @@ impl Simulation {
             named,
             events: EventState {
                 streams,
+                randoms,
                 ..EventState::default()
             },
             netcon_args: Vec::new(),

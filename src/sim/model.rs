@@ -196,6 +196,9 @@ pub struct SimulationSpec {
     /// How the mechanisms' conductance di/dv is computed.
     #[serde(default)]
     pub conductance: ConductanceSpec,
+    /// NEURON's `Random123_globalindex` (the key every RANDOM stream shares), 0 by default.
+    #[serde(default)]
+    pub random123_globalindex: u32,
 }
 
 /// `[simulation] conductance`: `"difference"` (NEURON's finite difference at v + 0.001, the
@@ -220,6 +223,7 @@ impl Default for SimulationSpec {
             mechanisms: Vec::new(),
             record_interval: None,
             conductance: ConductanceSpec::Difference,
+            random123_globalindex: 0,
         }
     }
 }
@@ -255,6 +259,10 @@ pub struct SectionSpec {
     /// Density mechanisms with their parameter overrides.
     #[serde(default)]
     pub insert: BTreeMap<String, BTreeMap<String, f64>>,
+    /// The `insert` names in the file's order (NEURON numbers RANDOM streams in the order the
+    /// mechanisms are inserted); filled by [`parse`], empty otherwise (then `insert`'s order).
+    #[serde(skip)]
+    pub insert_order: Vec<String>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -266,6 +274,10 @@ pub struct PointSpec {
     pub at: String,
     #[serde(default)]
     pub params: BTreeMap<String, f64>,
+    /// Stream ids of RANDOM variables, `{ ranvar = [id1, id2, id3] }`: NEURON's
+    /// `obj.ranvar.set_ids(id1, id2, id3)` then `set_seq(0)` (NetStim's `noiseFromRandom123`).
+    #[serde(default)]
+    pub random: BTreeMap<String, [u32; 3]>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -275,6 +287,10 @@ pub struct ArtificialSpec {
     pub mechanism: String,
     #[serde(default)]
     pub params: BTreeMap<String, f64>,
+    /// Stream ids of RANDOM variables, `{ ranvar = [id1, id2, id3] }`: NEURON's
+    /// `obj.ranvar.set_ids(id1, id2, id3)` then `set_seq(0)` (NetStim's `noiseFromRandom123`).
+    #[serde(default)]
+    pub random: BTreeMap<String, [u32; 3]>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -345,9 +361,58 @@ pub fn read(path: &Path) -> Result<String, ModelError> {
         .map_err(|e| ModelError::new(path, "", format!("cannot read the model file: {e}")))
 }
 
+/// The `[section.insert]` names of each section in the file's order (a second, lenient reading of
+/// the file: `ModelFile`'s maps are sorted by name).
+#[derive(Deserialize)]
+struct InsertOrder {
+    #[serde(default)]
+    section: Vec<SectionInsertOrder>,
+}
+
+#[derive(Deserialize)]
+struct SectionInsertOrder {
+    #[serde(default)]
+    insert: KeysInOrder,
+}
+
+#[derive(Default)]
+struct KeysInOrder(Vec<String>);
+
+impl<'de> Deserialize<'de> for KeysInOrder {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Keys;
+        impl<'de> serde::de::Visitor<'de> for Keys {
+            type Value = KeysInOrder;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a table")
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                mut map: A,
+            ) -> Result<KeysInOrder, A::Error> {
+                // the deserializer visits the keys sorted: put them back in the file's order by
+                // where they are written
+                let mut keys = Vec::new();
+                while let Some(k) = map.next_key::<toml::Spanned<String>>()? {
+                    map.next_value::<serde::de::IgnoredAny>()?;
+                    keys.push((k.span().start, k.into_inner()));
+                }
+                keys.sort();
+                Ok(KeysInOrder(keys.into_iter().map(|(_, k)| k).collect()))
+            }
+        }
+        d.deserialize_map(Keys)
+    }
+}
+
 /// Parses model-file text (`path` names the file in errors) and checks it.
 pub fn parse(path: &Path, text: &str) -> Result<ModelFile, ModelError> {
-    let model: ModelFile = toml::from_str(text).map_err(|e| toml_error(path, text, &e))?;
+    let mut model: ModelFile = toml::from_str(text).map_err(|e| toml_error(path, text, &e))?;
+    if let Ok(order) = toml::from_str::<InsertOrder>(text) {
+        for (sec, o) in model.sections.iter_mut().zip(order.section) {
+            sec.insert_order = o.insert.0;
+        }
+    }
     check(path, &model).map_err(|e| e.at_key_in(text))?;
     for w in warnings(path, &model) {
         eprintln!("warning: {}", w.at_key_in(text));
@@ -844,5 +909,19 @@ mod tests {
         );
         assert!(matches!(parse_location("soma(1.5)"), Some(Err(_))));
         assert_eq!(parse_location("stim"), None);
+    }
+}
+
+#[cfg(test)]
+mod insert_order_tests {
+    #[test]
+    fn insert_names_keep_the_file_order() {
+        let text = "[[section]]\nname = \"a\"\n[section.insert.zz]\n[section.insert.aa]\n\
+                    [[section]]\nname = \"b\"\ninsert = { pas = {}, hh = { gnabar = 0.1 } }\n";
+        let m = super::parse(std::path::Path::new("m.toml"), text).map_err(|e| e.to_string());
+        let order: Vec<Vec<String>> = m
+            .map(|m| m.sections.into_iter().map(|s| s.insert_order).collect())
+            .unwrap_or_default();
+        assert_eq!(order, [vec!["zz", "aa"], vec!["pas", "hh"]]);
     }
 }

@@ -28,6 +28,8 @@ pub struct EventState {
     pub records_of_cell: HashMap<Target, Vec<u32>>,
     /// Random streams, `streams[mech][instance]`.
     pub streams: Vec<Vec<Stream>>,
+    /// NEURON 9 RANDOM streams, `randoms[mech][instance][variable]` (`super::random`).
+    pub randoms: Vec<Vec<Vec<crate::mech::random123::Random123>>>,
 }
 
 impl EventState {
@@ -131,6 +133,22 @@ impl Runtime for Calls<'_> {
     fn fail(&mut self, instance: u64, code: u32, value: f64) {
         if self.failure.is_none() {
             self.failure = Some((instance, code, value));
+        }
+    }
+
+    fn random(
+        &mut self,
+        instance: u64,
+        op: crate::mech::random123::RandomOp,
+        var: u32,
+        args: [f64; 3],
+    ) -> f64 {
+        let stream = (self.events.randoms.get_mut(self.mech as usize))
+            .and_then(|m| m.get_mut(instance as usize))
+            .and_then(|i| i.get_mut(var as usize));
+        match stream {
+            Some(r) => r.apply(op, args),
+            None => f64::NAN,
         }
     }
 }

@@ -5,11 +5,14 @@
 use sinew::mech::compile::compile_str;
 use sinew::mech::interp::Interpreted;
 use sinew::mech::ir::{KernelKind, Mechanism};
+use sinew::mech::random123::{RandomOp, Random123};
 use sinew::mech::runtime::{Executable, KernelData, Runtime, RuntimeRef};
 
-/// Records failures; random numbers are a fixed sequence so tests are deterministic.
+/// Records failures; random numbers are a fixed sequence so tests are deterministic. RANDOM
+/// variables draw from real Random123 streams, variable k with NEURON's default ids (1, 0, k + 1).
 pub struct Recorder {
     pub failures: Vec<u32>,
+    pub randoms: Vec<Random123>,
 }
 
 impl Runtime for Recorder {
@@ -34,6 +37,13 @@ impl Runtime for Recorder {
     }
     fn fail(&mut self, _: u64, code: u32, _: f64) {
         self.failures.push(code)
+    }
+    fn random(&mut self, _: u64, op: RandomOp, var: u32, args: [f64; 3]) -> f64 {
+        while self.randoms.len() <= var as usize {
+            let id3 = self.randoms.len() as u32 + 1;
+            self.randoms.push(Random123::new([1, 0, id3], 0));
+        }
+        self.randoms[var as usize].apply(op, args)
     }
 }
 
@@ -85,7 +95,10 @@ impl Cell {
             dt,
             net_args: vec![0.0; 8],
             flag: 0.0,
-            rt: Recorder { failures: vec![] },
+            rt: Recorder {
+                failures: vec![],
+                randoms: vec![],
+            },
         }
     }
 

@@ -149,6 +149,7 @@ class Settings:
         if not isinstance(folders, list) or not all(isinstance(f, str) for f in folders):
             raise ModelError(f"{where}: key 'mechanisms' must be a list of folder names")
         self.mechanism_folders = [(file.parent / f).resolve() for f in folders] + [SINEW_MECHANISMS]
+        self.random123_globalindex = int(number(sim, "random123_globalindex", where, 0))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -257,6 +258,9 @@ class NeuronModel:
         self.spike_trains = []  # (name, Vector)
         self.keep = []  # NEURON objects that must stay alive
         self.load_mechanisms()
+        # the key of every RANDOM stream (h.Random() makes no Random123 stream, so the streams'
+        # default ids still count from 1)
+        h.Random().Random123_globalindex(self.settings.random123_globalindex)
         self.build_sections()
         self.set_globals_and_ions()
         self.fill_function_tables()
@@ -471,6 +475,15 @@ class NeuronModel:
                     raise ModelError(f"{where}: key 'params' must be a table")
                 for param, value in params.items():
                     self.set_value(obj, param, value, f"{where} params")
+                random = entry.get("random", {})
+                if not isinstance(random, dict):
+                    raise ModelError(f"{where}: key 'random' must be a table like {{ ranvar = [1, 2, 3] }}")
+                for var, ids in random.items():
+                    if not (isinstance(ids, list) and len(ids) == 3 and all(isinstance(i, int) for i in ids)):
+                        raise ModelError(f"{where}: random.{var} must be three integers [id1, id2, id3]")
+                    # as NetStim's noiseFromRandom123(id1, id2, id3): the ids, then sequence 0
+                    getattr(obj, var).set_ids(*ids)
+                    getattr(obj, var).set_seq(0)
                 self.cells[name] = obj
 
     # -- NetCons

@@ -1,0 +1,105 @@
+//! The RANDOM streams of a model's instances (NEURON 9's `RANDOM` variables,
+//! `crate::mech::random123`), with the ids NEURON gives them when it builds the model as
+//! tests/neuron/harness.py does.
+//!
+//! NEURON makes a stream for every RANDOM variable of an instance when it allocates the instance
+//! (`nrn_alloc`), in the order the variables are declared, and numbers them (1, 0, n) with one
+//! counter for the whole process, n = 1, 2, …. The harness (like a NEURON script that builds the
+//! model in the file's order) inserts the density mechanisms section by section, each section's
+//! mechanisms in the order `[section.insert]` lists them, and NEURON allocates a section's
+//! segments from the last to the first; then it makes the `[[point]]` entries in order, then the
+//! `[[artificial]]` ones. A `random = { var = [id1, id2, id3] }` key of a point or artificial cell
+//! then sets that variable's ids and restarts its sequence at 0 (`set_ids` and `set_seq(0)`).
+
+use super::model::{ModelError, ModelFile};
+use crate::mech::random123::Random123;
+use std::collections::HashMap;
+use std::path::Path;
+
+/// `streams[mech][instance][variable]` for the mechanisms in simulation order: `randoms[m]` are
+/// mechanism m's RANDOM variables, `counts[m]` its number of instances, `mech_index` the
+/// mechanisms by name. sinew's instances of a density mechanism follow the sections in order and
+/// each section's segments in order; those of a point process or artificial cell, the entries.
+pub fn streams(
+    file: &Path,
+    model: &ModelFile,
+    randoms: &[Vec<String>],
+    counts: &[usize],
+    mech_index: &HashMap<String, usize>,
+) -> Result<Vec<Vec<Vec<Random123>>>, ModelError> {
+    let gix = model.simulation.random123_globalindex;
+    let mut out: Vec<Vec<Vec<Random123>>> = (counts.iter().zip(randoms))
+        .map(|(&n, vars)| vec![Vec::with_capacity(vars.len()); n])
+        .collect();
+    let mut made: u32 = 0;
+    let mut make = |out: &mut Vec<Vec<Vec<Random123>>>, m: usize, instance: usize| {
+        let n = randoms.get(m).map_or(0, Vec::len);
+        if let Some(slot) = out.get_mut(m).and_then(|s| s.get_mut(instance)) {
+            for _ in 0..n {
+                made = made.wrapping_add(1);
+                slot.push(Random123::new([1, 0, made], gix));
+            }
+        }
+    };
+    let mut first = vec![0usize; counts.len()];
+    for s in &model.sections {
+        let in_file_order = s.insert_order.len() == s.insert.len()
+            && s.insert_order.iter().all(|n| s.insert.contains_key(n));
+        let order: Vec<&String> = if in_file_order {
+            s.insert_order.iter().collect()
+        } else {
+            s.insert.keys().collect()
+        };
+        let nseg = s.nseg as usize;
+        for name in order {
+            let Some(&m) = mech_index.get(name) else {
+                continue;
+            };
+            for j in (0..nseg).rev() {
+                make(&mut out, m, first[m] + j);
+            }
+            first[m] += nseg;
+        }
+    }
+    let entries = (model.points.iter().enumerate())
+        .map(|(i, p)| (format!("point[{i}]"), &p.mechanism, &p.random))
+        .chain(
+            (model.artificials.iter().enumerate())
+                .map(|(i, a)| (format!("artificial[{i}]"), &a.mechanism, &a.random)),
+        );
+    let mut chosen = Vec::new();
+    for (key, mech, random) in entries {
+        let Some(&m) = mech_index.get(mech) else {
+            continue;
+        };
+        let instance = first[m];
+        first[m] += 1;
+        make(&mut out, m, instance);
+        for (var, &ids) in random {
+            let vars = randoms.get(m).map(Vec::as_slice).unwrap_or(&[]);
+            let Some(v) = vars.iter().position(|r| r == var) else {
+                let have = if vars.is_empty() {
+                    "it has none".to_string()
+                } else {
+                    format!("it has {}", vars.join(", "))
+                };
+                return Err(ModelError::new(
+                    file,
+                    format!("{key}.random.{var}"),
+                    format!("`{mech}` has no RANDOM variable `{var}` ({have})"),
+                ));
+            };
+            chosen.push((m, instance, v, ids));
+        }
+    }
+    for (m, instance, v, ids) in chosen {
+        if let Some(r) = (out.get_mut(m))
+            .and_then(|s| s.get_mut(instance))
+            .and_then(|s| s.get_mut(v))
+        {
+            r.set_ids(ids);
+            r.set_seq(0.0);
+        }
+    }
+    Ok(out)
+}
