@@ -703,6 +703,7 @@ impl Simulation {
             initialized: false,
             for_netcons: Default::default(),
             diffusion: Default::default(),
+            plays: Default::default(),
         };
         sim.cable.v.fill(sim.v_init);
 
@@ -870,6 +871,7 @@ impl Simulation {
                 .map_err(|e| err(format!("record[{i}].var"), e))?;
             sim.recorder.add(r.name.clone(), v);
         }
+        super::play::build(file, model, &mut sim)?;
         sim.plan = step::KernelPlan::new(&sim.mechs);
         Ok(sim)
     }

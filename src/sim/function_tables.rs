@@ -331,22 +331,8 @@ fn check(points: &Points) -> Result<(), (&'static str, String)> {
 /// Parses a table's CSV text (comma-separated, `#` comments, blank lines ignored; a first line
 /// that is not numeric is a header in the one-argument form).
 fn read_csv(text: &str, args: u32) -> Result<Points, String> {
-    let mut rows: Vec<(usize, Vec<&str>)> = Vec::new();
-    for (i, line) in text.lines().enumerate() {
-        let line = line.split('#').next().unwrap_or("").trim();
-        if !line.is_empty() {
-            rows.push((i + 1, line.split(',').map(str::trim).collect()));
-        }
-    }
-    let number = |line: usize, cell: &str| -> Result<f64, String> {
-        match cell.parse::<f64>() {
-            Ok(v) if v.is_finite() => Ok(v),
-            Ok(_) => Err(format!(
-                "line {line}: expected a finite number, got `{cell}`"
-            )),
-            Err(_) => Err(format!("line {line}: expected a number, got `{cell}`")),
-        }
-    };
+    let mut rows = csv_rows(text);
+    let number = csv_number;
     if args == 1 {
         if let Some((_, first)) = rows.first()
             && first.iter().any(|c| c.parse::<f64>().is_err())
@@ -389,6 +375,30 @@ fn read_csv(text: &str, args: u32) -> Result<Points, String> {
         }
     }
     Ok(Points::Two { x1, x2, y })
+}
+
+/// The lines of CSV text that hold something (comma-separated cells, trimmed; `#` starts a
+/// comment; blank lines skipped), each with its line number (from 1). Also read by `super::play`.
+pub(crate) fn csv_rows(text: &str) -> Vec<(usize, Vec<&str>)> {
+    let mut rows = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let line = line.split('#').next().unwrap_or("").trim();
+        if !line.is_empty() {
+            rows.push((i + 1, line.split(',').map(str::trim).collect()));
+        }
+    }
+    rows
+}
+
+/// A CSV cell as a finite number, or the error naming its line.
+pub(crate) fn csv_number(line: usize, cell: &str) -> Result<f64, String> {
+    match cell.parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        Ok(_) => Err(format!(
+            "line {line}: expected a finite number, got `{cell}`"
+        )),
+        Err(_) => Err(format!("line {line}: expected a number, got `{cell}`")),
+    }
 }
 
 /// Writes the points into the mechanism's table globals.

@@ -15,6 +15,7 @@ pub mod fornetcons;
 pub mod function_tables;
 pub mod ions;
 pub mod model;
+pub mod play;
 pub mod random;
 pub mod record;
 pub mod step;
@@ -253,6 +254,8 @@ pub struct Simulation {
     /// FOR_NETCONS loops (`fornetcons`) and LONGITUDINAL_DIFFUSION (`diffusion`), set up by build.
     pub(crate) for_netcons: fornetcons::ForNetcons,
     pub(crate) diffusion: diffusion::Diffusion,
+    /// `[[play]]` waveforms (`play`), set up by build.
+    pub(crate) plays: play::Plays,
 }
 
 impl Simulation {

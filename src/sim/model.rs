@@ -137,6 +137,9 @@ pub struct ModelFile {
     pub records: Vec<RecordSpec>,
     #[serde(default)]
     pub spikes: Vec<SpikeSpec>,
+    /// Waveforms played into variables (NEURON's `Vector.play`, `super::play`).
+    #[serde(default, rename = "play")]
+    pub plays: Vec<super::play::PlaySpec>,
     /// FUNCTION_TABLE values by mechanism and function (`super::function_tables`).
     #[serde(default)]
     pub function_tables: BTreeMap<String, BTreeMap<String, super::function_tables::TableSpec>>,

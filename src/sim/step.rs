@@ -546,6 +546,12 @@ impl Simulation {
         }
         self.t = 0.0;
         self.events.queue.clear();
+        if !self.plays.is_empty() {
+            // Vector.play: the first events, those due at t ≤ 0 delivered before v_init and
+            // INITIAL (NEURON's nrn_play_init and the delivery after it)
+            self.play_init();
+            self.deliver(0.0)?;
+        }
         for r in &mut self.events.spike_records {
             r.times.clear();
         }
@@ -621,6 +627,10 @@ impl Simulation {
         let mut result = Ok(());
         while let Some(e) = self.events.queue.pop_due(until) {
             self.counters.events_delivered += 1;
+            if e.target.mech == super::play::PLAY_MECH {
+                self.play_deliver(e.target.instance, e.t);
+                continue;
+            }
             let call = Call {
                 kind: KernelKind::NetReceive,
                 t: e.t,
@@ -680,6 +690,7 @@ impl Simulation {
         self.deliver(self.t + 0.5 * dt)?;
         self.t += 0.5 * dt;
         let t_mid = self.t;
+        self.play_continuous(t_mid);
         // setup_tree_matrix, then the solve (the cable makes the capacitance and axial terms and
         // the elimination in fewer passes).
         self.currents(t_mid)?;
@@ -691,6 +702,7 @@ impl Simulation {
             self.solve_and_update_v();
         }
         self.t += 0.5 * dt;
+        self.play_continuous(self.t);
         self.all(KernelKind::State, self.t)?;
         // after runge's moves of t (`run_all`)
         let t = self.t;

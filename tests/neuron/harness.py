@@ -268,6 +268,7 @@ class NeuronModel:
         self.build_netcons()
         self.bind_pointers()
         self.build_recordings()
+        self.build_plays()
 
     # -- mechanisms
 
@@ -657,6 +658,40 @@ class NeuronModel:
             nc.record(vec)
             self.netcons.append(nc)
             self.spike_trains.append((name, ("netcon", vec)))
+
+    # -- Vector.play
+
+    def build_plays(self):
+        """[[play]]: `vec.play(ref, tvec)`, `vec.play(ref, tvec, 1)` (continuous) or
+        `vec.play(ref, interval)`, with the values inline or from a CSV file's named columns."""
+        h = self.h
+        for i, entry in enumerate(array_of_tables(self.data, "play", self.file)):
+            where = f"{self.file}: [[play]] #{i + 1}"
+            ref = self.variable_ref(text(entry, "var", where), f"{where}: key 'var'")
+            interval = optional_number(entry, "interval", where)
+            if "csv" in entry:
+                rows = []
+                for line in (self.file.parent / text(entry, "csv", where)).read_text().splitlines():
+                    line = line.split("#")[0].strip()
+                    if line:
+                        rows.append([c.strip() for c in line.split(",")])
+                head, body = rows[0], rows[1:]
+                values = [float(r[head.index(text(entry, "value_column", where))]) for r in body]
+                times = None
+                if interval is None:
+                    column = head.index(text(entry, "t_column", where, "t"))
+                    times = [float(r[column]) for r in body]
+            else:
+                values = [float(v) for v in entry["values"]]
+                times = None if interval is not None else [float(v) for v in entry["t"]]
+            vec = h.Vector(values)
+            self.keep.append(vec)
+            if interval is not None:
+                vec.play(ref, interval)
+            else:
+                tvec = h.Vector(times)
+                self.keep.append(tvec)
+                vec.play(ref, tvec, 1 if entry.get("continuous", False) else 0)
 
     # -- running
 
