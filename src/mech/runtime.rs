@@ -209,6 +209,9 @@ pub fn solve_dense(n: usize, a: &mut [f64], b: &mut [f64]) -> bool {
         1 => eliminate(1, a, b),
         2 => eliminate(2, a, b),
         3 => eliminate(3, a, b),
+        4 => eliminate(4, a, b),
+        5 => eliminate(5, a, b),
+        6 => eliminate(6, a, b),
         _ => eliminate(n, a, b),
     }
 }
