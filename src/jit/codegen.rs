@@ -13,6 +13,7 @@ use crate::mech::ir::{
     BinaryOp, ColumnId, Expr, FailCode, Function as IrFunction, ION_FIELDS, Kernel, KernelKind,
     MathFn, Mechanism, NodeField, Place, Stmt, UnaryOp,
 };
+use crate::mech::recursion::called_functions;
 use crate::mech::runtime::KernelData;
 use cranelift_codegen::ir::condcodes::{FloatCC, IntCC};
 use cranelift_codegen::ir::{
@@ -124,68 +125,6 @@ impl Uses {
             Place::Local(_) | Place::Time | Place::Dt | Place::Celsius | Place::Flag => {}
         }
     }
-}
-
-/// The functions a body calls directly.
-pub fn called_functions(body: &[Stmt]) -> Vec<u32> {
-    fn expr(e: &Expr, out: &mut Vec<u32>) {
-        match e {
-            Expr::Const(_) => {}
-            Expr::Load(p) => {
-                if let Place::ColumnIndexed { index, .. } | Place::GlobalIndexed { index, .. } = p {
-                    expr(index, out);
-                }
-            }
-            Expr::Unary(_, a) => expr(a, out),
-            Expr::Binary(_, a, b) => {
-                expr(a, out);
-                expr(b, out);
-            }
-            Expr::Math(_, args) | Expr::Runtime(_, args) => args.iter().for_each(|a| expr(a, out)),
-            Expr::Call(f, args) => {
-                out.push(*f);
-                args.iter().for_each(|a| expr(a, out));
-            }
-            Expr::Select(c, a, b) => {
-                expr(c, out);
-                expr(a, out);
-                expr(b, out);
-            }
-        }
-    }
-    fn stmts(body: &[Stmt], out: &mut Vec<u32>) {
-        for s in body {
-            match s {
-                Stmt::Assign(p, e) => {
-                    if let Place::ColumnIndexed { index, .. } | Place::GlobalIndexed { index, .. } =
-                        p
-                    {
-                        expr(index, out);
-                    }
-                    expr(e, out);
-                }
-                Stmt::If {
-                    cond,
-                    then,
-                    otherwise,
-                } => {
-                    expr(cond, out);
-                    stmts(then, out);
-                    stmts(otherwise, out);
-                }
-                Stmt::While { cond, body } => {
-                    expr(cond, out);
-                    stmts(body, out);
-                }
-                Stmt::Eval(e) => expr(e, out),
-                Stmt::SolveDense { a, b, .. } => a.iter().chain(b).for_each(|e| expr(e, out)),
-                Stmt::Return => {}
-            }
-        }
-    }
-    let mut out = Vec::new();
-    stmts(body, &mut out);
-    out
 }
 
 /// Calls `f` for every place a body reads or writes (index expressions included).

@@ -52,7 +52,14 @@ pub const DEPTH_PREFIX: &str = "_recursion_depth_";
 /// (its `unit` field: `file:line:col`) of a guarded function: `_recursion_at_<function>`.
 pub const SITE_PREFIX: &str = "_recursion_at_";
 
-/// The functions directly called by a body.
+/// The functions a body calls directly (in the order met, repeats kept).
+pub fn called_functions(body: &[Stmt]) -> Vec<FunctionId> {
+    let mut out = Vec::new();
+    callees(body, &mut out);
+    out
+}
+
+/// Appends the functions `body` calls directly to `out`.
 fn callees(body: &[Stmt], out: &mut Vec<FunctionId>) {
     fn expr(e: &Expr, out: &mut Vec<FunctionId>) {
         match e {
