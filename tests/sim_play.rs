@@ -329,3 +329,46 @@ fn a_play_into_a_state_is_warned_about() {
         "{stderr}"
     );
 }
+
+/// A play event and a self-event due at the same time are delivered in the order they were sent,
+/// as NEURON's queue does (NEURON 9.0.2 printed the `s` below): the play's event at 0.5 is sent
+/// before INITIAL's net_send when it is the first, or when the first is delivered at finitialize;
+/// after it when an earlier play event sends it during the run.
+#[test]
+fn a_play_event_and_a_net_receive_event_at_one_time_keep_the_order_they_were_sent() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("ppcopy.mod"),
+        "NEURON { POINT_PROCESS PPcopy RANGE p, s }\nPARAMETER { p = 1 }\nASSIGNED { s }\n\
+         INITIAL { net_send(0.5, 1) }\nNET_RECEIVE(w) { s = p }\n",
+    )
+    .unwrap();
+    for (times, values, neuron_s) in [
+        ("[0, 0.5]", "[10, 20]", 20.0),
+        ("[0.2, 0.5]", "[10, 20]", 10.0),
+        ("[0.5]", "[10]", 10.0),
+        ("[0.4, 0.5]", "[10, 20]", 10.0),
+    ] {
+        let model = dir.path().join("model.toml");
+        std::fs::write(
+            &model,
+            format!(
+                "[simulation]\ntstop = 1\nmechanisms = [\".\"]\n\n[[section]]\nname = \"soma\"\n\
+                 [section.insert.pas]\n\n[[point]]\nname = \"pp\"\nmechanism = \"PPcopy\"\n\
+                 at = \"soma(0.5)\"\n\n[[play]]\nvar = \"pp.p\"\nt = {times}\nvalues = {values}\n"
+            ),
+        )
+        .unwrap();
+        for backend in [Backend::Jit, Backend::Interp] {
+            let options = SimOptions {
+                backend,
+                ..SimOptions::default()
+            };
+            let mut sim =
+                Simulation::from_model_file_with(&model, options).unwrap_or_else(|e| panic!("{e}"));
+            sim.run().unwrap_or_else(|e| panic!("{e}"));
+            let s = sim.get(sim.resolve("pp.s").unwrap());
+            assert_eq!(s, neuron_s, "t = {times} ({backend:?})");
+        }
+    }
+}
