@@ -103,3 +103,48 @@ pub fn streams(
     }
     Ok(out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The ids NEURON 9.0.2 gave this build (printed with `get_ids` after the harness built it):
+    /// soma ranrec 1, 2; dend(5/6) ranrec 3, 4, (1/2) 5, 6, (1/6) 7, 8; aran 9, 10, 11 likewise;
+    /// the RanPP 12 (b set to 3, 1, 4), the NetStims 14 and 15 (13 was RanPP's b).
+    #[test]
+    fn default_ids_follow_neurons_allocation_order() {
+        let text = "\
+[[section]]\nname = \"soma\"\n[section.insert.hh]\n[section.insert.ranrec]\n\
+[[section]]\nname = \"dend\"\nnseg = 3\n[section.insert.ranrec]\n[section.insert.aran]\n\
+[[point]]\nname = \"pp\"\nmechanism = \"RanPP\"\nat = \"dend(0.5)\"\nrandom = { b = [3, 1, 4] }\n\
+[[artificial]]\nname = \"a\"\nmechanism = \"NetStim\"\n\
+[[artificial]]\nname = \"b\"\nmechanism = \"NetStim\"\n";
+        let file = Path::new("m.toml");
+        let model = match super::super::model::parse(file, text) {
+            Ok(m) => m,
+            Err(e) => panic!("{e}"),
+        };
+        // simulation order: aran, hh, ranrec, RanPP, NetStim (any order works)
+        let names = ["aran", "hh", "ranrec", "RanPP", "NetStim"];
+        let mech_index: HashMap<String, usize> = (names.iter().enumerate())
+            .map(|(i, n)| (n.to_string(), i))
+            .collect();
+        let vars: [&[&str]; 5] = [&["q"], &[], &["r1", "r2"], &["a", "b"], &["ranvar"]];
+        let randoms: Vec<Vec<String>> = (vars.iter())
+            .map(|v| v.iter().map(|s| s.to_string()).collect())
+            .collect();
+        let counts = [3, 1, 4, 1, 2];
+        let s = match streams(file, &model, &randoms, &counts, &mech_index) {
+            Ok(s) => s,
+            Err(e) => panic!("{e}"),
+        };
+        let id3 = |m: usize, i: usize| -> Vec<u32> { s[m][i].iter().map(|r| r.ids()[2]).collect() };
+        assert_eq!(id3(2, 0), [1, 2]); // soma
+        assert_eq!([id3(2, 1), id3(2, 2), id3(2, 3)], [[7, 8], [5, 6], [3, 4]]); // dend 1/6, 1/2, 5/6
+        assert_eq!([id3(0, 0), id3(0, 1), id3(0, 2)], [[11], [10], [9]]);
+        assert_eq!(s[3][0][0].ids(), [1, 0, 12]);
+        assert_eq!(s[3][0][1].ids(), [3, 1, 4]);
+        assert_eq!([id3(4, 0), id3(4, 1)], [[14], [15]]);
+        assert!(id3(1, 0).is_empty());
+    }
+}
