@@ -653,3 +653,21 @@ fn a_sense_into_a_state_solved_in_a_newton_loop_is_warned_about() {
         link.warnings
     );
 }
+
+#[test]
+fn a_sense_into_a_played_variable_is_refused() {
+    let model = format!("{MODEL}\n[[play]]\nvar = \"stim.amp\"\nt = [0, 1]\nvalues = [1, 2]\n");
+    let link = format!("{HEAD}[[sense]]\njoint = \"shoulder\"\nto = \"stim.amp\"\n");
+    let dir = folder(&model, &link);
+    let sim = neural(dir.path());
+    let parsed = LinkFile::load(&dir.path().join("link.toml")).unwrap();
+    let mut body = parsed.load_body().unwrap();
+    let e = match parsed.resolve(&mut body, &sim) {
+        Ok(_) => panic!("a sense into a played variable was accepted"),
+        Err(e) => e.to_string(),
+    };
+    assert!(
+        e.contains("sense #1: `stim.amp` is played by play[0] of the model file"),
+        "{e}"
+    );
+}

@@ -64,6 +64,11 @@ pub unsafe trait NeuralSide: Send {
     fn recording_error(&self) -> Option<String> {
         None
     }
+    /// Whether the neural model itself plays a waveform into `var` (model.toml `[[play]]`,
+    /// NEURON's Vector.play): its index there. A sense may not write such a variable too.
+    fn played(&self, _var: Self::Var) -> Option<usize> {
+        None
+    }
     /// The neural recordings (time in ms), to be joined with the body's.
     fn traces(&self) -> Traces {
         Traces::default()

@@ -1066,6 +1066,12 @@ impl ParsedLink {
                     );
                 }
                 let var = self.neural_var(neural, t, s.to.span(), &what)?;
+                if let Some(j) = neural.played(var) {
+                    return self.err_at(
+                        s.to.span(),
+                        format!("{what}: `{t}` is played by play[{j}] of the model file ([[play]]): a variable has one writer; sense into another variable, or drop the play"),
+                    );
+                }
                 if let Some((_, _, earlier)) = written.iter().find(|(v, j, _)| *v == var && *j == i)
                 {
                     let same = if earlier == t {

@@ -167,13 +167,14 @@ impl Random123 {
         -self.uniform().ln()
     }
 
-    /// Standard normal, by the polar method.
+    /// Standard normal, by the polar method: pairs are drawn again while s > 1 (s = 1 is kept, as
+    /// NEURON's loop keeps it; s = 0 cannot occur, as 2u − 1 is never 0 for these u).
     pub fn normal(&mut self) -> f64 {
         loop {
             let v1 = 2.0 * self.uniform() - 1.0;
             let v2 = 2.0 * self.uniform() - 1.0;
             let s = v1 * v1 + v2 * v2;
-            if s < 1.0 && s > 0.0 {
+            if s <= 1.0 {
                 return v1 * (-2.0 * s.ln() / s).sqrt();
             }
         }

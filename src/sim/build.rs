@@ -659,7 +659,11 @@ impl Simulation {
         let randoms = {
             let vars: Vec<Vec<String>> = sets.iter().map(|s| s.exe.ir().randoms.clone()).collect();
             let counts: Vec<usize> = sets.iter().map(|s| s.count).collect();
-            super::random::streams(file, model, &vars, &counts, &mech_index)?
+            let used_at_load = sets
+                .iter()
+                .filter(|s| super::random::takes_a_stream_at_load(s.exe.ir()))
+                .count() as u32;
+            super::random::streams(file, model, &vars, &counts, &mech_index, used_at_load)?
         };
         let every = match model.simulation.record_interval {
             None => 1,

@@ -637,6 +637,10 @@ unsafe impl crate::body::NeuralSide for Simulation {
         self.recorder.every
     }
 
+    fn played(&self, var: VarRef) -> Option<usize> {
+        self.plays.items.iter().position(|p| p.var == var)
+    }
+
     fn spikes(&self) -> Vec<crate::out::Spike> {
         Simulation::spikes(self)
     }

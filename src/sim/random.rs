@@ -16,9 +16,20 @@ use crate::mech::random123::Random123;
 use std::collections::HashMap;
 use std::path::Path;
 
+/// Whether NEURON 9.0.2 uses up one stream number of the process's counter when it loads the
+/// mechanism (measured: a mechanism with RANDOM variables and a STATE does, whether a density
+/// mechanism, point process or artificial cell; one with RANDOM and no STATE does not), so that the
+/// first instance's streams are numbered after those of every such mechanism loaded. The harness,
+/// like sinew, loads exactly the model's mechanisms.
+pub fn takes_a_stream_at_load(ir: &crate::mech::ir::Mechanism) -> bool {
+    use crate::mech::ir::VarClass;
+    !ir.randoms.is_empty() && ir.columns.iter().any(|c| c.class == VarClass::State)
+}
+
 /// `streams[mech][instance][variable]` for the mechanisms in simulation order: `randoms[m]` are
 /// mechanism m's RANDOM variables, `counts[m]` its number of instances, `mech_index` the
-/// mechanisms by name. sinew's instances of a density mechanism follow the sections in order and
+/// mechanisms by name, `used_at_load` the stream numbers NEURON used up loading them
+/// ([`takes_a_stream_at_load`]). sinew's instances of a density mechanism follow the sections in order and
 /// each section's segments in order; those of a point process or artificial cell, the entries.
 pub fn streams(
     file: &Path,
@@ -26,12 +37,13 @@ pub fn streams(
     randoms: &[Vec<String>],
     counts: &[usize],
     mech_index: &HashMap<String, usize>,
+    used_at_load: u32,
 ) -> Result<Vec<Vec<Vec<Random123>>>, ModelError> {
     let gix = model.simulation.random123_globalindex;
     let mut out: Vec<Vec<Vec<Random123>>> = (counts.iter().zip(randoms))
         .map(|(&n, vars)| vec![Vec::with_capacity(vars.len()); n])
         .collect();
-    let mut made: u32 = 0;
+    let mut made: u32 = used_at_load;
     let mut make = |out: &mut Vec<Vec<Vec<Random123>>>, m: usize, instance: usize| {
         let n = randoms.get(m).map_or(0, Vec::len);
         if let Some(slot) = out.get_mut(m).and_then(|s| s.get_mut(instance)) {
@@ -134,7 +146,7 @@ mod tests {
             .map(|v| v.iter().map(|s| s.to_string()).collect())
             .collect();
         let counts = [3, 1, 4, 1, 2];
-        let s = match streams(file, &model, &randoms, &counts, &mech_index) {
+        let s = match streams(file, &model, &randoms, &counts, &mech_index, 0) {
             Ok(s) => s,
             Err(e) => panic!("{e}"),
         };
@@ -146,5 +158,13 @@ mod tests {
         assert_eq!(s[3][0][1].ids(), [3, 1, 4]);
         assert_eq!([id3(4, 0), id3(4, 1)], [[14], [15]]);
         assert!(id3(1, 0).is_empty());
+        // two loaded mechanisms with RANDOM and a STATE used up 1 and 2 (NEURON 9.0.2 printed
+        // 3 for the first NetStim after loading two such mechanisms)
+        let later = match streams(file, &model, &randoms, &counts, &mech_index, 2) {
+            Ok(s) => s,
+            Err(e) => panic!("{e}"),
+        };
+        assert_eq!(later[2][0][0].ids(), [1, 0, 3]);
+        assert_eq!(later[4][1][0].ids(), [1, 0, 17]);
     }
 }
