@@ -29,7 +29,7 @@ use crate::mech::solve::{self, add, bin, c, cnexp, div, load, mul, neg, newton, 
 use crate::mech::table::{TableSpec, table_function};
 use crate::nmodl::ast::{self, ExprKind, ItemKind, NeuronStmtKind, StmtKind};
 use crate::nmodl::diag::Diagnostic;
-use crate::nmodl::source::Span;
+use crate::nmodl::source::{SourceMap, Span};
 use crate::nmodl::units::UnitEnv;
 use std::collections::{HashMap, HashSet};
 
@@ -111,7 +111,20 @@ pub fn lower(
     default_name: &str,
     options: &LowerOptions,
 ) -> Result<(Mechanism, Vec<Diagnostic>), Vec<Diagnostic>> {
+    lower_with_sources(module, default_name, options, None)
+}
+
+/// [`lower`] with the module's source text, which the AST alone does not give: whether an
+/// expression was written in parentheses. It decides how `net_send`'s delivery time is summed (see
+/// [`net_send_time`]); without the sources every expression counts as unparenthesized.
+pub fn lower_with_sources<'m>(
+    module: &'m ast::Module,
+    default_name: &str,
+    options: &LowerOptions,
+    sources: Option<&'m SourceMap>,
+) -> Result<(Mechanism, Vec<Diagnostic>), Vec<Diagnostic>> {
     let mut l = Lowerer::new(default_name);
+    l.sources = sources;
     l.conductance_hints = options.conductance_hints;
     l.conductance = options.conductance;
     l.second_order = options.second_order;
@@ -132,6 +145,26 @@ pub fn lower(
         Err(l.diags)
     } else {
         Ok((l.mech, l.diags))
+    }
+}
+
+/// The IR's operator for a source operator.
+fn ir_op(op: ast::BinaryOp) -> BinaryOp {
+    use ast::BinaryOp as A;
+    match op {
+        A::Or => BinaryOp::Or,
+        A::And => BinaryOp::And,
+        A::Lt => BinaryOp::Lt,
+        A::Le => BinaryOp::Le,
+        A::Gt => BinaryOp::Gt,
+        A::Ge => BinaryOp::Ge,
+        A::Eq => BinaryOp::Eq,
+        A::Ne => BinaryOp::Ne,
+        A::Add => BinaryOp::Add,
+        A::Sub => BinaryOp::Sub,
+        A::Mul => BinaryOp::Mul,
+        A::Div => BinaryOp::Div,
+        A::Pow => BinaryOp::Pow,
     }
 }
 
@@ -295,6 +328,8 @@ struct Lowerer<'m> {
     second_order: bool,
     /// NET_RECEIVE's body, for FOR_NETCONS's check of the statements after it.
     net_receive_body: Option<&'m ast::Block>,
+    /// The source text, when given ([`lower_with_sources`]): where parentheses were written.
+    sources: Option<&'m SourceMap>,
 }
 
 impl<'m> Lowerer<'m> {
@@ -335,6 +370,7 @@ impl<'m> Lowerer<'m> {
             ftables: HashMap::new(),
             lags: HashMap::new(),
             conductance_hints: false,
+            sources: None,
             conductance: Conductance::Difference,
             second_order: false,
             net_receive_body: None,
@@ -3846,23 +3882,7 @@ impl<'m> Lowerer<'m> {
             }
             ExprKind::Binary { op, lhs, rhs } => {
                 let (a, b) = (self.expr(ctx, lhs), self.expr(ctx, rhs));
-                use ast::BinaryOp as A;
-                let op = match op {
-                    A::Or => BinaryOp::Or,
-                    A::And => BinaryOp::And,
-                    A::Lt => BinaryOp::Lt,
-                    A::Le => BinaryOp::Le,
-                    A::Gt => BinaryOp::Gt,
-                    A::Ge => BinaryOp::Ge,
-                    A::Eq => BinaryOp::Eq,
-                    A::Ne => BinaryOp::Ne,
-                    A::Add => BinaryOp::Add,
-                    A::Sub => BinaryOp::Sub,
-                    A::Mul => BinaryOp::Mul,
-                    A::Div => BinaryOp::Div,
-                    A::Pow => BinaryOp::Pow,
-                };
-                bin(op, a, b)
+                bin(ir_op(*op), a, b)
             }
             ExprKind::Call { name, args } => self.call(ctx, e.span, name, args),
             ExprKind::String(_) => {
@@ -3970,19 +3990,84 @@ impl<'m> Lowerer<'m> {
             );
             return c(0.0);
         }
-        let mut a: Vec<Expr> = args.iter().map(|a| self.expr(ctx, a)).collect();
+        if rt.map(|r| r.0) == Some(RuntimeFn::NetSend) {
+            let when = self.net_send_time(ctx, &args[0]);
+            let flag = self.expr(ctx, &args[1]);
+            return Expr::Runtime(RuntimeFn::NetSend, vec![when, flag]);
+        }
+        let a: Vec<Expr> = args.iter().map(|a| self.expr(ctx, a)).collect();
         if let Some((f, _)) = math {
             return Expr::Math(f, a);
         }
         if let Some((f, _)) = rt {
-            if f == RuntimeFn::NetSend {
-                // net_send(delay, flag) → delivery at the absolute time t + delay.
-                a[0] = bin(BinaryOp::Add, load(&Place::Time), a[0].clone());
-            }
             return Expr::Runtime(f, a);
         }
         let id = self.ghk_function();
         Expr::Call(id, a)
+    }
+
+    /// The absolute delivery time of `net_send(delay, flag)`. nocmodl writes it as the text
+    /// `t + <delay as written>`, so C++ reads `net_send(a + b, 1)` as `(t + a) + b`, `a - b + c` as
+    /// `((t + a) - b) + c` and `a > b` as `(t + a) > b`: `t` joins the leftmost operand of the
+    /// delay's chain of operators that bind no tighter than `+`, unless that chain was written in
+    /// parentheses (`(a + b)` stays `t + (a + b)`). The rounding then matches NEURON's.
+    fn net_send_time(&mut self, ctx: &mut Ctx, delay: &ast::Expr) -> Expr {
+        if let ast::ExprKind::Binary { op, lhs, rhs } = &delay.kind
+            && op.precedence() <= ast::BinaryOp::Add.precedence()
+            && !self.parenthesized(delay)
+        {
+            let left = self.net_send_time(ctx, lhs);
+            let right = self.expr(ctx, rhs);
+            return bin(ir_op(*op), left, right);
+        }
+        let e = self.expr(ctx, delay);
+        bin(BinaryOp::Add, load(&Place::Time), e)
+    }
+
+    /// Whether `e` was written in parentheses, read from the sources (false without them). The
+    /// span of `e` runs from its first operand to its last without any parentheses around those,
+    /// so the groups its text leaves open (`a + (b + c` of `a + (b + c)`) close first after it;
+    /// one more `)` then closes a group around `e` itself. Only asked of `net_send`'s delay and the
+    /// left operands in it, where nothing else can be closed there (the flag follows the delay).
+    fn parenthesized(&self, e: &ast::Expr) -> bool {
+        let Some(file) = self
+            .sources
+            .and_then(|s| s.files().get(e.span.file.0 as usize))
+        else {
+            return false;
+        };
+        let (Some(inside), Some(after)) = (
+            file.text.get(e.span.start as usize..e.span.end as usize),
+            file.text.get(e.span.end as usize..),
+        ) else {
+            return false;
+        };
+        let mut open = 0usize;
+        let mut comment = false;
+        for ch in inside.chars() {
+            match ch {
+                '\n' => comment = false,
+                _ if comment => {}
+                ':' | '?' => comment = true,
+                '(' => open += 1,
+                ')' => open = open.saturating_sub(1),
+                _ => {}
+            }
+        }
+        let mut closing = 0usize;
+        let mut comment = false;
+        for ch in after.chars() {
+            match ch {
+                '\n' => comment = false,
+                _ if comment => {}
+                ':' | '?' => comment = true,
+                ')' if closing < open => closing += 1,
+                ')' => return true,
+                c if c.is_whitespace() => {}
+                _ => return false,
+            }
+        }
+        false
     }
 
     /// NEURON 9's RANDOM functions, on the instance's Random123 stream of RANDOM variable `var`
