@@ -679,6 +679,15 @@ fn the_body_starts_from_the_keyframe_the_linking_file_names() {
         e.contains("link.toml:2:12: ") && e.contains("did you mean `bent`"),
         "{e}"
     );
+    let parsed = keyframe_link(dir.path(), keys, "keyframe = \"#5\"");
+    let e = parsed
+        .resolve(&mut body_for(&parsed), &Fake::new(0.025, 1.0))
+        .unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("has 2 keyframes (#0 to #1: bent, #1)"),
+        "{e}"
+    );
     let parsed = keyframe_link(dir.path(), "", "keyframe = \"bent\"");
     let e = parsed
         .resolve(&mut body_for(&parsed), &Fake::new(0.025, 1.0))

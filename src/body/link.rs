@@ -923,11 +923,6 @@ impl ParsedLink {
             return Ok(None);
         };
         let name = key.get_ref();
-        let by_index = (name.strip_prefix('#').and_then(|i| i.parse::<usize>().ok()))
-            .filter(|&i| i < names.len());
-        if let Some(i) = by_index {
-            return Ok(Some(i));
-        }
         if names.is_empty() {
             return self.err_at(
                 key.span(),
@@ -936,6 +931,24 @@ impl ParsedLink {
                     body.path().display()
                 ),
             );
+        }
+        let index = name.strip_prefix('#').and_then(|i| i.parse::<usize>().ok());
+        match index {
+            Some(i) if i < names.len() => return Ok(Some(i)),
+            Some(i) if !names.contains(name) => {
+                return self.err_at(
+                    key.span(),
+                    format!(
+                        "keyframe `#{i}`: {} has {} keyframe{} (#0 to #{}: {})",
+                        body.path().display(),
+                        names.len(),
+                        if names.len() == 1 { "" } else { "s" },
+                        names.len().saturating_sub(1),
+                        names.join(", ")
+                    ),
+                );
+            }
+            _ => {}
         }
         body.id(ObjectKind::Keyframe, name)
             .map(Some)

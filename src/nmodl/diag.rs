@@ -130,7 +130,8 @@ pub fn render(sources: &SourceMap, diagnostics: &[Diagnostic], color: bool) -> S
 
 /// Source lines (and their underlines) of a rendered diagnostic are cut after this many visible
 /// characters: a diagnostic on a file with an 800 KB line must not echo the whole line (the
-/// `file:line:col` header still gives the place). Message and help lines are never cut.
+/// `file:line:col` header still gives the place). Message and help lines are never cut; a label
+/// written after an underline is, with its line.
 const MAX_RENDERED_LINE: usize = 300;
 
 fn cut_long_lines(text: &str, color: bool) -> String {
