@@ -294,7 +294,10 @@ fn csv_waveforms_and_their_errors() {
         ),
         ("t,amp\n0,1\n", "w.csv`: line 1: unknown column `time`"),
         ("time,ampl\n0,1\n", "did you mean `ampl`"),
-        ("time,amp\n", "`play[0].csv`: expected at least one value"),
+        (
+            "time,amp\n",
+            "w.csv`: no rows of numbers after the header (line 1): expected at least one value",
+        ),
     ] {
         std::fs::write(dir.path().join("w.csv"), csv).unwrap();
         let e = match Simulation::from_model_file(&model) {
@@ -306,6 +309,23 @@ fn csv_waveforms_and_their_errors() {
             "expected `{expected}` in:\n{e}"
         );
     }
+}
+
+/// Excel's "CSV UTF-8" starts the file with a byte-order mark, and many writers quote the cells.
+#[test]
+fn csv_with_a_byte_order_mark_and_quoted_cells_plays() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = dir.path().join("model.toml");
+    let play = "[[play]]\nvar = \"stim.amp\"\ncsv = \"w.csv\"\nvalue_column = \"amp\"\n";
+    std::fs::write(&model, model_text(play)).unwrap();
+    std::fs::write(
+        dir.path().join("w.csv"),
+        "\u{feff}\"t\",\"amp\"\r\n\"0\",\"1\"\r\n\"0.05\",\"2\"\r\n",
+    )
+    .unwrap();
+    let mut sim = Simulation::from_model_file(&model).unwrap_or_else(|e| panic!("{e}"));
+    sim.run().unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(sim.traces().columns[0][..4], [1., 1., 1., 2.]);
 }
 
 /// A play into a STATE is accepted with a warning at its key, as link.toml's senses are.

@@ -339,6 +339,13 @@ fn read_csv(text: &str, args: u32) -> Result<Points, String> {
         {
             rows.remove(0);
         }
+        if rows.is_empty() {
+            return Err(
+                "no rows of numbers (only a header, comments or blank lines): expected at least \
+                 one point `x,y`"
+                    .into(),
+            );
+        }
         let (mut x, mut y) = (Vec::new(), Vec::new());
         for (line, cells) in &rows {
             if cells.len() != 2 {
@@ -356,6 +363,11 @@ fn read_csv(text: &str, args: u32) -> Result<Points, String> {
         return Err("empty file; expected a row `<corner>,x2…` and rows `x1,y…`".into());
     };
     let head_line = rows[0].0;
+    if body.is_empty() {
+        return Err(format!(
+            "line {head_line} is the only row: expected rows `x1,y…` after it, at least one"
+        ));
+    }
     let x2: Vec<f64> = head[1..]
         .iter()
         .map(|c| number(head_line, c))
@@ -379,12 +391,22 @@ fn read_csv(text: &str, args: u32) -> Result<Points, String> {
 
 /// The lines of CSV text that hold something (comma-separated cells, trimmed; `#` starts a
 /// comment; blank lines skipped), each with its line number (from 1). Also read by `super::play`.
+/// A byte-order mark before the first line (Excel's "CSV UTF-8") is dropped, and so are double
+/// quotes around a cell (`"t","amp"`, `"1.5"`); quotes cannot protect a comma inside a cell.
 pub(crate) fn csv_rows(text: &str) -> Vec<(usize, Vec<&str>)> {
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    fn unquote(cell: &str) -> &str {
+        let cell = cell.trim();
+        match cell.strip_prefix('"').and_then(|c| c.strip_suffix('"')) {
+            Some(inner) => inner.trim(),
+            None => cell,
+        }
+    }
     let mut rows = Vec::new();
     for (i, line) in text.lines().enumerate() {
         let line = line.split('#').next().unwrap_or("").trim();
         if !line.is_empty() {
-            rows.push((i + 1, line.split(',').map(str::trim).collect()));
+            rows.push((i + 1, line.split(',').map(unquote).collect()));
         }
     }
     rows
@@ -450,6 +472,33 @@ mod tests {
             let e = read_csv(&format!("c,0\n{bad},1\n"), 2).unwrap_err();
             assert!(e.contains("line 2") && e.contains("finite"), "{bad}: {e}");
         }
+    }
+
+    #[test]
+    fn csv_byte_order_mark_and_quotes_are_dropped() {
+        for text in [
+            "\u{feff}v,tau\n-80,1.5\n0,2\n",
+            "\"v\",\"tau\"\n\"-80\",\"1.5\"\n0, \" 2 \"\n",
+            "\u{feff}\"v\",\"tau\"\n-80,1.5\n0,2\n",
+        ] {
+            let Points::One { x, y } = read_csv(text, 1).unwrap() else {
+                panic!("one-argument table expected")
+            };
+            assert_eq!((x, y), (vec![-80.0, 0.0], vec![1.5, 2.0]), "{text:?}");
+        }
+        let Points::Two { x2, .. } = read_csv("\u{feff}\"c\",\"0\",10\n-1,1,2\n", 2).unwrap()
+        else {
+            panic!("two-argument table expected")
+        };
+        assert_eq!(x2, vec![0.0, 10.0]);
+    }
+
+    #[test]
+    fn csv_with_only_a_header_says_so() {
+        let e = read_csv("\u{feff}v,tau\n# none yet\n", 1).unwrap_err();
+        assert!(e.contains("expected at least one point"), "{e}");
+        let e = read_csv("c,0,10\n", 2).unwrap_err();
+        assert!(e.contains("line 1 is the only row"), "{e}");
     }
 
     #[test]

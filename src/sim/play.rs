@@ -471,6 +471,11 @@ fn read_csv(
         }
         values.push(csv_number(*line, cells[vc])?);
     }
+    if values.is_empty() {
+        return Err(format!(
+            "no rows of numbers after the header (line {head_line}): expected at least one value"
+        ));
+    }
     Ok((times, values))
 }
 
@@ -533,5 +538,23 @@ mod tests {
         assert!(e.contains("header"), "{e}");
         let e = read_csv("t,amp\n1\n", Some("t"), "amp").unwrap_err();
         assert!(e.contains("line 2: expected 2 columns"), "{e}");
+    }
+
+    #[test]
+    fn csv_byte_order_mark_and_quoted_cells() {
+        for text in [
+            "\u{feff}t,amp\n0,1\n0.5,2\n",
+            "\"t\",\"amp\"\n\"0\",\"1\"\n0.5,\"2\"\n",
+            "\u{feff}\"t\", \"amp\"\r\n0,1\r\n0.5,2\r\n",
+        ] {
+            let (t, v) = read_csv(text, Some("t"), "amp").unwrap();
+            assert_eq!((t, v), (vec![0.0, 0.5], vec![1.0, 2.0]), "{text:?}");
+        }
+        let e = read_csv("\u{feff}t,amp\n# later\n\n", Some("t"), "amp").unwrap_err();
+        assert!(
+            e.contains("no rows of numbers after the header (line 1)")
+                && e.contains("expected at least one value"),
+            "{e}"
+        );
     }
 }
