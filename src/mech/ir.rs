@@ -236,7 +236,8 @@ pub enum RuntimeFn {
     NetEvent,
     /// `net_move(t)`: args `[t_deliver]`.
     NetMove,
-    /// Uniform on [0, 1) from the instance's reproducible stream (`scop_random`, `unirand`).
+    /// Uniform on [0, 1] (`scop_random`, `unirand`): this and the next four share one stream per
+    /// simulation, NEURON 9.0.2's (`crate::mech::scoprand`).
     Uniform,
     /// `normrand(mean, sd)`.
     Normal,

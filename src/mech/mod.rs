@@ -12,6 +12,7 @@ pub mod print;
 pub mod random123;
 pub mod recursion;
 pub mod runtime;
+pub mod scoprand;
 pub mod solve;
 pub mod table;
 pub mod writes;

@@ -3,7 +3,7 @@
 //! resolver (`Simulation::resolve`).
 
 use super::cable::{Cable, SectionGeometry};
-use super::events::{NetCon, Source, Stream, Target};
+use super::events::{NetCon, Source, Target};
 use super::ions::{self, Ion, IonUsage};
 use super::model::{self, ModelError, ModelFile, parse_location, unknown};
 use super::record::Recorder;
@@ -648,14 +648,6 @@ impl Simulation {
 
         super::function_tables::fill(file, &model.function_tables, &mut sets)?;
 
-        let mut streams = Vec::new();
-        for (m, set) in sets.iter().enumerate() {
-            streams.push(
-                (0..set.count)
-                    .map(|i| Stream::new(((m as u64) << 32) | i as u64))
-                    .collect(),
-            );
-        }
         let randoms = {
             let vars: Vec<Vec<String>> = sets.iter().map(|s| s.exe.ir().randoms.clone()).collect();
             let counts: Vec<usize> = sets.iter().map(|s| s.count).collect();
@@ -696,7 +688,6 @@ impl Simulation {
             mechs: sets,
             named,
             events: EventState {
-                streams,
                 randoms,
                 ..EventState::default()
             },

@@ -146,56 +146,6 @@ impl Detector {
     }
 }
 
-/// Reproducible per-instance random streams (SplitMix64), for `scop_random`, `normrand`, ….
-#[derive(Clone, Debug)]
-pub struct Stream {
-    state: u64,
-}
-
-impl Stream {
-    pub fn new(seed: u64) -> Stream {
-        Stream {
-            state: seed ^ 0x9e37_79b9_7f4a_7c15,
-        }
-    }
-
-    fn next_u64(&mut self) -> u64 {
-        self.state = self.state.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform on [0, 1).
-    pub fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-    }
-
-    pub fn normal(&mut self, mean: f64, sd: f64) -> f64 {
-        // Box–Muller; 1 − u keeps the logarithm finite.
-        let u1 = 1.0 - self.uniform();
-        let u2 = self.uniform();
-        mean + sd * (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-    }
-
-    pub fn exponential(&mut self, mean: f64) -> f64 {
-        -mean * (1.0 - self.uniform()).ln()
-    }
-
-    pub fn poisson(&mut self, mean: f64) -> f64 {
-        // Knuth's multiplication method; fine for the small means models use.
-        let limit = (-mean).exp();
-        let mut k = 0.0;
-        let mut p = self.uniform();
-        while p > limit {
-            k += 1.0;
-            p *= self.uniform();
-        }
-        k
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,7 +1,7 @@
 //! finitialize and fadvance exactly as NEURON's fixed step (docs/neuron-semantics.md §2.2, §2.3), and the
 //! kernel calls with the [`Runtime`] the kernels call back into.
 
-use super::events::{Detector, EventQueue, NetCon, Source, Stream, Target};
+use super::events::{Detector, EventQueue, NetCon, Source, Target};
 use super::ions::{self, Ion};
 use super::{MechSet, SimError, Simulation, SpikeRecord};
 use crate::mech::ir::{FailCode, KernelKind, MechanismKind, VarClass};
@@ -26,8 +26,9 @@ pub struct EventState {
     /// Spike records fed by a detector / by a cell.
     pub records_of_detector: Vec<Vec<u32>>,
     pub records_of_cell: HashMap<Target, Vec<u32>>,
-    /// Random streams, `streams[mech][instance]`.
-    pub streams: Vec<Vec<Stream>>,
+    /// The one stream of `scop_random`, `normrand`, … that every instance draws from in call
+    /// order (NEURON's is the process's; here the simulation's, from its build on).
+    pub scop: crate::mech::scoprand::ScopRandom,
     /// NEURON 9 RANDOM streams, `randoms[mech][instance][variable]` (`super::random`).
     pub randoms: Vec<Vec<Vec<crate::mech::random123::Random123>>>,
 }
@@ -105,24 +106,24 @@ impl Runtime for Calls<'_> {
         );
     }
 
-    fn uniform(&mut self, instance: u64) -> f64 {
-        self.events.streams[self.mech as usize][instance as usize].uniform()
+    fn uniform(&mut self, _instance: u64) -> f64 {
+        self.events.scop.uniform()
     }
 
-    fn normal(&mut self, instance: u64, mean: f64, sd: f64) -> f64 {
-        self.events.streams[self.mech as usize][instance as usize].normal(mean, sd)
+    fn normal(&mut self, _instance: u64, mean: f64, sd: f64) -> f64 {
+        self.events.scop.normal(mean, sd)
     }
 
-    fn exponential(&mut self, instance: u64, mean: f64) -> f64 {
-        self.events.streams[self.mech as usize][instance as usize].exponential(mean)
+    fn exponential(&mut self, _instance: u64, mean: f64) -> f64 {
+        self.events.scop.exponential(mean)
     }
 
-    fn poisson(&mut self, instance: u64, mean: f64) -> f64 {
-        self.events.streams[self.mech as usize][instance as usize].poisson(mean)
+    fn poisson(&mut self, _instance: u64, mean: f64) -> f64 {
+        self.events.scop.poisson(mean)
     }
 
-    fn set_seed(&mut self, instance: u64, seed: f64) {
-        self.events.streams[self.mech as usize][instance as usize] = Stream::new(seed.to_bits());
+    fn set_seed(&mut self, _instance: u64, seed: f64) {
+        self.events.scop.set_seed(seed);
     }
 
     fn at_time(&mut self, _instance: u64, te: f64) -> f64 {
