@@ -229,3 +229,47 @@ fn a_duplicate_key_says_which_and_where_the_first_is() {
         &["duplicate table `simulation`", "line 1"],
     );
 }
+
+#[test]
+fn random_ids_take_exactly_three_and_32_bit_numbers_say_the_range() {
+    for (ids, n) in [("[1, 2, 3, 4]", 4), ("[1, 2]", 2), ("[]", 0)] {
+        let text = BASE.replace(
+            "params = { start = 1, number = 3 }",
+            &format!("params = {{ start = 1, number = 3 }}\nrandom = {{ ranvar = {ids} }}"),
+        );
+        assert_error(
+            &text,
+            "inline.toml:26:21: `artificial[0].random.ranvar`",
+            &[&format!(
+                "expected three stream ids `[id1, id2, id3]`, got {n}"
+            )],
+        );
+    }
+    let ok = BASE.replace(
+        "at = \"soma(0.5)\"\n\n[[point]]",
+        "at = \"soma(0.5)\"\nrandom = { r = [1, 2, 4294967295] }\n\n[[point]]",
+    );
+    model::parse(&file(), &ok).unwrap();
+    let text = BASE.replace(
+        "params = { start = 1, number = 3 }",
+        "params = { start = 1, number = 3 }\nrandom = { ranvar = [1, 4294967296, 3] }",
+    );
+    assert_error(
+        &text,
+        "`artificial[0].random.ranvar[1]`",
+        &["expected a whole number from 0 to 4294967295, got 4294967296"],
+    );
+    for bad in ["4294967296", "-1"] {
+        let text = BASE.replace(
+            "tstop = 5",
+            &format!("tstop = 5\nrandom123_globalindex = {bad}"),
+        );
+        assert_error(
+            &text,
+            "inline.toml:3:25: `simulation.random123_globalindex`",
+            &[&format!(
+                "expected a whole number from 0 to 4294967295, got {bad}"
+            )],
+        );
+    }
+}

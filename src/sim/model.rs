@@ -279,8 +279,29 @@ pub struct PointSpec {
     pub params: BTreeMap<String, f64>,
     /// Stream ids of RANDOM variables, `{ ranvar = [id1, id2, id3] }`: NEURON's
     /// `obj.ranvar.set_ids(id1, id2, id3)` then `set_seq(0)` (NetStim's `noiseFromRandom123`).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "random_ids")]
     pub random: BTreeMap<String, [u32; 3]>,
+}
+
+/// `random = { var = [id1, id2, id3] }`: exactly three ids per variable (a longer list was read
+/// as its first three before), the error at the variable's key.
+fn random_ids<'de, D: serde::Deserializer<'de>>(
+    d: D,
+) -> Result<BTreeMap<String, [u32; 3]>, D::Error> {
+    struct Ids([u32; 3]);
+    impl<'de> Deserialize<'de> for Ids {
+        fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Ids, D::Error> {
+            let ids = Vec::<u32>::deserialize(d)?;
+            <[u32; 3]>::try_from(ids.as_slice()).map(Ids).map_err(|_| {
+                serde::de::Error::custom(format!(
+                    "expected three stream ids `[id1, id2, id3]`, got {}",
+                    ids.len()
+                ))
+            })
+        }
+    }
+    let map = BTreeMap::<String, Ids>::deserialize(d)?;
+    Ok(map.into_iter().map(|(var, Ids(ids))| (var, ids)).collect())
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -292,7 +313,7 @@ pub struct ArtificialSpec {
     pub params: BTreeMap<String, f64>,
     /// Stream ids of RANDOM variables, `{ ranvar = [id1, id2, id3] }`: NEURON's
     /// `obj.ranvar.set_ids(id1, id2, id3)` then `set_seq(0)` (NetStim's `noiseFromRandom123`).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "random_ids")]
     pub random: BTreeMap<String, [u32; 3]>,
 }
 
@@ -490,13 +511,14 @@ pub(crate) fn toml_key_and_message(text: &str, e: &toml::de::Error) -> (String, 
             .rsplit_once('.')
             .map_or(String::new(), |(table, _)| table.to_string());
     }
-    let message = toml_value_message(&message, &key, literal);
+    let message = toml_value_message(&message, &key, literal, raw.ends_with("expected u32"));
     (key, message)
 }
 
 /// "expected a number, got the string \"5\"" for serde's "invalid type: string \"5\", expected
 /// a number", and the limits of counts, integers and floating-point numbers in words.
-fn toml_value_message(message: &str, key: &str, literal: &str) -> String {
+/// `u32`: the value was for a 32-bit whole number (the message no longer says so).
+fn toml_value_message(message: &str, key: &str, literal: &str, u32: bool) -> String {
     let last = key.rsplit('.').next().unwrap_or("");
     if message.contains("floating-point number overflowed") {
         return format!(
@@ -513,6 +535,9 @@ fn toml_value_message(message: &str, key: &str, literal: &str) -> String {
             "nseg" => format!("expected 1 to 32767 segments, got {n}"),
             "secondorder" => {
                 format!("expected 0 (backward Euler) or 2 (Crank–Nicolson), got {n}")
+            }
+            _ if u32 => {
+                format!("expected a whole number from 0 to 4294967295, got {n}")
             }
             _ => format!("expected a whole number (0 or more), got {n}"),
         };
