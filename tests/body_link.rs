@@ -897,7 +897,7 @@ fn after_a_stall_the_run_goes_back_to_two_threads_with_the_same_numbers() {
                 let (a, b) = (runs[0].traces.column(name), runs[1].traces.column(name));
                 assert_same_bits(a.unwrap(), b.unwrap(), &format!("every {every}, {name}"));
             }
-            back_on_two = Some(split.clone());
+            back_on_two = Some(*split);
             if split.steps_on_two_threads > 100 + 20 * every as u64 {
                 break;
             }

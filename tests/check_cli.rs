@@ -42,7 +42,11 @@ fn missing_file_exits_2() {
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert_eq!(stdout.trim(), "checked no file: 1 could not be read");
     let out = sinew()
-        .args(["check", "mechanisms/hh.mod", "tests/data/bad/no_such_file.mod"])
+        .args([
+            "check",
+            "mechanisms/hh.mod",
+            "tests/data/bad/no_such_file.mod",
+        ])
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));

@@ -14,7 +14,7 @@
 //! [`crate::nmodl::diag::render`].
 
 use super::ir::Mechanism;
-use super::lower::{LowerOptions, lower};
+use super::lower::{LowerOptions, lower_with_sources};
 use crate::nmodl::ast::{ItemKind, Module};
 use crate::nmodl::check::{CheckOptions, check};
 use crate::nmodl::diag::Diagnostic;
@@ -158,7 +158,8 @@ fn lower_module(
     }
     // The checker reports what nocmodl would reject; lowering adds what sinew cannot compile. Both
     // may mention VERBATIM (the checker as a note): keep the lowering's error only.
-    match lower(module, stem, &options.lower) {
+    // with the sources, so the lowering sees parentheses the AST drops (a net_send delay's)
+    match lower_with_sources(module, stem, &options.lower, Some(&sources)) {
         Ok((mut mechanism, more)) => {
             if options.optimize {
                 super::opt::optimize(&mut mechanism);

@@ -5,7 +5,7 @@
 use sinew::mech::compile::compile_str;
 use sinew::mech::interp::Interpreted;
 use sinew::mech::ir::{KernelKind, Mechanism};
-use sinew::mech::random123::{RandomOp, Random123};
+use sinew::mech::random123::{Random123, RandomOp};
 use sinew::mech::runtime::{Executable, KernelData, Runtime, RuntimeRef};
 
 /// Records failures; random numbers are a fixed sequence so tests are deterministic. RANDOM
