@@ -134,16 +134,14 @@ fn running_out_of_memory_while_recording_is_a_clean_error() {
     assert!(!out.exists());
 }
 
-#[test]
-fn sigterm_stops_the_run_like_ctrl_c() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("out");
-    // nothing recorded: a long run that keeps nothing in memory
-    let model = many_records(dir.path(), 0, 1e7);
+/// `sinew run -q --out out model extra…`, sent SIGTERM 1.5 s after it started: its output and
+/// stderr.
+fn sigterm_after_1500_ms(model: &Path, out: &Path, extra: &[&str]) -> (Output, String) {
     let child = Command::new(env!("CARGO_BIN_EXE_sinew"))
         .args(["run", "-q", "--out"])
-        .arg(&out)
-        .arg(&model)
+        .arg(out)
+        .arg(model)
+        .args(extra)
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
@@ -155,6 +153,16 @@ fn sigterm_stops_the_run_like_ctrl_c() {
     assert!(killed.success());
     let o = child.wait_with_output().unwrap();
     let e = stderr(&o);
+    (o, e)
+}
+
+#[test]
+fn sigterm_stops_the_run_like_ctrl_c() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    // nothing recorded: a long run that keeps nothing in memory
+    let model = many_records(dir.path(), 0, 1e7);
+    let (o, e) = sigterm_after_1500_ms(&model, &out, &[]);
     assert_eq!(o.status.code(), Some(1), "{e}");
     assert!(e.contains("error: terminated (SIGTERM) at t = "), "{e}");
     assert!(e.contains("no output was written"), "{e}");
@@ -417,21 +425,7 @@ fn sigterm_stops_a_linked_run_and_is_named() {
     let out = dir.path().join("out");
     // 4e7 steps, hardly anything recorded
     let model = closed_loop_recording_every(dir.path(), 1000.0);
-    let child = Command::new(env!("CARGO_BIN_EXE_sinew"))
-        .args(["run", "-q", "--tstop", "1e6", "--out"])
-        .arg(&out)
-        .arg(&model)
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(1500));
-    let killed = Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(killed.success());
-    let o = child.wait_with_output().unwrap();
-    let e = stderr(&o);
+    let (o, e) = sigterm_after_1500_ms(&model, &out, &["--tstop", "1e6"]);
     assert_eq!(o.status.code(), Some(1), "{e}");
     assert!(e.contains("error: terminated (SIGTERM) at t = "), "{e}");
     assert!(
