@@ -1461,28 +1461,13 @@ fn check_trace_size<N: NeuralSide>(
 ) -> Result<(), CosimError> {
     let tstop = opts.tstop.unwrap_or_else(|| neural.tstop());
     let every = neural.record_every().max(1);
-    let key = match opts.tstop {
-        Some(_) => "--tstop",
-        None => "simulation.tstop",
-    };
     let estimate = |steps| out::limits::Estimate::of_run(steps, every, columns);
-    let memory = out::limits::available_memory();
-    match out::limits::check_traces(tstop / neural.dt(), estimate, memory, key) {
-        Ok(None) => Ok(()),
-        Ok(Some(note)) => {
-            // shown with --quiet too: it is about the machine's disk and memory
-            eprintln!("note: {note}");
-            Ok(())
-        }
-        Err(why) => Err(CosimError::Neural(match opts.tstop {
-            Some(t) => format!("--tstop {}: {why}", out::format_f64(t)),
-            None => {
-                let text = std::fs::read_to_string(model_file).unwrap_or_default();
-                let error = crate::sim::model::ModelError::new(model_file, key, why);
-                error.at_key_in(&text).to_string()
-            }
-        })),
-    }
+    out::limits::check_run_size(tstop / neural.dt(), estimate, opts.tstop.is_some()).map_err(
+        |why| {
+            let e = crate::sim::model::stop_time_error(model_file, opts.tstop, &why);
+            CosimError::Neural(e)
+        },
+    )
 }
 
 /// Builds the neural side from `model_dir/model.toml` and runs [`run_linked_with`].

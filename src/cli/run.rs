@@ -87,15 +87,8 @@ fn run_model(args: &RunArgs) -> Result<(), String> {
         sim.set_tstop(t);
     }
     // the stop time's key, for errors about it: `--tstop 1e7`, or model.toml's with its place
-    let tstop_error = |message: &str| match args.tstop {
-        Some(t) => format!("--tstop {}: {message}", out::format_f64(t)),
-        None => {
-            let error =
-                crate::sim::model::ModelError::new(&file, "simulation.tstop", message.to_string());
-            let text = std::fs::read_to_string(&file).unwrap_or_default();
-            error.at_key_in(&text).to_string()
-        }
-    };
+    let tstop_error =
+        |message: &str| crate::sim::model::stop_time_error(&file, args.tstop, message);
     if sim.tstop().is_nan() || sim.tstop() <= 0.0 || sim.tstop().is_infinite() {
         return Err(tstop_error(match args.tstop {
             Some(_) => "expected a finite stop time > 0 ms",
@@ -116,13 +109,8 @@ fn run_model(args: &RunArgs) -> Result<(), String> {
     if link.is_none() {
         let (every, recordings) = (sim.recorder.every, sim.recorder.names.len());
         let estimate = |steps| out::limits::Estimate::of_run(steps, every, recordings);
-        let memory = out::limits::available_memory();
-        let note = out::limits::check_traces(sim.tstop() / sim.dt(), estimate, memory, key)
+        out::limits::check_run_size(sim.tstop() / sim.dt(), estimate, args.tstop.is_some())
             .map_err(|e| tstop_error(&e))?;
-        // shown with --quiet too: it is about the machine's disk and memory, not the run's progress
-        if let Some(note) = note {
-            eprintln!("note: {note}");
-        }
     }
     // before the run, not after it: a long run must not end in "cannot create output folder"
     out::atomic::check_output_folder(&args.out).map_err(|e| format!("--out: {e}"))?;

@@ -131,6 +131,26 @@ pub fn how_to_record_less(key: &str) -> String {
     )
 }
 
+/// [`check_traces`] against [`available_memory`] for a run of `steps` steps, with its note (if
+/// any) printed; `tstop_flag`: whether `--tstop` set the stop time (for the advice's key).
+pub fn check_run_size(
+    steps: f64,
+    estimate: impl Fn(u64) -> Estimate,
+    tstop_flag: bool,
+) -> Result<(), String> {
+    let key = if tstop_flag {
+        "--tstop"
+    } else {
+        "simulation.tstop"
+    };
+    let note = check_traces(steps, estimate, available_memory(), key)?;
+    // shown with --quiet too: it is about the machine's disk and memory, not the run's progress
+    if let Some(note) = note {
+        eprintln!("note: {note}");
+    }
+    Ok(())
+}
+
 /// Checks, before a run, the number of steps (`steps`, tstop / dt, unrounded) and the traces
 /// `estimate` gives for it. `key` names the stop time where it was set (`--tstop` or
 /// `simulation.tstop`), for the advice. Returns a note to print when the outputs will be large, or

@@ -855,6 +855,19 @@ fn is_identifier(s: &str) -> bool {
         && chars.all(|c| c.is_ascii_alphanumeric() || c == '_')
 }
 
+/// An error about a run's stop time, at the place it was set: `--tstop 1e7: …` when `--tstop`
+/// (`tstop_flag`) replaced the model file's, else `file:line:col: \`simulation.tstop\`: …`.
+pub fn stop_time_error(file: &Path, tstop_flag: Option<f64>, message: &str) -> String {
+    match tstop_flag {
+        Some(t) => format!("--tstop {}: {message}", crate::out::format_f64(t)),
+        None => {
+            let text = std::fs::read_to_string(file).unwrap_or_default();
+            let error = ModelError::new(file, "simulation.tstop", message.to_string());
+            error.at_key_in(&text).to_string()
+        }
+    }
+}
+
 /// Why a stop time shorter than one step of `dt` cannot run (no step at all, or one that ends past
 /// it), for model.toml's tstop and `--tstop`.
 pub fn shorter_than_one_step(tstop: f64, dt: f64) -> Option<String> {
