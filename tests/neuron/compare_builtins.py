@@ -247,8 +247,9 @@ def run(h, build, settings):
 
 
 def noisy_netstim_statistics(h):
-    """With noise our NetStim draws from exprand, not NEURON's stream, so compare statistics only:
-    the mean interval must be `interval`, the smallest at least (1 - noise)*interval."""
+    """Statistics of our NetStim with noise: the mean interval must be `interval`, the smallest at
+    least (1 - noise)*interval. (Its draws are NEURON's Random123 numbers since 2026-12-14;
+    models/validation/random123 compares them draw for draw through the harness.)"""
     stim = getattr(h, f"NetStim{RENAMED_SUFFIX}")()
     stim.start, stim.interval, stim.number, stim.noise = 0, 5, 4000, 0.6
     dummy = h.Section(name="clock")
