@@ -201,7 +201,10 @@ fn toml_type_errors_name_the_key() {
     assert_error(
         &BASE.replace("amp = 0.2", "amp = true"),
         "`point[0].params.amp`",
-        &["expected a number, got the boolean true"],
+        &[
+            "expected a number, or a list of numbers",
+            "got the boolean true",
+        ],
     );
 }
 
@@ -272,4 +275,62 @@ fn random_ids_take_exactly_three_and_32_bit_numbers_say_the_range() {
             )],
         );
     }
+}
+
+#[test]
+fn per_segment_lists_need_one_value_per_segment() {
+    assert_error(
+        &BASE.replace("diam = 10", "diam = [10, 8]\nnseg = 3"),
+        "inline.toml:7:8: `section[0].diam`",
+        &["expected one value per segment (3 for nseg = 3), got 2"],
+    );
+    assert_error(
+        &BASE.replace("diam = 10", "diam = 10\ncm = []"),
+        "inline.toml:8:6: `section[0].cm`",
+        &["got 0"],
+    );
+}
+
+#[test]
+fn per_segment_values_are_checked_one_by_one_at_their_place() {
+    assert_error(
+        &BASE.replace("diam = 10", "diam = [10, 0, 8]\nnseg = 3"),
+        "inline.toml:7:13: `section[0].diam[1]`",
+        &["expected a positive diameter in µm, got 0"],
+    );
+    assert_error(
+        &BASE.replace("diam = 10", "diam = 10\nnseg = 2\ncm = [1, -1]"),
+        "inline.toml:9:10: `section[0].cm[1]`",
+        &["expected a capacitance ≥ 0 µF/cm², got -1"],
+    );
+    assert_error(
+        &BASE.replace("gnabar = 0.12", "gnabar = [nan]"),
+        "inline.toml:9:11: `section[0].insert.hh.gnabar[0]`",
+        &["expected a finite number"],
+    );
+    assert_error(
+        &BASE.replace("gnabar = 0.12", "gnabar = [0.12, \"x\"]"),
+        "`section[0].insert.hh.gnabar",
+        &["expected a number", "got the string \"x\""],
+    );
+    assert_error(
+        &BASE.replace("gnabar = 0.12", "gnabar = \"x\""),
+        "inline.toml:9:10: `section[0].insert.hh.gnabar`",
+        &["got the string \"x\"", "a number, or a list of numbers"],
+    );
+}
+
+#[test]
+fn per_segment_lists_reach_each_segment() {
+    let text = BASE.replace(
+        "diam = 10\n[section.insert.hh]\ngnabar = 0.12",
+        "diam = [10, 8, 6]\nnseg = 3\ncm = [1, 2, 3]\n[section.insert.hh]\ngnabar = [0.12, 0.1, 0.08]\ngl = 3e-4",
+    );
+    let m = model::parse(&file(), &text).unwrap();
+    let s = &m.sections[0];
+    let each = |v: &model::NumberOrList| v.per_segment(3).unwrap();
+    assert_eq!(each(&s.diam), [10.0, 8.0, 6.0]);
+    assert_eq!(each(&s.cm), [1.0, 2.0, 3.0]);
+    assert_eq!(each(&s.insert["hh"]["gnabar"]), [0.12, 0.1, 0.08]);
+    assert_eq!(each(&s.insert["hh"]["gl"]), [3e-4; 3]);
 }

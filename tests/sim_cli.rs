@@ -137,6 +137,49 @@ fn run_reports_model_errors() {
     assert!(!dir.path().join("out").exists(), "no output on error");
 }
 
+#[test]
+fn an_array_parameter_takes_a_list_of_its_elements() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("arrp.mod"),
+        "NEURON { SUFFIX arrp RANGE w, s }\nPARAMETER { w[3] }\nASSIGNED { s }\n\
+         BREAKPOINT { s = w[0] + 10 * w[1] + 100 * w[2] }\n",
+    )
+    .unwrap();
+    let model = dir.path().join("model.toml");
+    let write = |w: &str| {
+        let text = format!(
+            "[simulation]\ntstop = 0.05\nmechanisms = [\".\"]\n[[section]]\nname = \"soma\"\n\
+             nseg = 2\n[section.insert.arrp]\nw = {w}\n[[record]]\nname = \"s\"\n\
+             var = \"soma(0.75).arrp.s\"\n"
+        );
+        std::fs::write(&model, text).unwrap();
+    };
+    // one number is not an array (it used to set the first element only)
+    write("2");
+    let output = sinew_run(&model, &dir.path().join("out"), &["--quiet"]);
+    assert_eq!(output.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        stderr.contains("model.toml:8:5: `section[0].insert.arrp.w`")
+            && stderr.contains("is an array of 3 in `arrp`: expected a list of 3 numbers")
+            && stderr.contains("got the number 2"),
+        "{stderr}"
+    );
+    // a list as long as the array is its elements, in every segment (even when nseg = 2 …)
+    write("[1, 2, 3]");
+    let out = dir.path().join("out");
+    let output = sinew_run(&model, &out, &["--quiet"]);
+    assert!(output.status.success(), "{output:?}");
+    let traces = std::fs::read_to_string(out.join("traces.csv")).unwrap();
+    assert_eq!(traces.lines().last(), Some("0.05,321"), "{traces}");
+    // … and a list of another length is refused
+    write("[1, 2]");
+    let output = sinew_run(&model, &dir.path().join("out2"), &["--quiet"]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("got 2 numbers"), "{stderr}");
+}
+
 fn sinew_run(model: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_sinew"))
         .args(["run", "--out"])

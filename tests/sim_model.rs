@@ -64,6 +64,41 @@ fn unknown_mechanism_suggests_and_lists() {
 }
 
 #[test]
+fn a_parameter_list_needs_one_value_per_segment() {
+    let e = error(&BASE.replace(
+        "[section.insert.hh]",
+        "nseg = 3\n[section.insert.hh]\ngnabar = [0.12, 0.1]",
+    ));
+    assert!(
+        e.contains("inline.toml:11:10: `section[0].insert.hh.gnabar`")
+            && e.contains("expected one value per segment (3 for nseg = 3), got 2"),
+        "{e}"
+    );
+    let e = error(&BASE.replace("amp = 0.2", "amp = [0.2, 0.3]"));
+    assert!(
+        e.contains("`point[0].params.amp`") && e.contains("`amp` of `IClamp` is one number"),
+        "{e}"
+    );
+}
+
+#[test]
+fn parameters_per_segment_reach_their_segments() {
+    let text = BASE.replace(
+        "[section.insert.hh]",
+        "nseg = 3\n[section.insert.hh]\ngnabar = [0.12, 0.1, 0.08]\ngl = 2e-4",
+    );
+    let sim = build(&text).unwrap();
+    for (x, gnabar) in [(0.1, 0.12), (0.5, 0.1), (0.9, 0.08)] {
+        let at = |var: &str| {
+            let r = sim.resolve(&format!("soma({x}).hh.{var}")).unwrap();
+            sim.get(r)
+        };
+        assert_eq!(at("gnabar"), gnabar, "soma({x})");
+        assert_eq!(at("gl"), 2e-4, "soma({x})");
+    }
+}
+
+#[test]
 fn unknown_parameter_suggests_and_lists() {
     let e = error(&BASE.replace("[section.insert.hh]", "[section.insert.hh]\ngnbar = 0.2"));
     assert!(

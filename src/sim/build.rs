@@ -5,7 +5,7 @@
 use super::cable::{Cable, SectionGeometry};
 use super::events::{NetCon, Source, Target};
 use super::ions::{self, Ion, IonUsage};
-use super::model::{self, ModelError, ModelFile, parse_location, unknown};
+use super::model::{self, ModelError, ModelFile, NumberOrList, parse_location, unknown};
 use super::record::Recorder;
 use super::step::{self, EventState};
 use super::{Backend, Library, MechSet, SimOptions, Simulation, SpikeRecord, VarRef};
@@ -395,10 +395,11 @@ impl Simulation {
             geometry.push(SectionGeometry {
                 name: s.name.clone(),
                 length: s.length,
-                diam: s.diam,
+                diam: (s.diam.per_segment(s.nseg))
+                    .map_err(|w| err(format!("section[{i}].diam"), w))?,
                 nseg: s.nseg,
                 ra: s.ra,
-                cm: s.cm,
+                cm: (s.cm.per_segment(s.nseg)).map_err(|w| err(format!("section[{i}].cm"), w))?,
                 parent,
             });
         }
@@ -437,7 +438,8 @@ impl Simulation {
         let add_instance = |set: &mut MechSet,
                             node: Option<u32>,
                             label: String,
-                            params: &BTreeMap<String, f64>,
+                            params: &BTreeMap<String, NumberOrList>,
+                            segment: Option<(usize, u32)>,
                             key: &str|
          -> Result<u32, ModelError> {
             let ir = set.exe.ir();
@@ -445,7 +447,7 @@ impl Simulation {
                 set.columns[c].push(col.default);
             }
             let instance = set.count as u32;
-            for (pname, &value) in params {
+            for (pname, value) in params {
                 let settable =
                     |c: &crate::mech::ir::Column| c.class != VarClass::Internal && c.range;
                 match ir
@@ -453,7 +455,14 @@ impl Simulation {
                     .iter()
                     .position(|c| &c.name == pname && settable(c))
                 {
-                    Some(c) => set.columns[c][instance as usize] = value,
+                    Some(c) => {
+                        let values = parameter_values(value, &ir.columns[c], &ir.name, segment)
+                            .map_err(|why| ModelError::new(file, format!("{key}.{pname}"), why))?;
+                        // an array's elements are consecutive columns
+                        for (k, v) in values.into_iter().enumerate() {
+                            set.columns[c + k][instance as usize] = v;
+                        }
+                    }
                     None => {
                         let known: Vec<String> = ir
                             .columns
@@ -499,6 +508,7 @@ impl Simulation {
                         Some(node),
                         label,
                         params,
+                        Some((j, sec.nseg)),
                         &format!("section[{si}].insert.{name}"),
                     )?;
                 }
@@ -514,6 +524,7 @@ impl Simulation {
                 Some(node),
                 p.name.clone(),
                 &p.params,
+                None,
                 &format!("point[{i}].params"),
             )?;
             named.insert(
@@ -531,6 +542,7 @@ impl Simulation {
                 None,
                 a.name.clone(),
                 &a.params,
+                None,
                 &format!("artificial[{i}].params"),
             )?;
             named.insert(
@@ -1229,6 +1241,42 @@ fn second_order_matches(sets: &[MechSet], second_order: bool) -> Result<(), Stri
     Err(format!(
         "mechanism `{name}` ({how}) was compiled for secondorder = {compiled}, but the model runs with secondorder = {wanted}: under secondorder NEURON follows that solve with an extrapolation of the states, so the mechanism must be compiled for the model's secondorder"
     ))
+}
+
+/// The values a model-file parameter gives one instance's `column` (of mechanism `mech`): an
+/// array's elements from a list as long as the array (the same in every segment); otherwise one
+/// number, from a list of one per segment for the instance in segment `j` of `nseg` (`segment`),
+/// or the number itself.
+fn parameter_values(
+    value: &NumberOrList,
+    column: &crate::mech::ir::Column,
+    mech: &str,
+    segment: Option<(usize, u32)>,
+) -> Result<Vec<f64>, String> {
+    let name = &column.name;
+    let len = column.array_len as usize;
+    match (value, segment) {
+        (NumberOrList::List(list), _) if len > 1 && list.len() == len => Ok(list.clone()),
+        _ if len > 1 => Err(format!(
+            "`{name}` is an array of {len} in `{mech}`: expected a list of {len} numbers (its \
+             elements{}), got {}",
+            if segment.is_some() {
+                ", the same in every segment"
+            } else {
+                ""
+            },
+            match value {
+                NumberOrList::Number(v) => format!("the number {v}"),
+                NumberOrList::List(l) => format!("{} numbers", l.len()),
+            }
+        )),
+        (NumberOrList::Number(v), _) => Ok(vec![*v]),
+        (NumberOrList::List(_), Some((j, nseg))) => Ok(vec![value.per_segment(nseg)?[j]]),
+        (NumberOrList::List(l), None) => Err(format!(
+            "`{name}` of `{mech}` is one number, got a list of {}",
+            l.len()
+        )),
+    }
 }
 
 #[cfg(test)]

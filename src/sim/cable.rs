@@ -10,7 +10,6 @@ pub struct SectionNodes {
     pub name: String,
     pub nseg: u32,
     pub length: f64,
-    pub diam: f64,
     /// The node at x = 0: the parent's node at the connection point, or this root section's own.
     pub start_node: u32,
     /// Node of segment j is `first_segment_node + j`.
@@ -222,10 +221,12 @@ impl Elimination {
 pub struct SectionGeometry {
     pub name: String,
     pub length: f64,
-    pub diam: f64,
+    /// µm, one per segment (x = 0 to 1).
+    pub diam: Vec<f64>,
     pub nseg: u32,
     pub ra: f64,
-    pub cm: f64,
+    /// µF/cm², one per segment.
+    pub cm: Vec<f64>,
     /// Parent section index and connection x.
     pub parent: Option<(usize, f64)>,
 }
@@ -278,7 +279,7 @@ impl Cable {
                 &mut cable,
                 NO_PARENT,
                 100.0,
-                geometry[r].diam,
+                geometry[r].diam.first().copied().unwrap_or(0.0),
                 0.0,
                 false,
                 r,
@@ -292,25 +293,28 @@ impl Cable {
                 None => root_node[s],
                 Some((p, x)) => sections[p].as_ref().map(|ps| ps.node_at(x)).unwrap_or(0),
             };
+            // NEURON's nrn_area_ri without 3-D points: each segment's area and half-segment
+            // resistance from its own diameter; a node's axial resistance to its parent is its
+            // own left half plus the previous segment's right half.
             let dx = g.length / g.nseg as f64;
-            let seg_area = std::f64::consts::PI * g.diam * dx;
-            let r_half = 1e-2 * g.ra * (dx / 2.0) / (std::f64::consts::PI * g.diam * g.diam / 4.0);
             let first = cable.parent.len() as u32;
             let mut prev = start;
             let mut r_right = 0.0;
-            for _ in 0..g.nseg {
-                let node = push(&mut cable, prev, seg_area, g.diam, g.cm, true, s);
+            for (&diam, &cm) in g.diam.iter().zip(&g.cm) {
+                let seg_area = std::f64::consts::PI * diam * dx;
+                let r_half = 1e-2 * g.ra * (dx / 2.0) / (std::f64::consts::PI * diam * diam / 4.0);
+                let node = push(&mut cable, prev, seg_area, diam, cm, true, s);
                 rinv.push(1.0 / (r_half + r_right));
                 r_right = r_half;
                 prev = node;
             }
-            let end = push(&mut cable, prev, 100.0, g.diam, 0.0, false, s);
+            let last_diam = g.diam.last().copied().unwrap_or(0.0);
+            let end = push(&mut cable, prev, 100.0, last_diam, 0.0, false, s);
             rinv.push(1.0 / r_right);
             sections[s] = Some(SectionNodes {
                 name: g.name.clone(),
                 nseg: g.nseg,
                 length: g.length,
-                diam: g.diam,
                 start_node: start,
                 first_segment_node: first,
                 end_node: end,
@@ -567,10 +571,10 @@ mod tests {
         SectionGeometry {
             name: name.into(),
             length: 100.0,
-            diam: 2.0,
+            diam: vec![2.0; nseg as usize],
             nseg,
             ra: 100.0,
-            cm: 1.0,
+            cm: vec![1.0; nseg as usize],
             parent,
         }
     }
@@ -750,7 +754,7 @@ mod tests {
         }
         // without capacitance the matrix is singular: the full path gives NaN, so no rest
         let mut no_cm = geom("a", 1, None);
-        no_cm.cm = 0.0;
+        no_cm.cm = vec![0.0];
         let mut c = Cable::build(&[no_cm, geom("b", 2, None)]).unwrap();
         c.v.fill(-65.0);
         assert!(!c.capacitive && !c.at_rest());

@@ -157,8 +157,8 @@ fn default_v_init() -> f64 {
 fn default_l() -> f64 {
     100.0
 }
-fn default_diam() -> f64 {
-    500.0
+fn default_diam() -> NumberOrList {
+    NumberOrList::Number(500.0)
 }
 fn default_nseg() -> u32 {
     1
@@ -166,8 +166,8 @@ fn default_nseg() -> u32 {
 fn default_ra() -> f64 {
     35.4
 }
-fn default_cm() -> f64 {
-    1.0
+fn default_cm() -> NumberOrList {
+    NumberOrList::Number(1.0)
 }
 fn default_delay() -> f64 {
     1.0
@@ -249,23 +249,102 @@ pub struct SectionSpec {
     pub name: String,
     #[serde(rename = "L", default = "default_l")]
     pub length: f64,
+    /// µm: one diameter for the section, or one per segment (`[d1, d2, …]`, x = 0 to 1).
     #[serde(default = "default_diam")]
-    pub diam: f64,
+    pub diam: NumberOrList,
     #[serde(default = "default_nseg")]
     pub nseg: u32,
     #[serde(rename = "Ra", default = "default_ra")]
     pub ra: f64,
+    /// µF/cm²: one for the section, or one per segment.
     #[serde(default = "default_cm")]
-    pub cm: f64,
+    pub cm: NumberOrList,
     /// `parent(x)`: this section's 0 end connects to x of the parent.
     pub parent: Option<String>,
-    /// Density mechanisms with their parameter overrides.
+    /// Density mechanisms with their parameter overrides (one value for every segment, or one per
+    /// segment).
     #[serde(default)]
-    pub insert: BTreeMap<String, BTreeMap<String, f64>>,
+    pub insert: BTreeMap<String, BTreeMap<String, NumberOrList>>,
     /// The `insert` names in the file's order (NEURON numbers RANDOM streams in the order the
     /// mechanisms are inserted); filled by [`parse`], empty otherwise (then `insert`'s order).
     #[serde(skip)]
     pub insert_order: Vec<String>,
+}
+
+/// One number, or a list of numbers: a section's `diam` and `cm` and its mechanisms' parameters
+/// take one per segment, from x = 0 to x = 1, as NEURON's `for seg in sec: seg.diam = …` sets
+/// them (a list must have `nseg` numbers: [`check`] says so for diam and cm, the model's build
+/// for parameters); an array parameter (`PARAMETER { dur[3] }`) takes its elements.
+#[derive(Debug, Clone, PartialEq)]
+pub enum NumberOrList {
+    Number(f64),
+    List(Vec<f64>),
+}
+
+impl NumberOrList {
+    /// The value in each segment of a section of `nseg`: the number in all of them, or the list,
+    /// which must have one per segment (the message says what it has otherwise).
+    pub fn per_segment(&self, nseg: u32) -> Result<Vec<f64>, String> {
+        match self {
+            NumberOrList::Number(v) => Ok(vec![*v; nseg as usize]),
+            NumberOrList::List(v) if v.len() == nseg as usize => Ok(v.clone()),
+            NumberOrList::List(v) => Err(format!(
+                "expected one value per segment ({nseg} for nseg = {nseg}), got {}",
+                v.len()
+            )),
+        }
+    }
+
+    /// Each value given, with its key below `key` (`key[1]` for the second of a list).
+    fn values<'a>(&'a self, key: &'a str) -> impl Iterator<Item = (f64, String)> + 'a {
+        let list = match self {
+            NumberOrList::Number(v) => std::slice::from_ref(v),
+            NumberOrList::List(v) => v.as_slice(),
+        };
+        let listed = matches!(self, NumberOrList::List(_));
+        (list.iter().enumerate()).map(move |(j, &v)| {
+            let k = if listed {
+                format!("{key}[{j}]")
+            } else {
+                key.to_string()
+            };
+            (v, k)
+        })
+    }
+}
+
+impl<'de> Deserialize<'de> for NumberOrList {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<NumberOrList, D::Error> {
+        struct Values;
+        impl<'de> serde::de::Visitor<'de> for Values {
+            type Value = NumberOrList;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str(
+                    "a number, or a list of numbers (one per segment, or an array's elements)",
+                )
+            }
+            fn visit_f64<E>(self, v: f64) -> Result<NumberOrList, E> {
+                Ok(NumberOrList::Number(v))
+            }
+            fn visit_i64<E>(self, v: i64) -> Result<NumberOrList, E> {
+                Ok(NumberOrList::Number(v as f64))
+            }
+            fn visit_u64<E>(self, v: u64) -> Result<NumberOrList, E> {
+                Ok(NumberOrList::Number(v as f64))
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(
+                self,
+                mut seq: A,
+            ) -> Result<NumberOrList, A::Error> {
+                let mut values = Vec::new();
+                while let Some(v) = seq.next_element::<f64>()? {
+                    values.push(v);
+                }
+                Ok(NumberOrList::List(values))
+            }
+        }
+        d.deserialize_any(Values)
+    }
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -276,7 +355,7 @@ pub struct PointSpec {
     /// `sec(x)`.
     pub at: String,
     #[serde(default)]
-    pub params: BTreeMap<String, f64>,
+    pub params: BTreeMap<String, NumberOrList>,
     /// Stream ids of RANDOM variables, `{ ranvar = [id1, id2, id3] }`: NEURON's
     /// `obj.ranvar.set_ids(id1, id2, id3)` then `set_seq(0)` (NetStim's `noiseFromRandom123`).
     #[serde(default, deserialize_with = "random_ids")]
@@ -310,7 +389,7 @@ pub struct ArtificialSpec {
     pub name: String,
     pub mechanism: String,
     #[serde(default)]
-    pub params: BTreeMap<String, f64>,
+    pub params: BTreeMap<String, NumberOrList>,
     /// Stream ids of RANDOM variables, `{ ranvar = [id1, id2, id3] }`: NEURON's
     /// `obj.ranvar.set_ids(id1, id2, id3)` then `set_seq(0)` (NetStim's `noiseFromRandom123`).
     #[serde(default, deserialize_with = "random_ids")]
@@ -679,6 +758,14 @@ fn check(path: &Path, m: &ModelFile) -> Result<(), ModelError> {
         }
         Ok(())
     };
+    let finite_lists = |values: &BTreeMap<String, NumberOrList>, key: &str| {
+        for (name, v) in values {
+            for (v, k) in v.values(&format!("{key}.{name}")) {
+                finite(v, k)?;
+            }
+        }
+        Ok(())
+    };
     let s = &m.simulation;
     if !(s.dt > 0.0 && s.dt.is_finite()) {
         return err(
@@ -769,31 +856,40 @@ fn check(path: &Path, m: &ModelFile) -> Result<(), ModelError> {
             }
         };
         positive(sec.length, "L", "length in µm")?;
-        positive(sec.diam, "diam", "diameter in µm")?;
         positive(sec.ra, "Ra", "axial resistivity in Ω·cm")?;
-        if !(sec.cm >= 0.0 && sec.cm.is_finite()) {
-            return err(
-                format!("{key}.cm"),
-                format!("expected a capacitance ≥ 0 µF/cm², got {}", sec.cm),
-            );
-        }
         if sec.nseg == 0 || sec.nseg > 32767 {
             return err(
                 format!("{key}.nseg"),
                 format!("expected 1 to 32767 segments, got {}", sec.nseg),
             );
         }
+        for (v, k) in [(&sec.diam, "diam"), (&sec.cm, "cm")] {
+            if let Err(why) = v.per_segment(sec.nseg) {
+                return err(format!("{key}.{k}"), why);
+            }
+        }
+        for (d, k) in sec.diam.values("diam") {
+            positive(d, &k, "diameter in µm")?;
+        }
+        for (c, k) in sec.cm.values("cm") {
+            if !(c >= 0.0 && c.is_finite()) {
+                return err(
+                    format!("{key}.{k}"),
+                    format!("expected a capacitance ≥ 0 µF/cm², got {c}"),
+                );
+            }
+        }
         for (mech, params) in &sec.insert {
-            finite_all(params, &format!("{key}.insert.{mech}"))?;
+            finite_lists(params, &format!("{key}.insert.{mech}"))?;
         }
     }
     for (i, p) in m.points.iter().enumerate() {
         claim(&p.name, format!("point[{i}].name"))?;
-        finite_all(&p.params, &format!("point[{i}].params"))?;
+        finite_lists(&p.params, &format!("point[{i}].params"))?;
     }
     for (i, a) in m.artificials.iter().enumerate() {
         claim(&a.name, format!("artificial[{i}].name"))?;
-        finite_all(&a.params, &format!("artificial[{i}].params"))?;
+        finite_lists(&a.params, &format!("artificial[{i}].params"))?;
     }
     let mut record_names: BTreeMap<&str, usize> = BTreeMap::new();
     for (i, r) in m.records.iter().enumerate() {

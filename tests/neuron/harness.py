@@ -113,6 +113,25 @@ def number(entry, key, where, default=None):
     return float(value)
 
 
+def is_array(obj, name):
+    """Whether `name` of a mechanism instance is an array (PARAMETER { w[3] })."""
+    try:
+        value = getattr(obj, name)
+    except (AttributeError, LookupError, TypeError):
+        return False
+    return not isinstance(value, (int, float))
+
+
+def per_segment(entry, key, where, default, nseg):
+    """The value under `key` for each of nseg segments: one number for all, or a list of nseg."""
+    value = entry.get(key, default)
+    if isinstance(value, list):
+        if len(value) != nseg:
+            raise ModelError(f"{where}: key '{key}' has {len(value)} values for {nseg} segments")
+        return [number({key: v}, key, where) for v in value]
+    return [number(entry, key, where, default)] * nseg
+
+
 def optional_number(entry, key, where):
     """The number under `key`, or None when the entry has none."""
     return None if entry.get(key) is None else number(entry, key, where)
@@ -313,13 +332,15 @@ class NeuronModel:
                 raise ModelError(f"{where}: section '{name}' is defined twice")
             sec = h.Section(name=name)
             sec.L = number(entry, "L", where, 100.0)
-            sec.diam = number(entry, "diam", where, 500.0)
             nseg = number(entry, "nseg", where, 1)
             if nseg < 1 or nseg != int(nseg):
                 raise ModelError(f"{where}: key 'nseg' must be a positive integer, not {nseg}")
             sec.nseg = int(nseg)
             sec.Ra = number(entry, "Ra", where, 35.4)
-            sec.cm = number(entry, "cm", where, 1.0)
+            # diam and cm: one number for the section, or one per segment (seg.diam = ...)
+            for key, default in (("diam", 500.0), ("cm", 1.0)):
+                for seg, value in zip(sec, per_segment(entry, key, where, default, sec.nseg)):
+                    setattr(seg, key, value)
             self.sections[name] = sec
         for i, entry in enumerate(entries):
             where = f"{self.file}: [[section]] #{i + 1}"
@@ -341,8 +362,14 @@ class NeuronModel:
                 except ValueError as err:
                     raise ModelError(f"{where}: NEURON cannot insert '{mech}': {err}") from err
                 for param, value in params.items():
-                    for seg in sec:
-                        self.set_value(getattr(seg, mech), param, value, f"{where}: [section.insert.{mech}]")
+                    place = f"{where}: [section.insert.{mech}]"
+                    # a list is one value per segment, or an array parameter's elements
+                    if not is_array(getattr(sec(0.5), mech), param):
+                        value = per_segment(params, param, place, None, sec.nseg)
+                    else:
+                        value = [value] * sec.nseg
+                    for seg, v in zip(sec, value):
+                        self.set_value(getattr(seg, mech), param, v, place)
 
     def section_and_x(self, ref, where):
         found = SEGMENT_REF.match(ref.strip())
