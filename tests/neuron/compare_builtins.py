@@ -4,6 +4,11 @@ Each of our .mod files is copied to a temporary folder under a new name (SUFFIX 
 POINT_PROCESS IClamp -> IClamp_sinew, ...), compiled there with nrnivmodl and loaded next to
 NEURON's own mechanisms. Every scenario below builds the same model twice in one simulation, once
 with NEURON's built-in and once with ours, and the recorded traces must agree to TOLERANCE.
+A scenario with `relative` in its settings compares each trace's differences to the trace's
+largest magnitude (at least 1) instead, and to its own `tolerance`: VClamp's amplifier multiplies
+the round-off of its linear solve by its gain (1e5), the finite-difference conductance of a
+current of 1e5 nA (the first step, a change of level) loses digits in both NEURON's version and
+ours, and so the clamp's voltages differ by up to ~1e-7 of their size although v agrees to 1e-11.
 
 Run from the repository root:
     NEURON_MODULE_OPTIONS=-nogui .venv/bin/python tests/neuron/compare_builtins.py
@@ -193,6 +198,106 @@ def intfire(h, side, tag):
     return recs, [stim, cell, nc, gated, on, out, out2, off, dummy]
 
 
+def intfire2(h, side, tag):
+    """IntFire2 below threshold bias with excitation, above it with inhibition, and without bias."""
+    stim = getattr(h, side.name("NetStim"))()
+    stim.start, stim.interval, stim.number = 2, 5, 12
+    fast = getattr(h, side.name("NetStim"))()
+    fast.start, fast.interval, fast.number = 20, 0.7, 15
+    cells, keep, recs = [], [stim, fast], {}
+    for k, (taum, taus, ib, w, wfast) in enumerate(
+        [(10, 20, 0.8, 0.3, 0.0), (4, 30, 1.5, -0.15, -0.05), (5, 12, 0.0, 0.9, 0.35)]
+    ):
+        cell = getattr(h, side.name("IntFire2"))()
+        cell.taum, cell.taus, cell.ib = taum, taus, ib
+        nc = h.NetCon(stim, cell)
+        nc.weight[0], nc.delay = w, 1
+        nc2 = h.NetCon(fast, cell)
+        nc2.weight[0], nc2.delay = wfast, 0.3
+        spikes = h.Vector()
+        out = h.NetCon(cell, None)
+        out.record(spikes)
+        recs[f"m{k}"] = record(h, cell._ref_m)
+        recs[f"i{k}"] = record(h, cell._ref_i)
+        recs[f"spikes{k}"] = spikes
+        keep += [cell, nc, nc2, out]
+    keep.append(soma(h, tag))
+    return recs, keep
+
+
+def apcount(h, side, tag):
+    """APCount at three thresholds on a spiking hh soma (one of them below v_init)."""
+    sec = soma(h, tag)
+    sec.insert(side.name("hh"))
+    stim = getattr(h, side.name("IClamp"))(sec(0.5))
+    stim.delay, stim.dur, stim.amp = 1, 20, 0.1
+    recs, keep = {}, [sec, stim]
+    for k, thresh in enumerate((-20.0, 0.0, -70.0)):
+        apc = getattr(h, side.name("APCount"))(sec(0.5))
+        apc.thresh = thresh
+        apc.time = 3  # INITIAL leaves it until the first crossing
+        for var in ("n", "time", "firing"):
+            recs[f"{var}@{thresh}"] = record(h, getattr(apc, f"_ref_{var}"))
+        keep.append(apc)
+    return recs, keep
+
+
+def vclamp(h, side, tag):
+    """VClamp's three levels on an hh soma: the default ideal clamp, and a slow amplifier (tau2,
+    smaller gain) reading v through part of the electrode (fac); a level ends mid-step."""
+    recs, keep = {}, []
+    for k, settings in enumerate([{}, dict(gain=200, tau1=0.01, tau2=0.05, rstim=2, fac=0.2)]):
+        sec = soma(h, f"{tag}_{k}")
+        sec.insert(side.name("hh"))
+        clamp = getattr(h, side.name("VClamp"))(sec(0.5))
+        for level, (dur, amp) in enumerate([(2.01, -70), (3, -10), (4, -80)]):
+            clamp.dur[level], clamp.amp[level] = dur, amp
+        for name, value in settings.items():
+            setattr(clamp, name, value)
+        clamp.e0, clamp.vo0, clamp.vi0 = 1, 2, 3  # INITIAL replaces them
+        recs[f"v{k}"] = record(h, sec(0.5)._ref_v)
+        for var in ("i", "e", "vo", "vi", "e0", "vo0", "vi0"):
+            recs[f"{var}{k}"] = record(h, getattr(clamp, f"_ref_{var}"))
+        keep += [sec, clamp]
+    return recs, keep
+
+
+def intfire4(h, side, tag):
+    """IntFire4 cells driven by excitatory and inhibitory NetStims (a few firing, one held below
+    threshold by inhibition), with time constants NEURON keeps apart (taui1 = taui2, taum = taui1)."""
+    exc = getattr(h, side.name("NetStim"))()
+    exc.start, exc.interval, exc.number = 1, 3.7, 25
+    inh = getattr(h, side.name("NetStim"))()
+    inh.start, inh.interval, inh.number = 2.5, 5.3, 15
+    keep, recs = [exc, inh], {}
+    cells = [
+        (dict(), 0.9, -0.3),
+        (dict(taue=3, taui1=6, taui2=15, taum=30), 1.4, -1.2),
+        (dict(taue=2, taui1=8, taui2=8, taum=25), 0.6, -0.2),
+        (dict(taue=4, taui1=12, taui2=30, taum=12), 1.1, -0.5),
+        (dict(taue=5, taui1=25, taui2=10, taum=40), 0.5, -2.0),
+    ]
+    for k, (taus, wexc, winh) in enumerate(cells):
+        cell = getattr(h, side.name("IntFire4"))()
+        for name, value in taus.items():
+            setattr(cell, name, value)
+        ncs = []
+        for src, w, delay in ((exc, wexc, 0.5), (inh, winh, 1.5)):
+            nc = h.NetCon(src, cell)
+            nc.weight[0], nc.delay = w, delay
+            ncs.append(nc)
+        spikes = h.Vector()
+        out = h.NetCon(cell, None)
+        out.record(spikes)
+        for var in ("e", "i1", "i2", "m", "nself", "nexcite", "ninhibit", "ae", "ai1", "ai2",
+                    "taue", "taui1", "taui2", "taum"):
+            recs[f"{var}{k}"] = record(h, getattr(cell, f"_ref_{var}"))
+        recs[f"spikes{k}"] = spikes
+        keep += [cell, out] + ncs
+    keep.append(soma(h, tag))
+    return recs, keep
+
+
 SCENARIOS = [
     ("hh + IClamp, usetable 1", hh_iclamp, dict(tstop=30)),
     ("hh + IClamp, usetable 0", hh_iclamp, dict(tstop=30, usetable=0)),
@@ -201,8 +306,12 @@ SCENARIOS = [
     ("hh axon nseg 51", hh_axon, dict(tstop=10)),
     ("hh vtrap singular points, usetable 0", hh_vtrap_points, dict(tstop=0.5, usetable=0)),
     ("pas + SEClamp", pas_seclamp, dict(tstop=12)),
+    ("hh + VClamp (ideal, and slow with fac)", vclamp, dict(tstop=12, relative=True, tolerance=1e-6)),
     ("NetStim -> ExpSyn, Exp2Syn; AlphaSynapse", synapses, dict(tstop=40)),
     ("NetStim -> IntFire1, NetStim on/off", intfire, dict(tstop=60)),
+    ("NetStim -> IntFire2 (three biases)", intfire2, dict(tstop=80)),
+    ("hh + IClamp -> APCount", apcount, dict(tstop=40)),
+    ("NetStims -> IntFire4 (five sets of time constants)", intfire4, dict(tstop=100)),
 ]
 
 
@@ -234,8 +343,10 @@ def run(h, build, settings):
             worst = float("inf")
             continue
         diff = max((abs(x - y) for x, y in zip(a, b)), default=0.0)
+        if settings.get("relative"):
+            diff /= max([1.0] + [abs(x) for x in a])
         worst = max(worst, diff)
-        rows.append((label, diff, f"{len(a)} samples"))
+        rows.append((label, diff, f"{len(a)} samples" + (", relative" if settings.get("relative") else "")))
     # drop everything so the next scenario starts from an empty model
     if os.environ.get("SINEW_SHOW_SPIKES"):
         for label, vec in builtin_recs.items():
@@ -283,14 +394,15 @@ def main():
         failed = False
         for title, build, settings in SCENARIOS:
             worst, rows = run(h, build, settings)
-            status = "ok" if worst <= TOLERANCE else "FAIL"
-            failed |= worst > TOLERANCE
+            limit = settings.get("tolerance", TOLERANCE)
+            status = "ok" if worst <= limit else "FAIL"
+            failed |= worst > limit
             print(f"{status:4} {title}: max |diff| = {worst:.3e}")
             for label, diff, note in rows:
                 print(f"       {label:24} {diff:.3e}  ({note})")
         failed |= not noisy_netstim_statistics(h)
         shutil.rmtree(Path(tmp) / "x86_64", ignore_errors=True)
-    print("all traces agree" if not failed else f"some traces differ by more than {TOLERANCE}")
+    print("all traces agree" if not failed else "some traces differ by more than their tolerance")
     return 1 if failed else 0
 
 
