@@ -23,7 +23,8 @@ holds the root (bisection where a Newton step would leave it), run to the last b
 gets to 1 the self-event waits 1e9 ms.
 
 M() and I() are m and i as they are at the present time (for display); m and i themselves change
-only at events.
+only at events. A taus not above taum is made taum + 0.1 ms in INITIAL, as NEURON's IntFire2 does
+(the parameter itself changes).
 ENDCOMMENT
 
 NEURON {
@@ -44,6 +45,10 @@ ASSIGNED {
 }
 
 INITIAL {
+    : as NEURON's: the closed form needs taus != taum, and taus > taum is assumed
+    if (taus <= taum) {
+        taus = taum + 0.1
+    }
     t0 = t
     m = 0
     i = ib

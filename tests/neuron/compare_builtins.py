@@ -199,14 +199,15 @@ def intfire(h, side, tag):
 
 
 def intfire2(h, side, tag):
-    """IntFire2 below threshold bias with excitation, above it with inhibition, and without bias."""
+    """IntFire2 below threshold bias with excitation, above it with inhibition, without bias, and
+    with taus < taum (which INITIAL makes taum + 0.1)."""
     stim = getattr(h, side.name("NetStim"))()
     stim.start, stim.interval, stim.number = 2, 5, 12
     fast = getattr(h, side.name("NetStim"))()
     fast.start, fast.interval, fast.number = 20, 0.7, 15
     cells, keep, recs = [], [stim, fast], {}
     for k, (taum, taus, ib, w, wfast) in enumerate(
-        [(10, 20, 0.8, 0.3, 0.0), (4, 30, 1.5, -0.15, -0.05), (5, 12, 0.0, 0.9, 0.35)]
+        [(10, 20, 0.8, 0.3, 0.0), (4, 30, 1.5, -0.15, -0.05), (5, 12, 0.0, 0.9, 0.35), (10, 5, 0.5, 0.4, 0.1)]
     ):
         cell = getattr(h, side.name("IntFire2"))()
         cell.taum, cell.taus, cell.ib = taum, taus, ib
@@ -219,6 +220,7 @@ def intfire2(h, side, tag):
         out.record(spikes)
         recs[f"m{k}"] = record(h, cell._ref_m)
         recs[f"i{k}"] = record(h, cell._ref_i)
+        recs[f"taus{k}"] = record(h, cell._ref_taus)
         recs[f"spikes{k}"] = spikes
         keep += [cell, nc, nc2, out]
     keep.append(soma(h, tag))
@@ -309,7 +311,7 @@ SCENARIOS = [
     ("hh + VClamp (ideal, and slow with fac)", vclamp, dict(tstop=12, relative=True, tolerance=1e-6)),
     ("NetStim -> ExpSyn, Exp2Syn; AlphaSynapse", synapses, dict(tstop=40)),
     ("NetStim -> IntFire1, NetStim on/off", intfire, dict(tstop=60)),
-    ("NetStim -> IntFire2 (three biases)", intfire2, dict(tstop=80)),
+    ("NetStim -> IntFire2 (three biases, taus < taum)", intfire2, dict(tstop=80)),
     ("hh + IClamp -> APCount", apcount, dict(tstop=40)),
     ("NetStims -> IntFire4 (five sets of time constants)", intfire4, dict(tstop=100)),
 ]
