@@ -297,6 +297,9 @@ struct Lowerer<'m> {
     funcs: HashMap<String, FuncInfo<'m>>,
     blocks: HashMap<String, (BlockKind, &'m ast::NamedBlock)>,
     ghk: Option<FunctionId>,
+    /// The IR functions of random_uniform / random_normal with arguments that have an effect,
+    /// by (RandomOp code, RANDOM variable) (`Lowerer::random_function`).
+    random_fns: Vec<((u32, usize), FunctionId)>,
     initial: Option<&'m ast::Block>,
     breakpoint: Option<&'m ast::Block>,
     net_receive: Option<&'m ast::NetReceive>,
@@ -356,6 +359,7 @@ impl<'m> Lowerer<'m> {
             funcs: HashMap::new(),
             blocks: HashMap::new(),
             ghk: None,
+            random_fns: vec![],
             initial: None,
             breakpoint: None,
             net_receive: None,
@@ -2735,6 +2739,7 @@ impl<'m> Lowerer<'m> {
         }
         // The columns that cannot be written out: NEURON's central difference of the residual,
         // after the symbolic entries (which read only what the block leaves as it found it).
+        let fd_count = fd_columns.len();
         for j in fd_columns {
             let out: Vec<LocalId> = (0..n).map(|i| ctx.local(&format!("_j{i}_{j}"))).collect();
             jacobian_body.extend(solve::derivimplicit::fd_column(
@@ -2756,6 +2761,9 @@ impl<'m> Lowerer<'m> {
                 )
             })
             .collect();
+        // A block that cannot be written out (one that draws random numbers, or counts its runs)
+        // gets NEURON's central difference in every column and runs as often as NEURON runs it.
+        let as_neuron_runs = fd_count == n;
         let sys = newton::System {
             unknowns: states,
             body,
@@ -2765,6 +2773,7 @@ impl<'m> Lowerer<'m> {
         out.extend(newton::neuron_newton_loop(
             sys,
             jacobian_body,
+            as_neuron_runs,
             &mut |name| ctx.local(name),
         ));
         dstate
@@ -4073,6 +4082,13 @@ impl<'m> Lowerer<'m> {
     /// NEURON 9's RANDOM functions, on the instance's Random123 stream of RANDOM variable `var`
     /// (`RuntimeFn::Random`, `crate::mech::random123`), with NEURON's arithmetic around the draw:
     /// `a + (b - a)·u`, `mean·negexp`, `mean + sd·normal`.
+    ///
+    /// nocmodl passes the arguments to `nrnran123_uniform(r, a, b)` / `nrnran123_normal(r, mean, sd)`,
+    /// so each is evaluated once, before the draw, and (as g++ orders a call's arguments, which is
+    /// how NEURON's mechanisms are compiled here) the last first. Written as one expression, `a`
+    /// would be evaluated twice and before `b`; that gives the same number only when no argument
+    /// has an effect (calls no FUNCTION and nothing of the runtime). Otherwise the call becomes a
+    /// call of an IR function of the two arguments in NEURON's order ([`Self::random_function`]).
     fn random_call(
         &mut self,
         ctx: &mut Ctx,
@@ -4083,30 +4099,25 @@ impl<'m> Lowerer<'m> {
     ) -> Expr {
         use super::random123::RandomOp;
         let a: Vec<Expr> = args.iter().map(|a| self.expr(ctx, a)).collect();
-        let call = |op: RandomOp, extra: &[Expr]| {
-            let mut v = vec![c(op as u32 as f64), c(var as f64)];
-            v.extend(extra.iter().cloned());
-            v.resize(5, c(0.0));
-            Expr::Runtime(RuntimeFn::Random, v)
+        let call = |op: RandomOp, extra: &[Expr]| random_draw(op, var, extra);
+        let two = |l: &mut Self, op: RandomOp, a: &[Expr]| -> Expr {
+            if a.iter().any(has_effect) {
+                let f = l.random_function(op, var);
+                Expr::Call(f, vec![a[1].clone(), a[0].clone()])
+            } else {
+                random_of_two(op, var, a[0].clone(), a[1].clone())
+            }
         };
         match (n, a.len()) {
             ("random_setseq", 1) => call(RandomOp::SetSeq, &a),
             ("random_setids", 3) => call(RandomOp::SetIds, &a),
             ("random_uniform" | "random_dpick", 0) => call(RandomOp::Uniform, &[]),
-            ("random_uniform", 2) => add(
-                a[0].clone(),
-                mul(
-                    sub(a[1].clone(), a[0].clone()),
-                    call(RandomOp::Uniform, &[]),
-                ),
-            ),
+            ("random_uniform", 2) => two(self, RandomOp::Uniform, &a),
             ("random_ipick", 0) => call(RandomOp::Ipick, &[]),
             ("random_negexp", 0) => call(RandomOp::Negexp, &[]),
             ("random_negexp", 1) => mul(a[0].clone(), call(RandomOp::Negexp, &[])),
             ("random_normal", 0) => call(RandomOp::Normal, &[]),
-            ("random_normal", 2) => {
-                add(a[0].clone(), mul(a[1].clone(), call(RandomOp::Normal, &[])))
-            }
+            ("random_normal", 2) => two(self, RandomOp::Normal, &a),
             _ => {
                 self.refuse(
                     span,
@@ -4116,6 +4127,33 @@ impl<'m> Lowerer<'m> {
                 c(0.0)
             }
         }
+    }
+
+    /// The IR function `(b, a) -> value` of `random_uniform(r, a, b)` (`op` Uniform) or
+    /// `random_normal(r, a, b)` (Normal) on RANDOM variable `var`: its parameters are the two
+    /// arguments in the order NEURON evaluates them (the last first), each evaluated once by the
+    /// call, and its body draws and computes NEURON's value from them. One per variable and op.
+    fn random_function(&mut self, op: super::random123::RandomOp, var: usize) -> FunctionId {
+        let key = (op as u32, var);
+        if let Some((_, id)) = self.random_fns.iter().find(|(k, _)| *k == key) {
+            return *id;
+        }
+        let l = |i: LocalId| load(&Place::Local(i));
+        let value = random_of_two(op, var, l(1), l(0));
+        let name = match op {
+            super::random123::RandomOp::Normal => "normal",
+            _ => "uniform",
+        };
+        let id = self.mech.functions.len() as FunctionId;
+        self.mech.functions.push(Function {
+            name: format!("random_{name}{var}"),
+            params: 2,
+            locals: vec!["b".into(), "a".into(), "value".into()],
+            result: Some(2),
+            body: vec![ir::Stmt::Assign(Place::Local(2), value)],
+        });
+        self.random_fns.push((key, id));
+        id
     }
 
     /// `nrn_ghk(v, ci, co, z)`, NEURON's GHK helper, as an IR function of the mechanism:
@@ -4176,6 +4214,42 @@ impl<'m> Lowerer<'m> {
         });
         self.ghk = Some(id);
         id
+    }
+}
+
+/// `RuntimeFn::Random` of `op` on RANDOM variable `var`, with its arguments `extra`.
+fn random_draw(op: super::random123::RandomOp, var: usize, extra: &[Expr]) -> Expr {
+    let mut v = vec![c(op as u32 as f64), c(var as f64)];
+    v.extend(extra.iter().cloned());
+    v.resize(5, c(0.0));
+    Expr::Runtime(RuntimeFn::Random, v)
+}
+
+/// NEURON's value of `random_uniform(r, a, b)` (`a + (b - a)·u`) or `random_normal(r, a, b)`
+/// (`a + b·normal`) around one draw of `op` (Uniform or Normal) on RANDOM variable `var`.
+fn random_of_two(op: super::random123::RandomOp, var: usize, a: Expr, b: Expr) -> Expr {
+    use super::random123::RandomOp;
+    let draw = random_draw(op, var, &[]);
+    match op {
+        RandomOp::Normal => add(a, mul(b, draw)),
+        _ => add(a.clone(), mul(sub(b, a), draw)),
+    }
+}
+
+/// Whether evaluating `e` may have an effect or see one of another argument: a call of a FUNCTION
+/// or of the runtime anywhere in it (an array index included).
+fn has_effect(e: &Expr) -> bool {
+    match e {
+        Expr::Const(_) => false,
+        Expr::Load(Place::ColumnIndexed { index, .. } | Place::GlobalIndexed { index, .. }) => {
+            has_effect(index)
+        }
+        Expr::Load(_) => false,
+        Expr::Unary(_, a) => has_effect(a),
+        Expr::Binary(_, a, b) => has_effect(a) || has_effect(b),
+        Expr::Math(_, args) => args.iter().any(has_effect),
+        Expr::Select(a, b, d) => has_effect(a) || has_effect(b) || has_effect(d),
+        Expr::Call(..) | Expr::Runtime(..) => true,
     }
 }
 

@@ -24,7 +24,10 @@
 //! from the instance...), or where the written-out `f` has no derivative here, the Jacobian's column
 //! is NEURON's: a central difference of the whole block's residual with NEURON's increment
 //! `max(|0.02 x_j|, 1e-6)`, the block run at `x_j + h`, at `x_j + h - 2h`, and again at `x_j + h - 2h + h`
-//! (the x NEURON continues from, and the residual it solves with) — [`fd_column`].
+//! (the x NEURON continues from, and the residual it solves with) — [`fd_column`]. A block with no
+//! column written out then runs exactly as often, in the same order, as NEURON runs it (see
+//! [`super::newton`]), which is what a block that draws random numbers needs: a runtime call makes
+//! [`block_values`] refuse, so every column of such a block is a central difference.
 
 use super::{depends_on, inline};
 use crate::mech::ir::{BinaryOp, Expr, Function, FunctionId, LocalId, MathFn, Place, Stmt};

@@ -74,6 +74,26 @@
 //! central difference over the whole block; sinew's is symbolic where the block can be written out
 //! as expressions, and NEURON's central difference per column where it cannot
 //! (`super::derivimplicit`). The Jacobian's statements run only when the chord iteration rebuilds it.
+//!
+//! When every column is NEURON's central difference (a block that cannot be written out: one that
+//! draws random numbers, through RANDOM variables or scop_random/normrand/..., or that counts its
+//! runs), the block runs exactly as NEURON runs it, so that its draws and effects line up: NEURON's
+//! first iteration builds the Jacobian before it runs the block at x (the last run of the last
+//! column, at x, gives the residual it solves with), and nocmodl's generated function runs the
+//! block's statements once more after `nrn_newton_thread` returns. So the body is skipped at the top
+//! of the first iteration and runs once after the loop:
+//!
+//! ```text
+//! while done == 0 {
+//!     if iter > 0 { <body>; done = change_ok && all |G_i| <= ZERO }
+//!     if done == 0 { ... as above ... }
+//! }
+//! <body>
+//! ```
+//! NEURON then runs the block 3·n times per Jacobian (at x_j + h, x_j + h - 2h and x_j + h - 2h + h
+//! for each column j), once after each update and once after the loop: 3·n·(Jacobians) + updates + 1
+//! times a step. Without effects the values are the same either way; with a symbolic column the
+//! block runs at the top of every iteration and not after the loop.
 
 use super::{bin, c, load, neg};
 use crate::mech::ir::{BinaryOp, Expr, FailCode, LocalId, MathFn, Place, RuntimeFn, Stmt, UnaryOp};
@@ -257,9 +277,19 @@ pub fn newton_loop(sys: System, new_local: &mut dyn FnMut(&str) -> LocalId) -> V
 
 /// NEURON's loop (derivimplicit). `jacobian_body` computes what `sys.jacobian` reads; it runs after
 /// `sys.body` (so it may read what the body computed) and only when the Jacobian is rebuilt.
+///
+/// `as_neuron_runs`: every column of the Jacobian is NEURON's central difference
+/// (`super::derivimplicit::fd_column`, which ends on a run of the block at x), and the block runs
+/// exactly as often and in the same order as `nrn_newton_thread` runs it: not at the top of the
+/// first iteration (NEURON's first Jacobian, whose last run gives the residual it solves with, comes
+/// first), once after every update, and once more after the loop, as nocmodl's generated function
+/// runs its own statements after `nrn_newton_thread` returns. A block that draws random numbers or
+/// counts its runs then sees NEURON's sequence of runs; one with no effects gets the same values
+/// either way.
 pub fn neuron_newton_loop(
     sys: System,
     jacobian_body: Vec<Stmt>,
+    as_neuron_runs: bool,
     new_local: &mut dyn FnMut(&str) -> LocalId,
 ) -> Vec<Stmt> {
     let n = sys.unknowns.len();
@@ -338,8 +368,24 @@ pub fn neuron_newton_loop(
     }
     update.push(increment(iter));
 
-    let mut body = sys.body;
-    body.push(Stmt::Assign(Place::Local(done), converged));
+    // NEURON runs the block once more after the loop (see above).
+    let after = if as_neuron_runs {
+        sys.body.clone()
+    } else {
+        vec![]
+    };
+    let mut check = sys.body;
+    check.push(Stmt::Assign(Place::Local(done), converged));
+    let mut body = if as_neuron_runs {
+        // Not before the first update: the first Jacobian's runs come first.
+        vec![Stmt::If {
+            cond: bin(BinaryOp::Gt, local(iter), c(0.0)),
+            then: check,
+            otherwise: vec![],
+        }]
+    } else {
+        check
+    };
     body.push(Stmt::If {
         cond: bin(BinaryOp::Eq, local(done), c(0.0)),
         then: vec![Stmt::If {
@@ -352,7 +398,7 @@ pub fn neuron_newton_loop(
         }],
         otherwise: vec![],
     });
-    vec![
+    let mut out = vec![
         Stmt::Assign(Place::Local(iter), c(0.0)),
         Stmt::Assign(Place::Local(done), c(0.0)),
         Stmt::Assign(Place::Local(change_ok), c(0.0)),
@@ -361,5 +407,7 @@ pub fn neuron_newton_loop(
             cond: bin(BinaryOp::Eq, local(done), c(0.0)),
             body,
         },
-    ]
+    ];
+    out.extend(after);
+    out
 }
