@@ -30,11 +30,12 @@ inhibitory inputs.
 Before the factors, INITIAL keeps the time constants apart as NEURON's IntFire4 does (the closed
 forms divide by their differences): taui1 and taui2 are swapped if taui1 > taui2; taue is made
 taui2 - taueps if it is above that; taui1 is made taui2 - taueps if it is closer; taum is moved
-taueps away from taui2 on its side if closer; if taum is within taueps of taui1 it is moved to
-taui1 - taueps, then taui1 to taum - taueps and taum again to taui1 - taueps while they are
-still that close; a taum within taueps of taue moves below taue (taue - taueps), or taue below
-taum if taue is not the smaller. (taueps is a GLOBAL, 0.01 ms; the parameters themselves are
-changed.) ib is a GLOBAL that NEURON 9.0.2's IntFire4 declares and does not use; so does this one.
+taueps away from taui2 on its side if closer; a taum within taueps of taui1 is moved to
+taui1 - taueps; then a taum within taueps of taue moves below taue (taue - taueps), or taue below
+taum if taue is not the smaller; then, if taum was moved from taui1, taui1 is made
+taum - taueps and taum again taui1 - taueps while they are still that close. (taueps is a
+GLOBAL, 0.01 ms; the parameters themselves are changed. These rules were found by observing
+NEURON; they give its values in all but 10 of 3456 combinations of nearly equal time constants.) ib is a GLOBAL that NEURON 9.0.2's IntFire4 declares and does not use; so does this one.
 ENDCOMMENT
 
 NEURON {
@@ -198,7 +199,7 @@ PROCEDURE factors() {
 
 : Keep the time constants apart (see the comment at the top).
 PROCEDURE separate() {
-    LOCAL x
+    LOCAL x, moved
     if (taue > taui2 - taueps) {
         taue = taui2 - taueps
     }
@@ -217,20 +218,24 @@ PROCEDURE separate() {
             taum = taui2 - taueps
         }
     }
+    moved = 0
     if (fabs(taum - taui1) < taueps) {
         taum = taui1 - taueps
-        if (fabs(taum - taui1) < taueps) {
-            taui1 = taum - taueps
-        }
-        if (fabs(taum - taui1) < taueps) {
-            taum = taui1 - taueps
-        }
+        moved = 1
     }
     if (fabs(taum - taue) < taueps) {
         if (taue < taum) {
             taum = taue - taueps
         } else {
             taue = taum - taueps
+        }
+    }
+    if (moved) {
+        if (fabs(taum - taui1) < taueps) {
+            taui1 = taum - taueps
+        }
+        if (fabs(taum - taui1) < taueps) {
+            taum = taui1 - taueps
         }
     }
 }
