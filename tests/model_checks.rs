@@ -329,8 +329,55 @@ fn per_segment_lists_reach_each_segment() {
     let m = model::parse(&file(), &text).unwrap();
     let s = &m.sections[0];
     let each = |v: &model::NumberOrList| v.per_segment(3).unwrap();
-    assert_eq!(each(&s.diam), [10.0, 8.0, 6.0]);
+    assert_eq!(each(s.diam.as_ref().unwrap()), [10.0, 8.0, 6.0]);
     assert_eq!(each(&s.cm), [1.0, 2.0, 3.0]);
     assert_eq!(each(&s.insert["hh"]["gnabar"]), [0.12, 0.1, 0.08]);
     assert_eq!(each(&s.insert["hh"]["gl"]), [3e-4; 3]);
+}
+
+#[test]
+fn pt3d_points_are_checked_at_their_place() {
+    let with = |points: &str| BASE.replace("L = 10\ndiam = 10", &format!("pt3d = {points}"));
+    assert_error(
+        &with("[[0, 0, 0, 2], [10, 0, 0]]"),
+        "inline.toml:6:23: `section[0].pt3d[1]`",
+        &["expected [x, y, z, diam] (µm), got 3 numbers"],
+    );
+    assert_error(
+        &with("[[0, 0, 0, 2], [10, 0, 0, 0]]"),
+        "`section[0].pt3d[1]`",
+        &["expected a positive diameter in µm, got 0"],
+    );
+    assert_error(
+        &with("[[0, 0, 0, 2], [0, 0, 0, 3]]"),
+        "`section[0].pt3d`",
+        &["all at one place"],
+    );
+    assert_error(
+        &with("[[0, 0, 0, 2]]"),
+        "`section[0].pt3d`",
+        &["at least two 3-D points"],
+    );
+    assert_error(
+        &with("[[0, 0, 0, 2], [0, nan, 0, 3]]"),
+        "`section[0].pt3d[1]`",
+        &["expected finite numbers, got NaN"],
+    );
+    assert_error(
+        &BASE.replace(
+            "diam = 10",
+            "diam = 10\npt3d = [[0, 0, 0, 2], [10, 0, 0, 2]]",
+        ),
+        "inline.toml:6:5: `section[0].L`",
+        &["takes its length from the 3-D points; remove `L`"],
+    );
+    assert_error(
+        &BASE.replace("L = 10\n", "pt3d = [[0, 0, 0, 2], [10, 0, 0, 2]]\n"),
+        "inline.toml:7:8: `section[0].diam`",
+        &["takes its diameters from the 3-D points; remove `diam`"],
+    );
+    let m = model::parse(&file(), &with("[[0, 0, 0, 2], [3, 4, 0, 2]]")).unwrap();
+    let segments = m.sections[0].segments().unwrap();
+    assert_eq!(segments.length, 5.0);
+    assert_eq!(segments.diam, [2.0]);
 }

@@ -392,13 +392,13 @@ impl Simulation {
                     Some((pi, loc.x))
                 }
             };
+            let segments = s
+                .segments()
+                .map_err(|(k, why)| err(format!("section[{i}].{k}"), why))?;
             geometry.push(SectionGeometry {
                 name: s.name.clone(),
-                length: s.length,
-                diam: (s.diam.per_segment(s.nseg))
-                    .map_err(|w| err(format!("section[{i}].diam"), w))?,
                 nseg: s.nseg,
-                ra: s.ra,
+                segments,
                 cm: (s.cm.per_segment(s.nseg)).map_err(|w| err(format!("section[{i}].cm"), w))?,
                 parent,
             });

@@ -1,6 +1,8 @@
 //! Sections, segments and nodes in tree order; NEURON's discretisation (docs/neuron-semantics.md §2.1),
 //! the Hines matrix and its solve (§2.2 steps 3–4).
 
+use super::morphology::Segments;
+
 /// Parent of a root node.
 pub const NO_PARENT: u32 = u32::MAX;
 
@@ -220,11 +222,9 @@ impl Elimination {
 #[derive(Debug, Clone)]
 pub struct SectionGeometry {
     pub name: String,
-    pub length: f64,
-    /// µm, one per segment (x = 0 to 1).
-    pub diam: Vec<f64>,
     pub nseg: u32,
-    pub ra: f64,
+    /// Area, diameter and half-segment resistances of each segment (x = 0 to 1).
+    pub segments: Segments,
     /// µF/cm², one per segment.
     pub cm: Vec<f64>,
     /// Parent section index and connection x.
@@ -279,7 +279,7 @@ impl Cable {
                 &mut cable,
                 NO_PARENT,
                 100.0,
-                geometry[r].diam.first().copied().unwrap_or(0.0),
+                geometry[r].segments.diam.first().copied().unwrap_or(0.0),
                 0.0,
                 false,
                 r,
@@ -293,28 +293,25 @@ impl Cable {
                 None => root_node[s],
                 Some((p, x)) => sections[p].as_ref().map(|ps| ps.node_at(x)).unwrap_or(0),
             };
-            // NEURON's nrn_area_ri without 3-D points: each segment's area and half-segment
-            // resistance from its own diameter; a node's axial resistance to its parent is its
-            // own left half plus the previous segment's right half.
-            let dx = g.length / g.nseg as f64;
+            // NEURON's nrn_area_ri: a node's axial resistance to its parent is its own
+            // segment's left half plus the previous segment's right half.
+            let seg = &g.segments;
             let first = cable.parent.len() as u32;
             let mut prev = start;
             let mut r_right = 0.0;
-            for (&diam, &cm) in g.diam.iter().zip(&g.cm) {
-                let seg_area = std::f64::consts::PI * diam * dx;
-                let r_half = 1e-2 * g.ra * (dx / 2.0) / (std::f64::consts::PI * diam * diam / 4.0);
-                let node = push(&mut cable, prev, seg_area, diam, cm, true, s);
-                rinv.push(1.0 / (r_half + r_right));
-                r_right = r_half;
+            for j in 0..g.nseg as usize {
+                let node = push(&mut cable, prev, seg.area[j], seg.diam[j], g.cm[j], true, s);
+                rinv.push(1.0 / (seg.r_left[j] + r_right));
+                r_right = seg.r_right[j];
                 prev = node;
             }
-            let last_diam = g.diam.last().copied().unwrap_or(0.0);
+            let last_diam = seg.diam.last().copied().unwrap_or(0.0);
             let end = push(&mut cable, prev, 100.0, last_diam, 0.0, false, s);
             rinv.push(1.0 / r_right);
             sections[s] = Some(SectionNodes {
                 name: g.name.clone(),
                 nseg: g.nseg,
-                length: g.length,
+                length: g.segments.length,
                 start_node: start,
                 first_segment_node: first,
                 end_node: end,
@@ -566,14 +563,13 @@ impl Cable {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::sim::morphology::cylinders;
 
     fn geom(name: &str, nseg: u32, parent: Option<(usize, f64)>) -> SectionGeometry {
         SectionGeometry {
             name: name.into(),
-            length: 100.0,
-            diam: vec![2.0; nseg as usize],
             nseg,
-            ra: 100.0,
+            segments: cylinders(100.0, &vec![2.0; nseg as usize], 100.0),
             cm: vec![1.0; nseg as usize],
             parent,
         }

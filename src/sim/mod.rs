@@ -15,6 +15,7 @@ pub mod fornetcons;
 pub mod function_tables;
 pub mod ions;
 pub mod model;
+pub mod morphology;
 pub mod play;
 pub mod random;
 pub mod record;

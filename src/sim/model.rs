@@ -1,6 +1,7 @@
 //! The model file (`model.toml`, docs/model-format.md): serde structures, parsing and the checks that
 //! need no mechanism (the ones that do are in `build`). Every error names the file and the key.
 
+use super::morphology::{self, Point3d, Segments};
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::fmt;
@@ -154,12 +155,6 @@ fn default_celsius() -> f64 {
 fn default_v_init() -> f64 {
     -65.0
 }
-fn default_l() -> f64 {
-    100.0
-}
-fn default_diam() -> NumberOrList {
-    NumberOrList::Number(500.0)
-}
 fn default_nseg() -> u32 {
     1
 }
@@ -247,11 +242,15 @@ pub struct IonSpec {
 #[serde(deny_unknown_fields)]
 pub struct SectionSpec {
     pub name: String,
-    #[serde(rename = "L", default = "default_l")]
-    pub length: f64,
-    /// µm: one diameter for the section, or one per segment (`[d1, d2, …]`, x = 0 to 1).
-    #[serde(default = "default_diam")]
-    pub diam: NumberOrList,
+    /// µm (default 100; not with `pt3d`).
+    #[serde(rename = "L")]
+    pub length: Option<f64>,
+    /// µm: one diameter for the section, or one per segment (`[d1, d2, …]`, x = 0 to 1; default
+    /// 500; not with `pt3d`).
+    pub diam: Option<NumberOrList>,
+    /// 3-D points `[x, y, z, diam]` (µm), NEURON's `pt3dadd`: the section's length and the
+    /// segments' areas, diameters and resistances come from them.
+    pub pt3d: Option<Vec<Vec<f64>>>,
     #[serde(default = "default_nseg")]
     pub nseg: u32,
     #[serde(rename = "Ra", default = "default_ra")]
@@ -269,6 +268,37 @@ pub struct SectionSpec {
     /// mechanisms are inserted); filled by [`parse`], empty otherwise (then `insert`'s order).
     #[serde(skip)]
     pub insert_order: Vec<String>,
+}
+
+impl SectionSpec {
+    /// NEURON's length of a new section (µm).
+    pub const DEFAULT_LENGTH: f64 = 100.0;
+    /// NEURON's diameter of a new section (µm).
+    pub const DEFAULT_DIAM: f64 = 500.0;
+
+    /// The section's segments: frusta between its 3-D points, or cylinders of L and diam. An
+    /// error (the key below the section and what is wrong) for a diameter list that is not one per
+    /// segment; [`check`] has refused everything else that could be wrong.
+    pub fn segments(&self) -> Result<Segments, (String, String)> {
+        if let Some(points) = &self.pt3d {
+            let mut xyzd: Vec<Point3d> = Vec::new();
+            for (i, p) in points.iter().enumerate() {
+                let p = <Point3d>::try_from(p.as_slice()).map_err(|_| {
+                    let why = format!("expected [x, y, z, diam] (µm), got {} numbers", p.len());
+                    (format!("pt3d[{i}]"), why)
+                })?;
+                xyzd.push(p);
+            }
+            return Ok(morphology::frusta(&xyzd, self.nseg, self.ra));
+        }
+        let diam = (self.diam.as_ref())
+            .map_or(Ok(vec![Self::DEFAULT_DIAM; self.nseg as usize]), |d| {
+                d.per_segment(self.nseg)
+            })
+            .map_err(|why| ("diam".to_string(), why))?;
+        let length = self.length.unwrap_or(Self::DEFAULT_LENGTH);
+        Ok(morphology::cylinders(length, &diam, self.ra))
+    }
 }
 
 /// One number, or a list of numbers: a section's `diam` and `cm` and its mechanisms' parameters
@@ -739,6 +769,65 @@ fn key_at(text: &str, at: std::ops::Range<usize>) -> Option<String> {
     best.map(|(_, key)| key)
 }
 
+/// A section's `pt3d`: at least two points `[x, y, z, diam]` of finite numbers, diameters > 0, a
+/// length > 0, and no `L` or `diam` beside them (they come from the points).
+fn check_points(
+    path: &Path,
+    key: &str,
+    sec: &SectionSpec,
+    points: &[Vec<f64>],
+) -> Result<(), ModelError> {
+    let err = |k: String, msg: String| Err(ModelError::new(path, format!("{key}.{k}"), msg));
+    for (k, given) in [("L", sec.length.is_some()), ("diam", sec.diam.is_some())] {
+        if given {
+            return err(
+                k.into(),
+                format!(
+                    "a section with `pt3d` takes its {} from the 3-D points; remove `{k}`",
+                    if k == "L" { "length" } else { "diameters" }
+                ),
+            );
+        }
+    }
+    if points.len() < 2 {
+        return err(
+            "pt3d".into(),
+            format!(
+                "expected at least two 3-D points [x, y, z, diam], got {}",
+                points.len()
+            ),
+        );
+    }
+    for (i, p) in points.iter().enumerate() {
+        let k = format!("pt3d[{i}]");
+        if p.len() != 4 {
+            return err(
+                k,
+                format!("expected [x, y, z, diam] (µm), got {} numbers", p.len()),
+            );
+        }
+        if let Some(v) = p.iter().find(|v| !v.is_finite()) {
+            return err(k, format!("expected finite numbers, got {v}"));
+        }
+        if p[3] <= 0.0 {
+            return err(
+                k,
+                format!("expected a positive diameter in µm, got {}", p[3]),
+            );
+        }
+    }
+    let moves = points
+        .windows(2)
+        .any(|w| (0..3).any(|k| w[0][k] != w[1][k]));
+    if !moves {
+        return err(
+            "pt3d".into(),
+            "the 3-D points are all at one place: the section would have no length".into(),
+        );
+    }
+    Ok(())
+}
+
 fn check(path: &Path, m: &ModelFile) -> Result<(), ModelError> {
     let err = |key: String, msg: String| Err(ModelError::new(path, key, msg));
     let finite = |v: f64, key: String| {
@@ -855,7 +944,9 @@ fn check(path: &Path, m: &ModelFile) -> Result<(), ModelError> {
                 ))
             }
         };
-        positive(sec.length, "L", "length in µm")?;
+        if let Some(length) = sec.length {
+            positive(length, "L", "length in µm")?;
+        }
         positive(sec.ra, "Ra", "axial resistivity in Ω·cm")?;
         if sec.nseg == 0 || sec.nseg > 32767 {
             return err(
@@ -863,13 +954,19 @@ fn check(path: &Path, m: &ModelFile) -> Result<(), ModelError> {
                 format!("expected 1 to 32767 segments, got {}", sec.nseg),
             );
         }
-        for (v, k) in [(&sec.diam, "diam"), (&sec.cm, "cm")] {
-            if let Err(why) = v.per_segment(sec.nseg) {
-                return err(format!("{key}.{k}"), why);
+        if let Err(why) = sec.cm.per_segment(sec.nseg) {
+            return err(format!("{key}.cm"), why);
+        }
+        if let Some(diam) = &sec.diam {
+            if let Err(why) = diam.per_segment(sec.nseg) {
+                return err(format!("{key}.diam"), why);
+            }
+            for (d, k) in diam.values("diam") {
+                positive(d, &k, "diameter in µm")?;
             }
         }
-        for (d, k) in sec.diam.values("diam") {
-            positive(d, &k, "diameter in µm")?;
+        if let Some(points) = &sec.pt3d {
+            check_points(path, &key, sec, points)?;
         }
         for (c, k) in sec.cm.values("cm") {
             if !(c >= 0.0 && c.is_finite()) {

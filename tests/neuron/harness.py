@@ -331,14 +331,20 @@ class NeuronModel:
             if name in self.sections:
                 raise ModelError(f"{where}: section '{name}' is defined twice")
             sec = h.Section(name=name)
-            sec.L = number(entry, "L", where, 100.0)
+            points = entry.get("pt3d")
+            if points is None:
+                sec.L = number(entry, "L", where, 100.0)
+            else:
+                # 3-D points [x, y, z, diam]: L and the diameters come from them
+                for point in points:
+                    sec.pt3dadd(*(float(v) for v in point))
             nseg = number(entry, "nseg", where, 1)
             if nseg < 1 or nseg != int(nseg):
                 raise ModelError(f"{where}: key 'nseg' must be a positive integer, not {nseg}")
             sec.nseg = int(nseg)
             sec.Ra = number(entry, "Ra", where, 35.4)
             # diam and cm: one number for the section, or one per segment (seg.diam = ...)
-            for key, default in (("diam", 500.0), ("cm", 1.0)):
+            for key, default in (("cm", 1.0),) if points is not None else (("diam", 500.0), ("cm", 1.0)):
                 for seg, value in zip(sec, per_segment(entry, key, where, default, sec.nseg)):
                     setattr(seg, key, value)
             self.sections[name] = sec

@@ -1,0 +1,169 @@
+//! A section's shape, segment by segment: its membrane area, mean diameter and the axial resistance
+//! of each half segment, from L and one diameter per segment (cylinders) or from 3-D points
+//! (NEURON's `pt3dadd`: frusta between the points), as NEURON's `nrn_area_ri` computes them.
+
+use std::f64::consts::PI;
+
+/// One section's segments (x = 0 to 1), each with its area (µm²), mean diameter (µm) and the axial
+/// resistance (MΩ) of its half towards x = 0 (`r_left`) and towards x = 1 (`r_right`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Segments {
+    /// µm: the section's length (the arc length of its 3-D points).
+    pub length: f64,
+    pub area: Vec<f64>,
+    pub diam: Vec<f64>,
+    pub r_left: Vec<f64>,
+    pub r_right: Vec<f64>,
+}
+
+/// A 3-D point of a section: x, y, z and the diameter there (µm), as `pt3dadd(x, y, z, diam)`.
+pub type Point3d = [f64; 4];
+
+/// Cylinders of `length` / `diam.len()` each, of axial resistivity `ra` (Ω·cm).
+pub fn cylinders(length: f64, diam: &[f64], ra: f64) -> Segments {
+    let dx = length / diam.len() as f64;
+    let area: Vec<f64> = diam.iter().map(|&d| PI * d * dx).collect();
+    let r_half: Vec<f64> = (diam.iter())
+        .map(|&d| 1e-2 * ra * (dx / 2.0) / (PI * d * d / 4.0))
+        .collect();
+    Segments {
+        length,
+        area,
+        diam: diam.to_vec(),
+        r_left: r_half.clone(),
+        r_right: r_half,
+    }
+}
+
+/// `nseg` segments of the polyline through `points` (at least two, diameters > 0; rounded to
+/// single precision, as NEURON stores them), each point's
+/// diameter varying linearly along the arc to the next: a segment's area is the lateral area of
+/// the frusta it covers (a jump of diameter between two points at one place adds its annulus),
+/// its diameter their mean along the arc, and a half segment's resistance the sum over its frusta
+/// of `4 Ra Δs / (π d1 d2)` (the exact resistance of a linear taper).
+pub fn frusta(points: &[Point3d], nseg: u32, ra: f64) -> Segments {
+    // NEURON keeps a 3-D point's coordinates and diameter in single precision
+    let points: Vec<Point3d> = (points.iter())
+        .map(|p| p.map(|v| v as f32 as f64))
+        .collect();
+    let points = points.as_slice();
+    let mut arc = vec![0.0; points.len()];
+    for i in 1..points.len() {
+        let (a, b) = (&points[i - 1], &points[i]);
+        let d2: f64 = (0..3).map(|k| (b[k] - a[k]) * (b[k] - a[k])).sum();
+        arc[i] = arc[i - 1] + d2.sqrt();
+    }
+    let length = arc[points.len() - 1];
+    let dx = length / nseg as f64;
+    let over = |from: f64, to: f64| Stretch::of(points, &arc, from, to, length);
+    let mut s = Segments {
+        length,
+        area: Vec::new(),
+        diam: Vec::new(),
+        r_left: Vec::new(),
+        r_right: Vec::new(),
+    };
+    let ohm = |sum_ds_over_dd: f64| 1e-2 * ra * 4.0 / PI * sum_ds_over_dd;
+    for j in 0..nseg {
+        let (start, middle, end) = (j as f64 * dx, (j as f64 + 0.5) * dx, (j + 1) as f64 * dx);
+        let (left, right) = (over(start, middle), over(middle, end));
+        s.area.push(left.area + right.area);
+        s.diam.push((left.diam_ds + right.diam_ds) / dx);
+        s.r_left.push(ohm(left.ds_over_dd));
+        s.r_right.push(ohm(right.ds_over_dd));
+    }
+    s
+}
+
+/// Sums over the part of the polyline between two arc positions.
+struct Stretch {
+    /// µm², lateral area of the frusta.
+    area: f64,
+    /// µm², ∫ d ds.
+    diam_ds: f64,
+    /// 1/µm, ∫ ds / d² (Δs / (d1 d2) per frustum).
+    ds_over_dd: f64,
+}
+
+impl Stretch {
+    fn of(points: &[Point3d], arc: &[f64], from: f64, to: f64, length: f64) -> Stretch {
+        let mut sum = Stretch {
+            area: 0.0,
+            diam_ds: 0.0,
+            ds_over_dd: 0.0,
+        };
+        for i in 1..points.len() {
+            let (a0, a1) = (arc[i - 1], arc[i]);
+            let (d0, d1) = (points[i - 1][3], points[i][3]);
+            if a1 == a0 {
+                // two points at one place: the annulus between their diameters, in the stretch
+                // the place is in (the last one for the section's end)
+                if (from <= a0 && a0 < to) || (a0 == length && to == length) {
+                    sum.area += PI * (d0 + d1) / 2.0 * ((d1 - d0) / 2.0).abs();
+                }
+                continue;
+            }
+            let (lo, hi) = (a0.max(from), a1.min(to));
+            if hi <= lo {
+                continue;
+            }
+            let at = |a: f64| d0 + (d1 - d0) * (a - a0) / (a1 - a0);
+            let (dlo, dhi) = (at(lo), at(hi));
+            let ds = hi - lo;
+            sum.area += PI * (dlo + dhi) / 2.0 * (ds * ds + (dhi - dlo) * (dhi - dlo) / 4.0).sqrt();
+            sum.diam_ds += ds * (dlo + dhi) / 2.0;
+            sum.ds_over_dd += ds / (dlo * dhi);
+        }
+        sum
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn points_on_a_line_of_one_diameter_are_cylinders() {
+        let points = [[0.0, 0.0, 0.0, 2.0], [30.0, 40.0, 0.0, 2.0]];
+        let f = frusta(&points, 5, 100.0);
+        let c = cylinders(50.0, &[2.0; 5], 100.0);
+        assert_eq!(f.length, 50.0);
+        for (a, b) in [
+            (&f.area, &c.area),
+            (&f.diam, &c.diam),
+            (&f.r_left, &c.r_left),
+            (&f.r_right, &c.r_right),
+        ] {
+            for (x, y) in a.iter().zip(b) {
+                assert!((x - y).abs() <= 1e-12 * y.abs(), "{x} vs {y}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_cone_has_the_lateral_area_and_resistance_of_a_cone() {
+        // one segment, diameters 4 → 2 over 10 µm
+        let f = frusta(&[[0.0, 0.0, 0.0, 4.0], [10.0, 0.0, 0.0, 2.0]], 1, 100.0);
+        let slant = (100.0f64 + 1.0).sqrt();
+        assert!((f.area[0] - PI * 3.0 * slant).abs() < 1e-12);
+        assert!((f.diam[0] - 3.0).abs() < 1e-15);
+        // halves: 4 → 3 and 3 → 2 over 5 µm each
+        let r = |d1: f64, d2: f64| 1e-2 * 100.0 * 4.0 / PI * 5.0 / (d1 * d2);
+        assert!((f.r_left[0] - r(4.0, 3.0)).abs() < 1e-15);
+        assert!((f.r_right[0] - r(3.0, 2.0)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_jump_of_diameter_adds_its_annulus_to_the_segment_it_is_in() {
+        let points = [
+            [0.0, 0.0, 0.0, 2.0],
+            [3.0, 0.0, 0.0, 2.0],
+            [3.0, 0.0, 0.0, 4.0],
+            [10.0, 0.0, 0.0, 4.0],
+        ];
+        let f = frusta(&points, 2, 100.0);
+        let first = PI * 2.0 * 3.0 + PI * 4.0 * 2.0 + PI * 3.0 * 1.0;
+        assert!((f.area[0] - first).abs() < 1e-12, "{}", f.area[0]);
+        assert!((f.area[1] - PI * 4.0 * 5.0).abs() < 1e-12);
+    }
+}
