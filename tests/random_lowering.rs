@@ -168,3 +168,32 @@ DERIVATIVE st {
     let x1 = (x0 + h - 2.0 * h + h) + (-g / j);
     assert_eq!(cell.col("x"), x1);
 }
+
+#[test]
+fn a_procedure_that_counts_the_runs_makes_the_block_run_as_in_neuron() {
+    // count() carries calls over from one run to the next, so the block cannot be written out
+    // although its equation could: it runs as often as the same count written in the block itself.
+    let through_procedure = "
+NEURON { SUFFIX rdproc RANGE calls }
+ASSIGNED { calls }
+STATE { x }
+INITIAL { x = 1 calls = 0 }
+BREAKPOINT { SOLVE st METHOD derivimplicit }
+DERIVATIVE st {
+    count()
+    x' = (0.02*(v + 65) - x)/5
+}
+PROCEDURE count() { calls = calls + 1 }
+";
+    let in_block = through_procedure.replace("    count()\n", "    calls = calls + 1\n");
+    let mut a = Cell::new(through_procedure, 0.025);
+    a.v = -60.0;
+    a.simulate(3);
+    let mut b = Cell::new(&in_block, 0.025);
+    b.v = -60.0;
+    b.simulate(3);
+    assert_eq!(a.col("calls"), b.col("calls"));
+    assert_eq!(a.col("x"), b.col("x"));
+    // 3 runs for the Jacobian, one after each update, one after the loop.
+    assert!(a.col("calls") >= 3.0 * 5.0, "calls = {}", a.col("calls"));
+}

@@ -12,7 +12,10 @@
 //!   its frame;
 //! - a statement that is not an expression (a PROCEDURE call such as `rates(v)`, a `while` loop) is
 //!   kept as it is when it reads no state and nothing the block computed from one: what it writes
-//!   is then independent of the states, and is read as it is.
+//!   is then independent of the states, and is read as it is. Not when it reads a place outside
+//!   the block's locals before writing it (a PROCEDURE counting the runs, `calls = calls + 1`):
+//!   what it leaves then depends on how often the block runs, which only NEURON's central
+//!   differences reproduce.
 //!
 //! The expressions read only places the block leaves as it found them (checked: a place read as it
 //! is may not be written later in the block), so the Jacobian computed from them after the block has
@@ -270,11 +273,17 @@ impl Forward<'_> {
                 Some(())
             }
             Stmt::Return => None,
-            // Not an expression: kept when it neither reads a state nor anything computed from one.
+            // Not an expression: kept when it neither reads a state nor anything computed from one,
+            // and does not carry a value over from one run of the block to the next (`count()`
+            // with `calls = calls + 1`): NEURON's central difference runs the block more often
+            // than sinew's symbolic Jacobian, so the number of runs would show.
             Stmt::Eval(_) | Stmt::While { .. } | Stmt::SolveDense { .. } => {
                 let mut access = Access::default();
                 access.stmt(s, self.functions, 0, true);
-                if access.unknown || access.reads.iter().any(|r| self.reads_state_dependent(r)) {
+                if access.unknown
+                    || access.accumulates()
+                    || access.reads.iter().any(|r| self.reads_state_dependent(r))
+                {
                     return None;
                 }
                 for w in access.writes {
@@ -418,15 +427,41 @@ struct Access {
     reads: Vec<Place>,
     writes: Vec<Place>,
     unknown: bool,
+    /// Places outside the block's locals written on every path so far, in the order of execution.
+    written: Vec<Place>,
+    /// Places outside the block's locals read before they were written on every path.
+    read_first: Vec<Place>,
 }
 
 impl Access {
+    /// Whether the statement reads a place outside the block's locals before writing it (the value
+    /// an earlier run left there): running it more or fewer times then changes what it leaves.
+    fn accumulates(&self) -> bool {
+        (self.read_first.iter()).any(|r| self.writes.iter().any(|w| overlaps(w, r)))
+    }
+
+    /// Runs `f` as a branch that may not be taken: what it writes is not written on every path.
+    fn branch(&mut self, f: impl FnOnce(&mut Self)) -> Vec<Place> {
+        let before = self.written.clone();
+        f(self);
+        std::mem::replace(&mut self.written, before)
+    }
+
     fn place(&mut self, p: &Place, top: bool, functions: &[Function], depth: usize, write: bool) {
         if let Place::ColumnIndexed { index, .. } | Place::GlobalIndexed { index, .. } = p {
             self.expr(index, functions, depth, top);
         }
         if matches!(p, Place::Local(_)) && !top {
             return;
+        }
+        if !matches!(p, Place::Local(_)) {
+            if write {
+                if !self.written.contains(p) {
+                    self.written.push(p.clone());
+                }
+            } else if !self.written.contains(p) && !self.read_first.contains(p) {
+                self.read_first.push(p.clone());
+            }
         }
         let set = if write {
             &mut self.writes
@@ -451,9 +486,9 @@ impl Access {
                 .iter()
                 .for_each(|a| self.expr(a, functions, depth, top)),
             Expr::Select(a, b, d) => {
-                for x in [a, b, d] {
-                    self.expr(x, functions, depth, top);
-                }
+                self.expr(a, functions, depth, top);
+                self.branch(|s| s.expr(b, functions, depth, top));
+                self.branch(|s| s.expr(d, functions, depth, top));
             }
             Expr::Call(id, args) => {
                 args.iter()
@@ -487,15 +522,20 @@ impl Access {
                 otherwise,
             } => {
                 self.expr(cond, functions, depth, top);
-                for s in then.iter().chain(otherwise) {
-                    self.stmt(s, functions, depth, top);
+                let when_true =
+                    self.branch(|a| then.iter().for_each(|s| a.stmt(s, functions, depth, top)));
+                let when_false = self
+                    .branch(|a| (otherwise.iter()).for_each(|s| a.stmt(s, functions, depth, top)));
+                // Written on both paths: written after the `if`.
+                for p in when_true {
+                    if when_false.contains(&p) && !self.written.contains(&p) {
+                        self.written.push(p);
+                    }
                 }
             }
             Stmt::While { cond, body } => {
                 self.expr(cond, functions, depth, top);
-                for s in body {
-                    self.stmt(s, functions, depth, top);
-                }
+                self.branch(|a| body.iter().for_each(|s| a.stmt(s, functions, depth, top)));
             }
             Stmt::Eval(e) => self.expr(e, functions, depth, top),
             Stmt::SolveDense { a, b, out, .. } => {
