@@ -17,6 +17,7 @@ use serde::Serialize;
 use std::collections::{HashMap, HashSet};
 
 mod body;
+mod decl;
 
 /// What to check beyond the rules nocmodl enforces.
 #[derive(Clone, Debug, Default)]
@@ -1133,6 +1134,7 @@ impl<'a> Checker<'a> {
                 self.number_overflow(n);
             }
             self.special_declaration(&d.name, class);
+            self.declaration_form(d, class);
             let array = d.array.as_ref().map(|n| array_size(n.value));
             let value = d.value.as_ref().map(|n| n.value);
             if class == VarClass::Parameter

@@ -1,0 +1,6 @@
+: nocmodl 9.0.2 rejects (exit 1): syntax error: name FROM number TO number START number
+: expect: error
+NEURON { SUFFIX t1 }
+STATE { s = 1 }
+ASSIGNED { a = 2 }
+BREAKPOINT { }
