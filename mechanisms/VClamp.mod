@@ -24,7 +24,13 @@ current and its conductance for the cable equation), and again after v has advan
 METHOD after_cvode), for the new v, which also becomes the start of the next step. The current
 recorded after a step is therefore the one for the new v. The command level used after the step
 is the one chosen in BREAKPOINT (at the middle of the step). INITIAL sets e0 = 0 and vo0 = vi0 = v
-(whatever e0, vo0, vi0 were given). Use secondorder = 0 (the clamp is too stiff for
+(whatever e0, vo0, vi0 were given).
+
+At exactly t = dur[0] + dur[1] + dur[2] the clamp is still on at amp[2] in BREAKPOINT, and the
+step after v has advanced is not taken (i becomes 0, the states keep the values BREAKPOINT gave
+them, and e0, vo0, vi0 take them as after every step): so observed in NEURON, where it matters for a clamp whose durations are all 0 (the
+default), which at t = 0 computes its circuit and current at amp[2] and then stays off with
+those states, and for a clamp ending exactly in the middle of a step. Use secondorder = 0 (the clamp is too stiff for
 Crank-Nicolson).
 ENDCOMMENT
 
@@ -60,6 +66,7 @@ ASSIGNED {
     i (nA)
     command (mV)
     on
+    ending
     end2 (ms)
     end3 (ms)
 }
@@ -80,6 +87,7 @@ INITIAL {
     vo = vo0
     vi = vi0
     on = 0
+    ending = 0
 }
 
 BREAKPOINT {
@@ -87,16 +95,16 @@ BREAKPOINT {
     level()
 }
 
-: After v has advanced: the step for the new v, which then starts the next step.
+: After v has advanced: the step for the new v; its states start the next step.
 PROCEDURE advance() {
-    if (on) {
+    if (on && ending == 0) {
         circuit()
-        e0 = e
-        vo0 = vo
-        vi0 = vi
     } else {
         i = 0
     }
+    e0 = e
+    vo0 = vo
+    vi0 = vi
 }
 
 : The command level for the present time, then the circuit and current for the present v.
@@ -109,11 +117,12 @@ PROCEDURE level() {
         command = amp[0]
     } else if (t < end2) {
         command = amp[1]
-    } else if (t < end3) {
+    } else if (t <= end3) {
         command = amp[2]
     } else {
         on = 0
     }
+    ending = t >= end3
     if (on) {
         circuit()
     } else {

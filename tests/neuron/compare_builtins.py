@@ -246,13 +246,20 @@ def apcount(h, side, tag):
 
 def vclamp(h, side, tag):
     """VClamp's three levels on an hh soma: the default ideal clamp, and a slow amplifier (tau2,
-    smaller gain) reading v through part of the electrode (fac); a level ends mid-step."""
+    smaller gain) reading v through part of the electrode (fac); a level ends mid-step. A third
+    clamp keeps the default durations (all 0): NEURON solves its circuit at t = 0 (at amp[2])
+    and then leaves it off with those states."""
     recs, keep = {}, []
-    for k, settings in enumerate([{}, dict(gain=200, tau1=0.01, tau2=0.05, rstim=2, fac=0.2)]):
+    clamps = [
+        ((2.01, 3, 4), {}),
+        ((2.01, 3, 4), dict(gain=200, tau1=0.01, tau2=0.05, rstim=2, fac=0.2)),
+        ((0, 0, 0), {}),
+    ]
+    for k, (durations, settings) in enumerate(clamps):
         sec = soma(h, f"{tag}_{k}")
         sec.insert(side.name("hh"))
         clamp = getattr(h, side.name("VClamp"))(sec(0.5))
-        for level, (dur, amp) in enumerate([(2.01, -70), (3, -10), (4, -80)]):
+        for level, (dur, amp) in enumerate(zip(durations, (-70, -10, -80))):
             clamp.dur[level], clamp.amp[level] = dur, amp
         for name, value in settings.items():
             setattr(clamp, name, value)
@@ -308,7 +315,7 @@ SCENARIOS = [
     ("hh axon nseg 51", hh_axon, dict(tstop=10)),
     ("hh vtrap singular points, usetable 0", hh_vtrap_points, dict(tstop=0.5, usetable=0)),
     ("pas + SEClamp", pas_seclamp, dict(tstop=12)),
-    ("hh + VClamp (ideal, and slow with fac)", vclamp, dict(tstop=12, relative=True, tolerance=1e-6)),
+    ("hh + VClamp (ideal, slow with fac, durations 0)", vclamp, dict(tstop=12, relative=True, tolerance=1e-6)),
     ("NetStim -> ExpSyn, Exp2Syn; AlphaSynapse", synapses, dict(tstop=40)),
     ("NetStim -> IntFire1, NetStim on/off", intfire, dict(tstop=60)),
     ("NetStim -> IntFire2 (three biases, taus < taum)", intfire2, dict(tstop=80)),
