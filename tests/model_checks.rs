@@ -301,7 +301,7 @@ fn per_segment_values_are_checked_one_by_one_at_their_place() {
     assert_error(
         &BASE.replace("diam = 10", "diam = 10\nnseg = 2\ncm = [1, -1]"),
         "inline.toml:9:10: `section[0].cm[1]`",
-        &["expected a capacitance ≥ 0 µF/cm², got -1"],
+        &["expected a finite capacitance ≥ 0 µF/cm², got -1"],
     );
     assert_error(
         &BASE.replace("gnabar = 0.12", "gnabar = [nan]"),
@@ -375,6 +375,22 @@ fn pt3d_points_are_checked_at_their_place() {
         &BASE.replace("L = 10\n", "pt3d = [[0, 0, 0, 2], [10, 0, 0, 2]]\n"),
         "inline.toml:7:8: `section[0].diam`",
         &["takes its diameters from the 3-D points; remove `diam`"],
+    );
+    // NEURON keeps the points in single precision: what they become is checked
+    assert_error(
+        &with("[[1, 0, 0, 2], [1.00000001, 0, 0, 2]]"),
+        "`section[0].pt3d`",
+        &["all at one place (in single precision"],
+    );
+    assert_error(
+        &with("[[0, 0, 0, 2], [1e39, 0, 0, 2]]"),
+        "`section[0].pt3d[1]`",
+        &["beyond single precision"],
+    );
+    assert_error(
+        &with("[[0, 0, 0, 2], [1, 0, 0, 1e-50]]"),
+        "`section[0].pt3d[1]`",
+        &["is 0 in single precision"],
     );
     let m = model::parse(&file(), &with("[[0, 0, 0, 2], [3, 4, 0, 2]]")).unwrap();
     let segments = m.sections[0].segments().unwrap();

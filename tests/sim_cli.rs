@@ -178,6 +178,19 @@ fn an_array_parameter_takes_a_list_of_its_elements() {
     let output = sinew_run(&model, &dir.path().join("out2"), &["--quiet"]);
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(stderr.contains("got 2 numbers"), "{stderr}");
+    // an array of one is an array too
+    std::fs::write(
+        dir.path().join("arrp.mod"),
+        "NEURON { SUFFIX arrp RANGE w, s }\nPARAMETER { w[1] }\nASSIGNED { s }\n\
+         BREAKPOINT { s = 7 * w[0] }\n",
+    )
+    .unwrap();
+    write("[3]");
+    let out = dir.path().join("out3");
+    let output = sinew_run(&model, &out, &["--quiet"]);
+    assert!(output.status.success(), "{output:?}");
+    let traces = std::fs::read_to_string(out.join("traces.csv")).unwrap();
+    assert_eq!(traces.lines().last(), Some("0.05,21"), "{traces}");
 }
 
 fn sinew_run(model: &Path, out: &Path, extra: &[&str]) -> std::process::Output {

@@ -663,10 +663,9 @@ impl Simulation {
         let randoms = {
             let vars: Vec<Vec<String>> = sets.iter().map(|s| s.exe.ir().randoms.clone()).collect();
             let counts: Vec<usize> = sets.iter().map(|s| s.count).collect();
-            let used_at_load = sets
-                .iter()
-                .filter(|s| super::random::takes_a_stream_at_load(s.exe.ir()))
-                .count() as u32;
+            let used_at_load = (sets.iter())
+                .map(|s| super::random::streams_used_at_load(s.exe.ir()))
+                .sum();
             super::random::streams(file, model, &vars, &counts, &mech_index, used_at_load)?
         };
         let every = match model.simulation.record_interval {
@@ -1254,10 +1253,11 @@ fn parameter_values(
     segment: Option<(usize, u32)>,
 ) -> Result<Vec<f64>, String> {
     let name = &column.name;
+    // 0 for a scalar; an array of one is still an array (`obj.a[0]` in NEURON)
     let len = column.array_len as usize;
     match (value, segment) {
-        (NumberOrList::List(list), _) if len > 1 && list.len() == len => Ok(list.clone()),
-        _ if len > 1 => Err(format!(
+        (NumberOrList::List(list), _) if len > 0 && list.len() == len => Ok(list.clone()),
+        _ if len > 0 => Err(format!(
             "`{name}` is an array of {len} in `{mech}`: expected a list of {len} numbers (its \
              elements{}), got {}",
             if segment.is_some() {

@@ -809,20 +809,39 @@ fn check_points(
         if let Some(v) = p.iter().find(|v| !v.is_finite()) {
             return err(k, format!("expected finite numbers, got {v}"));
         }
+        // NEURON keeps the points in single precision: check what they become
+        if let Some(v) = p.iter().find(|&&v| !(v as f32).is_finite()) {
+            return err(
+                k,
+                format!(
+                    "{v} is beyond single precision (about ±3.4e38), in which NEURON keeps 3-D points"
+                ),
+            );
+        }
         if p[3] <= 0.0 {
             return err(
                 k,
                 format!("expected a positive diameter in µm, got {}", p[3]),
             );
         }
+        if p[3] as f32 <= 0.0 {
+            return err(
+                k,
+                format!(
+                    "the diameter {} is 0 in single precision, in which NEURON keeps 3-D points",
+                    p[3]
+                ),
+            );
+        }
     }
-    let moves = points
-        .windows(2)
-        .any(|w| (0..3).any(|k| w[0][k] != w[1][k]));
-    if !moves {
+    let xyzd: Vec<Point3d> = (points.iter()).map(|p| [p[0], p[1], p[2], p[3]]).collect();
+    let arc = morphology::arc_lengths(&morphology::single_precision(&xyzd));
+    if arc.last().copied().unwrap_or(0.0) <= 0.0 {
         return err(
             "pt3d".into(),
-            "the 3-D points are all at one place: the section would have no length".into(),
+            "the 3-D points are all at one place (in single precision, as NEURON keeps them): \
+             the section would have no length"
+                .into(),
         );
     }
     Ok(())
@@ -972,7 +991,7 @@ fn check(path: &Path, m: &ModelFile) -> Result<(), ModelError> {
             if !(c >= 0.0 && c.is_finite()) {
                 return err(
                     format!("{key}.{k}"),
-                    format!("expected a capacitance ≥ 0 µF/cm², got {c}"),
+                    format!("expected a finite capacitance ≥ 0 µF/cm², got {c}"),
                 );
             }
         }

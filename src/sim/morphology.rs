@@ -35,27 +35,44 @@ pub fn cylinders(length: f64, diam: &[f64], ra: f64) -> Segments {
     }
 }
 
-/// `nseg` segments of the polyline through `points` (at least two, diameters > 0; rounded to
-/// single precision, as NEURON stores them), each point's
-/// diameter varying linearly along the arc to the next: a segment's area is the lateral area of
-/// the frusta it covers (a jump of diameter between two points at one place adds its annulus),
-/// its diameter their mean along the arc, and a half segment's resistance the sum over its frusta
-/// of `4 Ra Δs / (π d1 d2)` (the exact resistance of a linear taper).
-pub fn frusta(points: &[Point3d], nseg: u32, ra: f64) -> Segments {
-    // NEURON keeps a 3-D point's coordinates and diameter in single precision
-    let points: Vec<Point3d> = (points.iter())
+/// The points as NEURON keeps them: coordinates and diameter in single precision.
+pub fn single_precision(points: &[Point3d]) -> Vec<Point3d> {
+    (points.iter())
         .map(|p| p.map(|v| v as f32 as f64))
-        .collect();
-    let points = points.as_slice();
+        .collect()
+}
+
+/// The arc length from the first point to each point (µm) of points in single precision,
+/// NEURON's way: each coordinate difference is taken in single precision, the rest in double.
+pub fn arc_lengths(points: &[Point3d]) -> Vec<f64> {
     let mut arc = vec![0.0; points.len()];
     for i in 1..points.len() {
         let (a, b) = (&points[i - 1], &points[i]);
-        let d2: f64 = (0..3).map(|k| (b[k] - a[k]) * (b[k] - a[k])).sum();
-        arc[i] = arc[i - 1] + d2.sqrt();
+        let d = |k: usize| (b[k] as f32 - a[k] as f32) as f64;
+        let (dx, dy, dz) = (d(0), d(1), d(2));
+        arc[i] = arc[i - 1] + (dx * dx + dy * dy + dz * dz).sqrt();
     }
+    arc
+}
+
+/// `nseg` segments of the polyline through `points` (at least two, diameters > 0; taken in
+/// single precision, as NEURON keeps them), each point's diameter varying linearly along the arc
+/// to the next: a segment's area is the lateral area of the frusta it covers (a jump of diameter
+/// between two points at one place adds its annulus), its diameter their mean along the arc, and
+/// a half segment's resistance the sum over its frusta of `4 Ra Δs / (π d1 d2)` (the exact
+/// resistance of a linear taper).
+///
+/// The half segments end where NEURON's `nrn_area_ri` ends them: segment j's middle at
+/// `j·ds + ds/2` and its end half a segment later (ds = L/nseg), the next segment starting there.
+/// A jump belongs to the first half segment whose end is at or beyond it, so a jump on a boundary
+/// goes to the segment that ends there, and one at the 1 end counts only if the last computed end
+/// reaches L (rounding can leave it an ulp short, and NEURON then leaves the annulus out).
+pub fn frusta(points: &[Point3d], nseg: u32, ra: f64) -> Segments {
+    let points = single_precision(points);
+    let points = points.as_slice();
+    let arc = arc_lengths(points);
     let length = arc[points.len() - 1];
-    let dx = length / nseg as f64;
-    let over = |from: f64, to: f64| Stretch::of(points, &arc, from, to, length);
+    let ds = length / nseg as f64;
     let mut s = Segments {
         length,
         area: Vec::new(),
@@ -64,13 +81,17 @@ pub fn frusta(points: &[Point3d], nseg: u32, ra: f64) -> Segments {
         r_right: Vec::new(),
     };
     let ohm = |sum_ds_over_dd: f64| 1e-2 * ra * 4.0 / PI * sum_ds_over_dd;
+    let mut start = 0.0;
     for j in 0..nseg {
-        let (start, middle, end) = (j as f64 * dx, (j as f64 + 0.5) * dx, (j + 1) as f64 * dx);
-        let (left, right) = (over(start, middle), over(middle, end));
+        let middle = j as f64 * ds + ds / 2.0;
+        let end = middle + ds / 2.0;
+        let left = Stretch::of(points, &arc, start, middle, j == 0);
+        let right = Stretch::of(points, &arc, middle, end, false);
         s.area.push(left.area + right.area);
-        s.diam.push((left.diam_ds + right.diam_ds) / dx);
+        s.diam.push((left.diam_ds + right.diam_ds) / ds);
         s.r_left.push(ohm(left.ds_over_dd));
         s.r_right.push(ohm(right.ds_over_dd));
+        start = end;
     }
     s
 }
@@ -86,7 +107,8 @@ struct Stretch {
 }
 
 impl Stretch {
-    fn of(points: &[Point3d], arc: &[f64], from: f64, to: f64, length: f64) -> Stretch {
+    /// The sums over `from..to`; a jump of diameter at `from` counts only in the `first` stretch.
+    fn of(points: &[Point3d], arc: &[f64], from: f64, to: f64, first: bool) -> Stretch {
         let mut sum = Stretch {
             area: 0.0,
             diam_ds: 0.0,
@@ -96,9 +118,8 @@ impl Stretch {
             let (a0, a1) = (arc[i - 1], arc[i]);
             let (d0, d1) = (points[i - 1][3], points[i][3]);
             if a1 == a0 {
-                // two points at one place: the annulus between their diameters, in the stretch
-                // the place is in (the last one for the section's end)
-                if (from <= a0 && a0 < to) || (a0 == length && to == length) {
+                // two points at one place: the annulus between their diameters
+                if a0 <= to && (a0 > from || first) {
                     sum.area += PI * (d0 + d1) / 2.0 * ((d1 - d0) / 2.0).abs();
                 }
                 continue;
@@ -165,5 +186,32 @@ mod tests {
         let first = PI * 2.0 * 3.0 + PI * 4.0 * 2.0 + PI * 3.0 * 1.0;
         assert!((f.area[0] - first).abs() < 1e-12, "{}", f.area[0]);
         assert!((f.area[1] - PI * 4.0 * 5.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_jump_on_a_boundary_goes_to_the_segment_that_ends_there() {
+        let points = [
+            [0.0, 0.0, 0.0, 1.0],
+            [5.0, 0.0, 0.0, 1.0],
+            [5.0, 0.0, 0.0, 3.0],
+            [10.0, 0.0, 0.0, 3.0],
+        ];
+        let f = frusta(&points, 2, 100.0);
+        assert!((f.area[0] - 7.0 * PI).abs() < 1e-12, "{}", f.area[0]);
+        assert!((f.area[1] - 15.0 * PI).abs() < 1e-12, "{}", f.area[1]);
+    }
+
+    #[test]
+    fn coordinate_differences_are_taken_in_single_precision() {
+        let points = [[0.1, 0.2, 0.3, 1.0], [40.7, -3.3, 7.1, 1.0]];
+        let p = single_precision(&points);
+        let d = |k: usize| (p[1][k] as f32 - p[0][k] as f32) as f64;
+        let expected = (d(0) * d(0) + d(1) * d(1) + d(2) * d(2)).sqrt();
+        assert_eq!(arc_lengths(&p)[1], expected);
+        let exact: f64 = (0..3)
+            .map(|k| (p[1][k] - p[0][k]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        assert_ne!(expected, exact, "the case must tell the two apart");
     }
 }

@@ -38,7 +38,7 @@ fn col(name: &str, class: VarClass, default: f64) -> Column {
         range: true,
         default,
         unit: None,
-        array_len: 1,
+        array_len: 0,
     }
 }
 
@@ -191,7 +191,7 @@ pub fn hh() -> Native {
         class: VarClass::Parameter,
         value: 1.0,
         unit: None,
-        array_len: 1,
+        array_len: 0,
     });
     ir.ions = vec![
         IonUse {
@@ -523,7 +523,7 @@ pub fn cadecay() -> Native {
         class: VarClass::Parameter,
         value: 5e-5,
         unit: None,
-        array_len: 1,
+        array_len: 0,
     });
     ir.ions = vec![IonUse {
         ion: "ca".into(),
