@@ -16,20 +16,22 @@ use crate::mech::random123::Random123;
 use std::collections::HashMap;
 use std::path::Path;
 
-/// Whether NEURON 9.0.2 uses up one stream number of the process's counter when it loads the
-/// mechanism (measured: a mechanism with RANDOM variables and a STATE does, whether a density
-/// mechanism, point process or artificial cell; one with RANDOM and no STATE does not), so that the
-/// first instance's streams are numbered after those of every such mechanism loaded. The harness,
-/// like sinew, loads exactly the model's mechanisms.
-pub fn takes_a_stream_at_load(ir: &crate::mech::ir::Mechanism) -> bool {
+/// How many stream numbers of the process's counter NEURON 9.0.2 uses up when it loads the
+/// mechanism (measured: one per RANDOM variable of a mechanism with a STATE, whether a density
+/// mechanism, point process or artificial cell; none for one without a STATE), so that the first
+/// instance's streams are numbered after those of every such mechanism loaded
+/// (models/validation/random123_state, random123_state_vars). The harness, like sinew, loads
+/// exactly the model's mechanisms.
+pub fn streams_used_at_load(ir: &crate::mech::ir::Mechanism) -> u32 {
     use crate::mech::ir::VarClass;
-    !ir.randoms.is_empty() && ir.columns.iter().any(|c| c.class == VarClass::State)
+    let has_state = ir.columns.iter().any(|c| c.class == VarClass::State);
+    if has_state { ir.randoms.len() as u32 } else { 0 }
 }
 
 /// `streams[mech][instance][variable]` for the mechanisms in simulation order: `randoms[m]` are
 /// mechanism m's RANDOM variables, `counts[m]` its number of instances, `mech_index` the
 /// mechanisms by name, `used_at_load` the stream numbers NEURON used up loading them
-/// ([`takes_a_stream_at_load`]). sinew's instances of a density mechanism follow the sections in order and
+/// ([`streams_used_at_load`]). sinew's instances of a density mechanism follow the sections in order and
 /// each section's segments in order; those of a point process or artificial cell, the entries.
 pub fn streams(
     file: &Path,
