@@ -397,3 +397,30 @@ fn pt3d_points_are_checked_at_their_place() {
     assert_eq!(segments.length, 5.0);
     assert_eq!(segments.diam, [2.0]);
 }
+
+#[test]
+fn section_names_may_carry_an_index_as_neuron_arrays_do() {
+    let named = |name: &str| BASE.replace("name = \"soma\"", &format!("name = \"{name}\""));
+    let text = named("soma[0]").replace("soma(0.5)", "soma[0](0.5)");
+    assert!(model::parse(&file(), &text).is_ok());
+    for bad in [
+        "soma[]",
+        "soma[x]",
+        "soma[0]x",
+        "soma[-1]",
+        "[0]",
+        "soma.dend[0]",
+    ] {
+        assert_error(
+            &named(bad),
+            "inline.toml:5:8: `section[0].name`",
+            &["is not a valid name", "`dend[3]`"],
+        );
+    }
+    // other names stay identifiers
+    assert_error(
+        &BASE.replace("name = \"stim\"", "name = \"stim[0]\""),
+        "`point[0].name`",
+        &["is not a valid name"],
+    );
+}

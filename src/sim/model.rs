@@ -930,12 +930,24 @@ fn check(path: &Path, m: &ModelFile) -> Result<(), ModelError> {
     }
     let mut names: BTreeMap<String, String> = BTreeMap::new();
     let mut claim = |name: &str, key: String| -> Result<(), ModelError> {
-        if !is_identifier(name) {
+        let section = key.starts_with("section[");
+        let valid = if section {
+            is_section_name(name)
+        } else {
+            is_identifier(name)
+        };
+        if !valid {
+            let element = if section {
+                ", or such a name with an index as NEURON names the sections of an array: `dend[3]`"
+            } else {
+                ""
+            };
             return Err(ModelError::new(
                 path,
                 key,
                 format!(
-                    "`{name}` is not a valid name (letters, digits and `_`, not starting with a digit)"
+                    "`{name}` is not a valid name (letters, digits and `_`, not starting with a \
+                     digit{element})"
                 ),
             ));
         }
@@ -1059,6 +1071,17 @@ fn check(path: &Path, m: &ModelFile) -> Result<(), ModelError> {
         }
     }
     Ok(())
+}
+
+/// A section's name: an identifier, or an identifier with an index (`dend[3]`, the name NEURON
+/// gives an element of a section array, as Import3d makes them from a morphology file).
+fn is_section_name(s: &str) -> bool {
+    match s.strip_suffix(']').and_then(|s| s.split_once('[')) {
+        Some((name, index)) => {
+            is_identifier(name) && !index.is_empty() && index.chars().all(|c| c.is_ascii_digit())
+        }
+        None => is_identifier(s),
+    }
 }
 
 fn is_identifier(s: &str) -> bool {

@@ -47,7 +47,7 @@ REPO = Path(__file__).resolve().parents[2]
 SINEW_MECHANISMS = REPO / "mechanisms"
 BUILD_CACHE = REPO / "target" / "neuron-harness"
 
-SEGMENT_REF = re.compile(r"^(?P<sec>[A-Za-z_]\w*)\((?P<x>[^)]*)\)(?:\.(?P<a>\w+))?(?:\.(?P<b>\w+))?$")
+SEGMENT_REF = re.compile(r"^(?P<sec>[A-Za-z_]\w*(?:\[\d+\])?)\((?P<x>[^)]*)\)(?:\.(?P<a>\w+))?(?:\.(?P<b>\w+))?$")
 NAMED_REF = re.compile(r"^(?P<obj>[A-Za-z_]\w*)\.(?P<var>\w+)$")
 MOD_NAME = re.compile(r"\b(SUFFIX|POINT_PROCESS|ARTIFICIAL_CELL)\s+(\w+)")
 MOD_INCLUDE = re.compile(r'^\s*INCLUDE\s+"([^"]+)"', re.MULTILINE)
