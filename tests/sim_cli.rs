@@ -193,6 +193,48 @@ fn an_array_parameter_takes_a_list_of_its_elements() {
     assert_eq!(traces.lines().last(), Some("0.05,21"), "{traces}");
 }
 
+#[test]
+fn a_point_process_needing_a_segment_is_refused_at_a_section_end() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("ppd.mod"),
+        "NEURON { POINT_PROCESS ppd RANGE d }\nASSIGNED { d diam }\nBREAKPOINT { d = diam }\n",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.path().join("ppi.mod"),
+        "NEURON { POINT_PROCESS ppi USEION na READ ena RANGE e }\nASSIGNED { e ena (mV) }\n\
+         BREAKPOINT { e = ena }\n",
+    )
+    .unwrap();
+    let model = dir.path().join("model.toml");
+    for (mech, at, needs) in [
+        ("ppd", "soma(1)", Some("reads diam")),
+        ("ppi", "soma(0)", Some("uses the ion na")),
+        ("ppd", "soma(0.9)", None),
+        ("IClamp", "soma(1)", None),
+    ] {
+        std::fs::write(
+            &model,
+            format!(
+                "[simulation]\ntstop = 0.05\nmechanisms = [\".\"]\n[[section]]\nname = \"soma\"\n\
+                 [[point]]\nname = \"p\"\nmechanism = \"{mech}\"\nat = \"{at}\"\n"
+            ),
+        )
+        .unwrap();
+        let out = dir.path().join(format!("out_{mech}_{}", at.len()));
+        let output = sinew_run(&model, &out, &["--quiet"]);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        match needs {
+            Some(needs) => assert!(
+                stderr.contains("model.toml:9:6: `point[0].at`") && stderr.contains(needs),
+                "{mech} at {at}: {stderr}"
+            ),
+            None => assert!(output.status.success(), "{mech} at {at}: {stderr}"),
+        }
+    }
+}
+
 fn sinew_run(model: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_sinew"))
         .args(["run", "--out"])

@@ -414,6 +414,14 @@ pub struct Mechanism {
 }
 
 impl Mechanism {
+    /// Whether a kernel or function of the mechanism reads or writes `place` (an index place
+    /// counts its index too).
+    pub fn uses_place(&self, place: &Place) -> bool {
+        let in_body = |body: &[Stmt]| stmts_use(body, place);
+        self.kernels.iter().any(|(_, k)| in_body(&k.body))
+            || self.functions.iter().any(|f| in_body(&f.body))
+    }
+
     pub fn kernel(&self, kind: KernelKind) -> Option<&Kernel> {
         self.kernels
             .iter()
@@ -434,4 +442,21 @@ impl Mechanism {
             .position(|g| g.name == name)
             .map(|i| i as GlobalId)
     }
+}
+
+/// Whether `stmts` read or write `place`.
+fn stmts_use(stmts: &[Stmt], place: &Place) -> bool {
+    let expr = |e: &Expr| crate::mech::solve::depends_on(e, place);
+    stmts.iter().any(|s| match s {
+        Stmt::Assign(p, e) => p == place || expr(e) || expr(&Expr::Load(p.clone())),
+        Stmt::If {
+            cond,
+            then,
+            otherwise,
+        } => expr(cond) || stmts_use(then, place) || stmts_use(otherwise, place),
+        Stmt::While { cond, body } => expr(cond) || stmts_use(body, place),
+        Stmt::Eval(e) => expr(e),
+        Stmt::SolveDense { a, b, .. } => a.iter().chain(b).any(expr),
+        Stmt::Return => false,
+    })
 }

@@ -519,6 +519,20 @@ impl Simulation {
             let key = format!("point[{i}].at");
             let (_, node) = locate(file, &key, &p.at, &cable)?;
             let m = mech_index[&p.mechanism];
+            if !cable.membrane[node as usize]
+                && let Some(needs) = needs_a_segment(sets[m].exe.ir())
+            {
+                return Err(ModelError::new(
+                    file,
+                    key,
+                    format!(
+                        "`{}` {needs}, which a section's end (x = 0 or 1) does not have: NEURON \
+                         refuses it there (\"… can't be inserted in this node\"); place it inside \
+                         the section",
+                        p.mechanism
+                    ),
+                ));
+            }
             let instance = add_instance(
                 &mut sets[m],
                 Some(node),
@@ -1240,6 +1254,17 @@ fn second_order_matches(sets: &[MechSet], second_order: bool) -> Result<(), Stri
     Err(format!(
         "mechanism `{name}` ({how}) was compiled for secondorder = {compiled}, but the model runs with secondorder = {wanted}: under secondorder NEURON follows that solve with an extrapolation of the states, so the mechanism must be compiled for the model's secondorder"
     ))
+}
+
+/// What a point process needs of a segment that the zero-area node at a section's end lacks: an
+/// ion (NEURON has no ion variables there) or the diameter.
+fn needs_a_segment(ir: &crate::mech::ir::Mechanism) -> Option<String> {
+    use crate::mech::ir::{NodeField, Place};
+    if let Some(u) = ir.ions.first() {
+        return Some(format!("uses the ion {}", u.ion));
+    }
+    ir.uses_place(&Place::Node(NodeField::Diam))
+        .then(|| "reads diam".to_string())
 }
 
 /// The values a model-file parameter gives one instance's `column` (of mechanism `mech`): an
