@@ -1,0 +1,567 @@
+#!/usr/bin/env python3
+"""Export a model built in NEURON (hoc, Python or a morphology file) as a sinew model.toml.
+
+Run it with the project's venv (NEURON 9.0.2):
+
+    .venv/bin/python scripts/neuron-export.py --hoc cell.hoc --out cell/model.toml
+    .venv/bin/python scripts/neuron-export.py --python cell.py --mod-dir mods --out cell/model.toml
+    .venv/bin/python scripts/neuron-export.py --swc cell.swc --insert "soma*:hh" \\
+        --insert "dend*,apic*,axon*:pas" --python setup.py --out cell/model.toml
+
+The model is built in NEURON exactly as given (`--hoc`: h.load_file; `--python`: the file is run with
+`h` defined; `--swc`: NEURON's Import3d), then `--insert` puts mechanisms into the sections whose
+names match, then a `--python` file given together with `--swc` runs (to set nseg, parameters, …).
+Every section of h.allsec() is written: name, nseg, Ra, cm, the 3-D points or L and diam, the parent
+and the density mechanisms with every PARAMETER that differs from its default somewhere (one number,
+or one per segment). Point processes, NetCons, recordings and mechanism globals are not exported.
+"""
+
+import argparse
+import atexit
+import fnmatch
+import os
+import re
+import shutil
+import subprocess
+import struct
+import sys
+import tempfile
+import traceback
+
+
+class ExportError(Exception):
+    """An expected problem: printed as one message, without a traceback."""
+
+
+SECTION_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\[[0-9]+\])?$")
+# Mechanisms that are part of every section or are not mechanisms a model inserts.
+SKIPPED = {"morphology", "capacitance"}
+UNSUPPORTED = {
+    "extracellular": "extracellular is not supported by sinew",
+}
+
+
+def fail(message):
+    raise ExportError(message)
+
+
+def number(value, where):
+    """A float as TOML text (shortest round-trip form), refusing NaN and infinities."""
+    value = float(value)
+    if value != value or value in (float("inf"), float("-inf")):
+        fail(f"{where}: the value {value} is not a finite number (sinew refuses it)")
+    text = repr(value)
+    if text.endswith(".0"):
+        text = text[:-2]
+    return text
+
+
+def single(value, where):
+    """A coordinate NEURON keeps in single precision: the shortest text that reads back (as a
+    double, then rounded to single precision, as sinew reads it) as the same single-precision value."""
+    value = float(value)
+    number(value, where)
+    f32 = struct.unpack("f", struct.pack("f", value))[0]
+    for digits in range(1, 18):
+        text = f"{value:.{digits}g}"
+        if struct.unpack("f", struct.pack("f", float(text)))[0] == f32:
+            return number(float(text), where)
+    return number(value, where)
+
+
+def values_text(values, where):
+    """One number when all are equal, else a list (one per segment)."""
+    if all(v == values[0] for v in values):
+        return number(values[0], where)
+    return "[" + ", ".join(number(v, f"{where}[{i}]") for i, v in enumerate(values)) + "]"
+
+
+def load_neuron():
+    try:
+        from neuron import h  # noqa: F401
+    except ImportError as e:
+        fail(f"cannot import NEURON ({e}): run this script with the project's .venv/bin/python")
+    from neuron import h
+
+    h.load_file("stdrun.hoc")
+    return h
+
+
+def nrnivmodl_path():
+    here = os.path.dirname(sys.executable)
+    candidate = os.path.join(here, "nrnivmodl")
+    if os.path.isfile(candidate):
+        return candidate
+    found = shutil.which("nrnivmodl")
+    if not found:
+        fail("nrnivmodl not found next to the Python interpreter or on PATH")
+    return found
+
+
+def load_mechanisms(h, mod_dir):
+    """Loads the compiled mechanisms of `mod_dir`, compiling its .mod files first if needed."""
+    if not os.path.isdir(mod_dir):
+        fail(f"{mod_dir}: --mod-dir is not a folder")
+    for arch in ("x86_64", "arm64", "aarch64"):
+        for lib in (".libs/libnrnmech.so", "libnrnmech.so"):
+            path = os.path.join(mod_dir, arch, lib)
+            if os.path.isfile(path):
+                if not h.nrn_load_dll(path):
+                    fail(f"{path}: NEURON could not load the compiled mechanisms")
+                return
+    mods = sorted(f for f in os.listdir(mod_dir) if f.endswith(".mod"))
+    if not mods:
+        fail(f"{mod_dir}: no .mod files and no compiled mechanisms (x86_64/libnrnmech.so)")
+    build = tempfile.mkdtemp(prefix="neuron-export-")
+    atexit.register(shutil.rmtree, build, True)
+    for f in mods:
+        shutil.copy(os.path.join(mod_dir, f), build)
+    result = subprocess.run(
+        [nrnivmodl_path()], cwd=build, capture_output=True, text=True
+    )
+    if result.returncode != 0:
+        tail = "\n".join((result.stdout + result.stderr).strip().splitlines()[-20:])
+        fail(f"{mod_dir}: nrnivmodl failed to compile the .mod files:\n{tail}")
+    for arch in ("x86_64", "arm64", "aarch64"):
+        path = os.path.join(build, arch, ".libs", "libnrnmech.so")
+        if not os.path.isfile(path):
+            path = os.path.join(build, arch, "libnrnmech.so")
+        if os.path.isfile(path):
+            if not h.nrn_load_dll(path):
+                fail(f"{path}: NEURON could not load the mechanisms compiled from {mod_dir}")
+            return
+    fail(f"{mod_dir}: nrnivmodl ran but no libnrnmech.so was made in {build}")
+
+
+def density_mechanisms(h):
+    """The names of NEURON's density mechanisms, in NEURON's type order."""
+    mt = h.MechanismType(0)
+    name = h.ref("")
+    names = []
+    for i in range(int(mt.count())):
+        mt.select(i)
+        mt.selected(name)
+        names.append(name[0])
+    return names
+
+
+def parameters(h, mech):
+    """The PARAMETER RANGE variables of `mech`: (name with suffix, base name, size, defaults)."""
+    ms = h.MechanismStandard(mech, 1)
+    name = h.ref("")
+    out = []
+    for i in range(int(ms.count())):
+        size = int(ms.name(name, i))
+        full = name[0]
+        suffix = "_" + mech
+        base = full[: -len(suffix)] if full.endswith(suffix) else full
+        defaults = [ms.get(full, j) for j in range(size)]
+        out.append((full, base, size, defaults))
+    return out
+
+
+class Defaults:
+    """Each mechanism's parameter defaults, taken before the model's code runs when possible."""
+
+    def __init__(self, h):
+        self.h = h
+        self.known = {m: parameters(h, m) for m in density_mechanisms(h)}
+
+    def get(self, mech):
+        if mech not in self.known:
+            self.known[mech] = parameters(self.h, mech)
+        return self.known[mech]
+
+
+# The namespaces of the Python files run: kept, since a section lives only as long as a reference.
+KEEP = []
+
+
+def run_python(h, path):
+    source = read_text(path)
+    env = {"__name__": "__main__", "__file__": path, "h": h}
+    KEEP.append(env)
+    try:
+        code = compile(source, path, "exec")
+    except SyntaxError as e:
+        fail(f"{path}:{e.lineno}: syntax error: {e.msg}")
+    try:
+        exec(code, env)
+    except SystemExit as e:
+        if e.code not in (None, 0):
+            fail(f"{path}: the script exited with status {e.code}")
+    except Exception as e:  # the user's code: report where it failed, without a traceback
+        line = ""
+        for frame in traceback.extract_tb(e.__traceback__):
+            if os.path.abspath(frame.filename) == os.path.abspath(path):
+                line = f":{frame.lineno}"
+        fail(f"{path}{line}: {type(e).__name__}: {e}")
+
+
+def read_text(path):
+    try:
+        with open(path, encoding="utf-8") as f:
+            return f.read()
+    except FileNotFoundError:
+        fail(f"{path}: no such file")
+    except (OSError, UnicodeDecodeError) as e:
+        fail(f"{path}: cannot read it ({e})")
+
+
+def run_hoc(h, path):
+    read_text(path)  # a clear error for a missing or unreadable file
+    try:
+        ok = h.load_file(1, path)
+    except RuntimeError:
+        fail(f"{path}: NEURON could not load it (its hoc error is above)")
+    if not ok:
+        fail(f"{path}: NEURON could not load it (hoc error above)")
+
+
+def import_swc(h, path):
+    read_text(path)
+    h.load_file("import3d.hoc")
+    try:
+        reader = h.Import3d_SWC_read()
+        reader.input(path)
+    except RuntimeError:
+        fail(f"{path}: NEURON's Import3d could not read it (its messages are above)")
+    if reader.err:
+        fail(f"{path}: NEURON's Import3d found errors in it (listed above)")
+    try:
+        gui = h.Import3d_GUI(reader, False)
+        gui.instantiate(None)
+    except RuntimeError:
+        fail(f"{path}: NEURON's Import3d could not make the sections (its messages are above)")
+    if not any(True for _ in h.allsec()):
+        fail(f"{path}: Import3d made no sections (is it an SWC file?)")
+
+
+def insert(h, rules, mechs):
+    """`--insert PATTERNS:MECHS`, e.g. "soma*:hh" or "dend*,apic*:pas,hh"."""
+    for rule in rules:
+        if ":" not in rule:
+            fail(f"--insert {rule!r}: expected PATTERN:MECHANISM (e.g. \"dend*:pas\")")
+        patterns, names = rule.rsplit(":", 1)
+        patterns = [p for p in patterns.split(",") if p]
+        names = [n for n in names.split(",") if n]
+        for n in names:
+            if n not in mechs or n in SKIPPED or n.endswith("_ion"):
+                close = [m for m in mechs if m.lower().startswith(n[:2].lower())]
+                hint = f" (did you mean {', '.join(close)}?)" if close else ""
+                fail(
+                    f"--insert {rule!r}: unknown density mechanism `{n}`{hint}; load its .mod "
+                    f"files with --mod-dir"
+                )
+        matched = 0
+        for sec in h.allsec():
+            if any(fnmatch.fnmatchcase(sec.name(), p) for p in patterns):
+                matched += 1
+                for n in names:
+                    sec.insert(n)
+        if matched == 0:
+            fail(f"--insert {rule!r}: no section's name matches {', '.join(patterns)}")
+
+
+def sinew_names(h):
+    """NEURON's section names, mapped to names sinew accepts where needed."""
+    names = {}
+    used = set()
+    mapped = []
+    for sec in h.allsec():
+        neuron_name = sec.name()
+        if SECTION_NAME.match(neuron_name) and neuron_name not in used:
+            name = neuron_name
+        else:
+            m = re.match(r"^(.*?)(\[[0-9]+\])?$", neuron_name)
+            stem, index = m.group(1), m.group(2) or ""
+            stem = re.sub(r"[^A-Za-z0-9_]+", "_", stem).strip("_") or "sec"
+            if stem[0].isdigit():
+                stem = "s_" + stem
+            name = stem + index
+            k = 2
+            while name in used:
+                name = f"{stem}_{k}{index}"
+                k += 1
+            mapped.append((neuron_name, name))
+        used.add(name)
+        names[sec] = name
+    return names, mapped
+
+
+def export(h, args, defaults, source):
+    mechs = density_mechanisms(h)
+    names, mapped = sinew_names(h)
+    if not names:
+        fail(f"{source}: the model has no sections")
+    if int(h.secondorder) == 1:
+        fail(f"{source}: secondorder = 1 is not supported by sinew (0 or 2 are)")
+    lines = [
+        f"# Exported from {source} by scripts/neuron-export.py (NEURON {h.nrnversion(5)}).",
+        "# Only sections and density mechanisms are exported: point processes (IClamp, synapses, …),",
+        "# NetCons, recordings and mechanism globals are not; add [[point]], [[netcon]], [[record]]",
+        "# and [globals] tables by hand. Ion values that differ from NEURON's defaults are in",
+        "# [ions.*].",
+    ]
+    left = not_exported(h)
+    if left:
+        lines.append(f"# Not exported from this model: {', '.join(left)}.")
+    if h.CVode().active():
+        lines.append("# NEURON ran this model with CVode; sinew's integration is fixed step (dt).")
+    for old, new in mapped:
+        lines.append(f"# section {old} is named {new} here")
+    lines += ["", "[simulation]"]
+    lines.append(f"tstop = {number(h.tstop, 'tstop')}")
+    lines.append(f"dt = {number(h.dt, 'dt')}")
+    lines.append(f"celsius = {number(h.celsius, 'celsius')}")
+    lines.append(f"v_init = {number(args.v_init, '--v-init')}")
+    if int(h.secondorder) == 2:
+        lines.append("secondorder = 2")
+    if args.mod_dir:
+        out_dir = os.path.dirname(os.path.abspath(args.out))
+        rel = os.path.relpath(args.mod_dir, out_dir)
+        if rel.startswith(".."):
+            rel = args.mod_dir  # outside the model's folder: an absolute path
+        lines.append(f"mechanisms = [{toml_string(rel)}]")
+
+    lines += ions_text(h, mechs, names)
+
+    for sec in h.allsec():
+        name = names[sec]
+        where = f"section {sec.name()}"
+        if sec.rallbranch != 1:
+            fail(f"{where}: rallbranch = {sec.rallbranch} is not supported by sinew")
+        segs = list(sec)
+        lines += ["", "[[section]]", f'name = "{name}"']
+        parent = sec.parentseg()
+        if parent is not None:
+            if sec.orientation() != 0:
+                fail(
+                    f"{where}: connected to {parent.sec.name()}({parent.x:g}) by its 1 end; "
+                    f"sinew connects a child by its 0 end only (connect {sec.name()}(0), …)"
+                )
+            px = number(parent.x, f"{where}: parent x")
+            lines.append(f'parent = "{names[parent.sec]}({px})"')
+        lines.append(f"nseg = {sec.nseg}")
+        lines.append(f"Ra = {number(sec.Ra, where + ': Ra')}")
+        lines.append(f"cm = {values_text([s.cm for s in segs], where + ': cm')}")
+        n3d = int(h.n3d(sec=sec))
+        if n3d > 0:
+            points = []
+            for i in range(n3d):
+                p = [h.x3d(i, sec=sec), h.y3d(i, sec=sec), h.z3d(i, sec=sec), h.diam3d(i, sec=sec)]
+                points.append(
+                    "[" + ", ".join(single(v, f"{where}: 3-D point {i}") for v in p) + "]"
+                )
+            lines.append("pt3d = [")
+            lines += [f"    {p}," for p in points]
+            lines.append("]")
+        else:
+            lines.append(f"L = {number(sec.L, where + ': L')}")
+            lines.append(f"diam = {values_text([s.diam for s in segs], where + ': diam')}")
+        for mech in mechs:
+            if mech in SKIPPED or mech.endswith("_ion") or not sec.has_membrane(mech):
+                continue
+            if mech in UNSUPPORTED:
+                fail(f"{where}: {UNSUPPORTED[mech]}")
+            lines.append(f"[section.insert.{mech}]")
+            for full, base, size, dflt in defaults.get(mech):
+                mwhere = f"{where}: {full}"
+                per_seg = []
+                for s in segs:
+                    obj = getattr(s, mech)
+                    if size == 1:
+                        per_seg.append([getattr(obj, base)])
+                    else:
+                        arr = getattr(obj, base)
+                        per_seg.append([arr[j] for j in range(size)])
+                if all(v == dflt for v in per_seg):
+                    continue
+                if size == 1:
+                    text = values_text([v[0] for v in per_seg], mwhere)
+                else:
+                    if any(v != per_seg[0] for v in per_seg):
+                        fail(
+                            f"{mwhere}: the array parameter differs between segments; sinew "
+                            f"sets an array parameter the same in every segment"
+                        )
+                    text = "[" + ", ".join(number(x, mwhere) for x in per_seg[0]) + "]"
+                lines.append(f"{base} = {text}")
+    return "\n".join(lines) + "\n", mapped
+
+
+# NEURON's (and sinew's) defaults of each ion: inside and outside concentration (mM), reversal
+# potential (mV); other ions 1 mM, 1 mM, 0 mV.
+ION_DEFAULTS = {
+    "na": (10.0, 140.0, 50.0),
+    "k": (54.4, 2.5, -77.0),
+    "ca": (5e-05, 2.0, 132.4579341637009),
+}
+
+
+def ions_text(h, mechs, names):
+    """[ions.X] tables for ion values that differ from NEURON's defaults where they matter.
+
+    Per section, NEURON's ion style (h.ion_style) tells what a value does: concentrations are reset
+    to the global <ion>i0_<ion>_ion / <ion>o0_<ion>_ion at finitialize when cinit is set, else each
+    segment keeps its own; the reversal potential is each segment's own unless it is computed
+    (Nernst at finitialize or every step) or written by a mechanism. sinew has one value per ion for
+    the whole model, so values that differ between places are an error."""
+    lines = []
+    for mech in mechs:
+        if not mech.endswith("_ion"):
+            continue
+        ion = mech[: -len("_ion")]
+        found = {"ci0": {}, "co0": {}, "e": {}}
+        for sec in h.allsec():
+            if not sec.has_membrane(mech):
+                continue
+            style = int(h.ion_style(mech, sec=sec))
+            c_style, cinit = style & 3, (style >> 2) & 1
+            e_style, einit, eadvance = (style >> 3) & 3, (style >> 5) & 1, (style >> 6) & 1
+            for seg in sec:
+                if c_style:
+                    if cinit:
+                        ci = getattr(h, f"{ion}i0_{ion}_ion")
+                        co = getattr(h, f"{ion}o0_{ion}_ion")
+                    else:
+                        ci, co = getattr(seg, f"{ion}i"), getattr(seg, f"{ion}o")
+                    found["ci0"].setdefault(ci, sec.name())
+                    found["co0"].setdefault(co, sec.name())
+                if e_style in (1, 2) and not einit and not eadvance:
+                    found["e"].setdefault(getattr(seg, f"e{ion}"), sec.name())
+        defaults = dict(zip(("ci0", "co0", "e"), ION_DEFAULTS.get(ion, (1.0, 1.0, 0.0))))
+        table = []
+        for key in ("ci0", "co0", "e"):
+            values = found[key]
+            if len(values) > 1:
+                shown = ", ".join(f"{v:g} in {where}" for v, where in list(values.items())[:4])
+                fail(
+                    f"ion {ion}: the {key if key != 'e' else 'reversal potential'} differs between "
+                    f"places ({shown}); sinew takes one value per ion ([ions.{ion}] {key})"
+                )
+            if values:
+                (value,) = values
+                if value != defaults[key]:
+                    table.append(f"{key} = {number(value, f'ion {ion}: {key}')}")
+        if table:
+            lines += ["", f"[ions.{ion}]"] + table
+    return lines
+
+
+def not_exported(h):
+    """What the model has that the export leaves out: point processes and NetCons by type."""
+    left = []
+    mt = h.MechanismType(1)
+    name = h.ref("")
+    for i in range(int(mt.count())):
+        mt.select(i)
+        mt.selected(name)
+        n = int(h.List(name[0]).count())
+        if n:
+            left.append(f"{n} {name[0]}")
+    n = int(h.List("NetCon").count())
+    if n:
+        left.append(f"{n} NetCon")
+    return left
+
+
+def toml_string(s):
+    return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def write_atomically(path, text):
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        fail(f"{path}: the folder {folder} does not exist")
+    fd, tmp = tempfile.mkstemp(prefix=".model-", suffix=".toml.tmp", dir=folder)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except OSError as e:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        fail(f"{path}: cannot write it ({e})")
+
+
+def main(argv):
+    p = argparse.ArgumentParser(
+        description="Export a NEURON model (hoc, Python or SWC morphology) as a sinew model.toml."
+    )
+    p.add_argument("--hoc", help="a hoc file that builds the model (h.load_file)")
+    p.add_argument(
+        "--python",
+        help="a Python file that builds the model (run with `h` defined); with --swc or --hoc it "
+        "runs after them and after --insert, to set nseg, parameters, …",
+    )
+    p.add_argument("--swc", help="an SWC morphology, read by NEURON's Import3d")
+    p.add_argument("--mod-dir", help="a folder of .mod files (compiled with nrnivmodl if needed)")
+    p.add_argument(
+        "--insert",
+        action="append",
+        default=[],
+        metavar="PATTERNS:MECHS",
+        help='insert mechanisms into the sections whose NEURON names match (shell patterns, '
+        'comma-separated): --insert "soma*:hh" --insert "dend*,axon*:pas"',
+    )
+    p.add_argument("--v-init", type=float, default=-65.0, help="v_init in mV (default -65)")
+    p.add_argument("--out", required=True, help="the model.toml to write")
+    args = p.parse_args(argv)
+
+    if not (args.hoc or args.python or args.swc):
+        fail("give the model with --hoc FILE, --python FILE or --swc FILE")
+    if args.hoc and args.swc:
+        fail("give either --hoc or --swc, not both")
+    for flag in ("hoc", "python", "swc", "mod_dir"):
+        value = getattr(args, flag)
+        if value is not None:
+            if not os.path.exists(value):
+                fail(f"{value}: no such file (--{flag.replace('_', '-')})")
+            setattr(args, flag, os.path.abspath(value))
+    args.out = os.path.abspath(args.out)
+    if not os.path.isdir(os.path.dirname(args.out)):
+        fail(f"{args.out}: the folder {os.path.dirname(args.out)} does not exist (--out)")
+
+    h = load_neuron()
+    if args.mod_dir:
+        load_mechanisms(h, args.mod_dir)
+    defaults = Defaults(h)
+    first = args.hoc or args.swc or args.python
+    cwd = os.getcwd()
+    os.chdir(os.path.dirname(first))  # the model's own relative paths are relative to its folder
+    try:
+        if args.hoc:
+            run_hoc(h, args.hoc)
+        elif args.swc:
+            import_swc(h, args.swc)
+        else:
+            run_python(h, args.python)
+        insert(h, args.insert, density_mechanisms(h))
+        if args.python and (args.hoc or args.swc):
+            run_python(h, args.python)
+    finally:
+        os.chdir(cwd)
+    given = [f for f in (args.hoc, args.swc, args.python) if f]
+    text, mapped = export(h, args, defaults, " and ".join(os.path.basename(f) for f in given))
+    write_atomically(args.out, text)
+    for old, new in mapped:
+        print(f"section {old} -> {new}")
+    left = not_exported(h)
+    if left:
+        print(f"note: not exported (add them by hand): {', '.join(left)}", file=sys.stderr)
+    if h.CVode().active():
+        print("note: the model uses CVode; sinew integrates with a fixed step (dt)", file=sys.stderr)
+    count = sum(1 for _ in h.allsec())
+    print(f"wrote {args.out}: {count} sections")
+
+
+if __name__ == "__main__":
+    os.environ.setdefault("NEURON_MODULE_OPTIONS", "-nogui")
+    try:
+        main(sys.argv[1:])
+    except ExportError as e:
+        print(f"neuron-export: error: {e}", file=sys.stderr)
+        sys.exit(1)

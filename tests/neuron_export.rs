@@ -1,0 +1,352 @@
+//! scripts/neuron-export.py against NEURON 9.0.2: a model built in NEURON (a synthetic SWC
+//! morphology through NEURON's Import3d, and a hoc model with values per segment) is exported to a
+//! model.toml, an IClamp and recordings are appended, and sinew's voltages must agree to 1e-6 mV with
+//! the same protocol run in NEURON on the model as NEURON built it (tests/neuron/export_check.py).
+//! The exporter's errors for expected problems are one line, without a Python traceback.
+//!
+//! Needs the Python venv with NEURON (`scripts/setup-python.sh` makes `.venv/`); without it the test
+//! fails and says so, because a differential test that silently skips proves nothing.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// Largest allowed |difference| of a membrane potential (mV).
+const TOLERANCE_MV: f64 = 1e-6;
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn python() -> PathBuf {
+    let python = repo().join(".venv/bin/python");
+    assert!(
+        python.is_file(),
+        "{} is missing: run scripts/setup-python.sh to create the venv with NEURON 9.0.2 \
+         (this test compares the exported model against NEURON and cannot run without it)",
+        python.display()
+    );
+    python
+}
+
+fn run(command: &mut Command) -> Output {
+    command
+        .env("NEURON_MODULE_OPTIONS", "-nogui")
+        .output()
+        .unwrap_or_else(|e| panic!("could not start {command:?}: {e}"))
+}
+
+fn text(output: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&output.stdout),
+        String::from_utf8_lossy(&output.stderr)
+    )
+}
+
+/// Runs the exporter with `args` and `--out out`; its stdout on success.
+fn export(args: &[&str], out: &Path) -> String {
+    let output = run(Command::new(python())
+        .arg(repo().join("scripts/neuron-export.py"))
+        .args(args)
+        .arg("--out")
+        .arg(out));
+    assert!(
+        output.status.success(),
+        "neuron-export.py {args:?} failed:\n{}",
+        text(&output)
+    );
+    String::from_utf8_lossy(&output.stdout).into_owned()
+}
+
+/// A CSV of numbers: the header and the rows.
+fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let content = std::fs::read_to_string(path)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
+    let mut lines = content.lines();
+    let header = lines
+        .next()
+        .unwrap_or_default()
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let rows = lines
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| {
+            l.split(',')
+                .map(|c| {
+                    c.parse::<f64>().unwrap_or_else(|e| {
+                        panic!("{}: `{c}` is not a number ({e})", path.display())
+                    })
+                })
+                .collect()
+        })
+        .collect();
+    (header, rows)
+}
+
+/// The protocol: IClamps (`at` as sinew names the place, `at` as NEURON does, del, dur, amp) and
+/// recorded voltages (column name, sinew's place, NEURON's place).
+struct Protocol<'a> {
+    clamps: &'a [(&'a str, &'a str, f64, f64, f64)],
+    records: &'a [(&'a str, &'a str, &'a str)],
+}
+
+/// Exports the model built by `build` (exporter arguments, which export_check.py takes too), runs
+/// the protocol in sinew and in NEURON and returns the largest |Δv| (mV) and the exported text.
+fn compare(build: &[&str], protocol: &Protocol) -> (f64, String) {
+    let dir = tempfile::tempdir().expect("a temporary folder");
+    let model = dir.path().join("model.toml");
+    let report = export(build, &model);
+    println!("{report}");
+    let exported = std::fs::read_to_string(&model).expect("the exported model.toml");
+
+    let mut full = exported.clone();
+    let mut check: Vec<String> = build.iter().map(|s| s.to_string()).collect();
+    for (i, (at, neuron_at, del, dur, amp)) in protocol.clamps.iter().enumerate() {
+        full.push_str(&format!(
+            "\n[[point]]\nname = \"stim{i}\"\nmechanism = \"IClamp\"\nat = \"{at}\"\n\
+             params = {{ del = {del:?}, dur = {dur:?}, amp = {amp:?} }}\n"
+        ));
+        check.extend([
+            "--iclamp".to_string(),
+            neuron_at.to_string(),
+            format!("{del:?}"),
+            format!("{dur:?}"),
+            format!("{amp:?}"),
+        ]);
+    }
+    for (name, at, neuron_at) in protocol.records {
+        full.push_str(&format!(
+            "\n[[record]]\nname = \"{name}\"\nvar = \"{at}.v\"\n"
+        ));
+        check.extend(["--record".to_string(), format!("{name}={neuron_at}")]);
+    }
+    let with_protocol = dir.path().join("protocol.toml");
+    std::fs::write(&with_protocol, &full).expect("write the model with its protocol");
+
+    let sinew_out = dir.path().join("out");
+    let output = run(Command::new(env!("CARGO_BIN_EXE_sinew"))
+        .arg("run")
+        .arg(&with_protocol)
+        .arg("--out")
+        .arg(&sinew_out)
+        .arg("-q"));
+    assert!(
+        output.status.success(),
+        "sinew failed on the exported model:\n{}\n--- model:\n{full}",
+        text(&output)
+    );
+
+    let neuron_csv = dir.path().join("neuron.csv");
+    let output = run(Command::new(python())
+        .arg(repo().join("tests/neuron/export_check.py"))
+        .args(&check)
+        .arg("--out")
+        .arg(&neuron_csv));
+    assert!(
+        output.status.success(),
+        "export_check.py failed:\n{}",
+        text(&output)
+    );
+
+    let (s_header, s_rows) = read_csv(&sinew_out.join("traces.csv"));
+    let (n_header, n_rows) = read_csv(&neuron_csv);
+    assert_eq!(s_header, n_header, "sinew's and NEURON's columns differ");
+    assert_eq!(
+        s_rows.len(),
+        n_rows.len(),
+        "sinew has {} samples, NEURON {}",
+        s_rows.len(),
+        n_rows.len()
+    );
+    let mut max = 0.0f64;
+    for (s, n) in s_rows.iter().zip(&n_rows) {
+        assert!(
+            (s[0] - n[0]).abs() < 1e-9,
+            "sample times differ: {} and {}",
+            s[0],
+            n[0]
+        );
+        for (column, (a, b)) in s.iter().zip(n).enumerate().skip(1) {
+            let d = (a - b).abs();
+            assert!(
+                d <= TOLERANCE_MV,
+                "{} at t = {}: sinew {a}, NEURON {b} (|Δv| = {d:e} mV)",
+                s_header[column],
+                s[0]
+            );
+            max = max.max(d);
+        }
+    }
+    // The run must have done something: a spike or at least a clear response somewhere.
+    let peak = n_rows
+        .iter()
+        .flat_map(|r| r[1..].iter())
+        .fold(f64::NEG_INFINITY, |m, &v| m.max(v));
+    assert!(
+        peak > -50.0,
+        "the protocol barely moved the voltage (peak {peak} mV)"
+    );
+    println!(
+        "max |Δv| = {max:e} mV over {} samples × {} traces",
+        n_rows.len(),
+        n_header.len() - 1
+    );
+    (max, exported)
+}
+
+#[test]
+fn swc_morphology_exports_as_neuron_builds_it() {
+    let root = repo();
+    let swc = root.join("tests/data/morph/cell.swc");
+    let setup = root.join("tests/data/morph/setup.py");
+    let (swc, setup) = (swc.to_str().unwrap(), setup.to_str().unwrap());
+    let build = [
+        "--swc",
+        swc,
+        "--insert",
+        "soma*,axon*:hh",
+        "--insert",
+        "dend*,apic*:pas",
+        "--python",
+        setup,
+    ];
+    let protocol = Protocol {
+        clamps: &[("soma[0](0.5)", "soma[0](0.5)", 2.0, 20.0, 0.6)],
+        records: &[
+            ("soma", "soma[0](0.5)", "soma[0](0.5)"),
+            ("dend1_tip", "dend[1](1)", "dend[1](1)"),
+            ("dend4", "dend[4](0.5)", "dend[4](0.5)"),
+            ("apic2", "apic[2](0.7)", "apic[2](0.7)"),
+            ("axon", "axon[0](0.9)", "axon[0](0.9)"),
+        ],
+    };
+    let (max, exported) = compare(&build, &protocol);
+    assert!(max <= TOLERANCE_MV);
+    // The export used what it should: 3-D points, values per segment, NEURON's section names.
+    assert!(exported.contains("pt3d = ["), "{exported}");
+    assert!(exported.contains("name = \"dend[5]\""), "{exported}");
+    assert!(exported.contains("g = ["), "{exported}");
+    assert!(exported.contains("gnabar = ["), "{exported}");
+    assert!(!exported.contains("\nL = "), "{exported}");
+}
+
+#[test]
+fn hoc_model_with_values_per_segment_exports_as_neuron_builds_it() {
+    let hoc = repo().join("tests/data/morph/tapered.hoc");
+    let build = ["--hoc", hoc.to_str().unwrap()];
+    let protocol = Protocol {
+        clamps: &[
+            ("soma(0.5)", "soma(0.5)", 1.0, 15.0, 0.3),
+            ("Cell_0_soma(0.5)", "Cell[0].soma(0.5)", 3.0, 10.0, 0.2),
+        ],
+        records: &[
+            ("soma", "soma(0.5)", "soma(0.5)"),
+            ("dend", "dend(0.95)", "dend(0.95)"),
+            ("apic", "apic(1)", "apic(1)"),
+            ("cell_soma", "Cell_0_soma(0.5)", "Cell[0].soma(0.5)"),
+            ("cell_dend", "Cell_0_dend[1](0.9)", "Cell[0].dend[1](0.9)"),
+        ],
+    };
+    let (max, exported) = compare(&build, &protocol);
+    assert!(max <= TOLERANCE_MV);
+    assert!(exported.contains("diam = ["), "{exported}");
+    assert!(exported.contains("cm = ["), "{exported}");
+    assert!(exported.contains("gkbar = 0.02\n"), "{exported}");
+    assert!(
+        exported.contains("# section Cell[0].dend[1] is named Cell_0_dend[1] here"),
+        "{exported}"
+    );
+}
+
+/// Runs the exporter expecting it to fail: its message must contain `expected`, be free of a
+/// Python traceback, and no output file may be left behind.
+fn export_fails(args: &[&str], expected: &str) {
+    let dir = tempfile::tempdir().expect("a temporary folder");
+    let out = dir.path().join("model.toml");
+    let output = run(Command::new(python())
+        .arg(repo().join("scripts/neuron-export.py"))
+        .args(args)
+        .arg("--out")
+        .arg(&out));
+    let message = text(&output);
+    assert!(!output.status.success(), "{args:?} should fail:\n{message}");
+    assert!(
+        message.contains(expected),
+        "{args:?}: expected `{expected}` in:\n{message}"
+    );
+    assert!(
+        !message.contains("Traceback"),
+        "{args:?}: a traceback:\n{message}"
+    );
+    let left: Vec<_> = std::fs::read_dir(dir.path())
+        .map(|d| d.filter_map(|e| e.ok()).map(|e| e.path()).collect())
+        .unwrap_or_default();
+    assert!(left.is_empty(), "{args:?} left files behind: {left:?}");
+}
+
+#[test]
+fn exporter_errors_are_clear() {
+    let root = repo();
+    let swc = root.join("tests/data/morph/cell.swc");
+    let swc = swc.to_str().unwrap();
+    export_fails(
+        &["--swc", "/nonexistent/cell.swc"],
+        "/nonexistent/cell.swc: no such file",
+    );
+    export_fails(
+        &["--swc", swc, "--insert", "soma*:hhh"],
+        "unknown density mechanism `hhh`",
+    );
+    export_fails(
+        &["--swc", swc, "--insert", "basal*:pas"],
+        "no section's name matches basal*",
+    );
+
+    let dir = tempfile::tempdir().expect("a temporary folder");
+    let reversed = dir.path().join("reversed.py");
+    std::fs::write(
+        &reversed,
+        "soma = h.Section(name='soma')\ndend = h.Section(name='dend')\ndend.connect(soma(1), 1)\n",
+    )
+    .expect("write reversed.py");
+    export_fails(
+        &["--python", reversed.to_str().unwrap()],
+        "section dend: connected to soma(1) by its 1 end",
+    );
+    let broken = dir.path().join("broken.py");
+    std::fs::write(
+        &broken,
+        "soma = h.Section(name='soma')\nsoma.insert('nosuch')\n",
+    )
+    .expect("write broken.py");
+    export_fails(
+        &["--python", broken.to_str().unwrap()],
+        "broken.py:2: ValueError",
+    );
+}
+
+#[test]
+fn python_model_with_mod_dir_and_ions_exports_as_neuron_builds_it() {
+    let root = repo();
+    let model = root.join("tests/data/morph/calcium.py");
+    let mods = root.join("models/validation/calcium_nernst");
+    let build = [
+        "--python",
+        model.to_str().unwrap(),
+        "--mod-dir",
+        mods.to_str().unwrap(),
+    ];
+    let protocol = Protocol {
+        clamps: &[("soma(0.5)", "soma(0.5)", 5.0, 40.0, 0.6)],
+        records: &[
+            ("soma", "soma(0.5)", "soma(0.5)"),
+            ("dend", "dend(0.5)", "dend(0.5)"),
+        ],
+    };
+    let (max, exported) = compare(&build, &protocol);
+    assert!(max <= TOLERANCE_MV);
+    assert!(exported.contains("[ions.ca]\nci0 = 0.0001\n"), "{exported}");
+    assert!(exported.contains("[ions.k]\ne = -85\n"), "{exported}");
+    assert!(exported.contains("gbar = ["), "{exported}");
+}
