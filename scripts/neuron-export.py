@@ -13,7 +13,10 @@ The model is built in NEURON exactly as given (`--hoc`: h.load_file; `--python`:
 names match, then a `--python` file given together with `--swc` runs (to set nseg, parameters, …).
 Every section of h.allsec() is written: name, nseg, Ra, cm, the 3-D points or L and diam, the parent
 and the density mechanisms with every PARAMETER that differs from its default somewhere (one number,
-or one per segment). Point processes, NetCons, recordings and mechanism globals are not exported.
+or one per segment), and ion values that differ from NEURON's defaults. Point processes, NetCons,
+recordings and mechanism globals are not exported. `--check` then runs the exported file in sinew and
+the model in NEURON with one IClamp and compares v in every section (docs/model-format.md, "From a
+NEURON model or a morphology file").
 """
 
 import argparse
@@ -263,6 +266,10 @@ def insert(h, rules, mechs):
             fail(f"--insert {rule!r}: no section's name matches {', '.join(patterns)}")
 
 
+def names_of(h):
+    return sinew_names(h)[0]
+
+
 def sinew_names(h):
     """NEURON's section names, mapped to names sinew accepts where needed."""
     names = {}
@@ -470,6 +477,84 @@ def toml_string(s):
     return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
+def find_sinew(given):
+    if given:
+        if not os.path.isfile(given):
+            fail(f"{given}: no such file (--sinew)")
+        return given
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    built = os.path.join(here, "target", "release", "sinew")
+    if os.path.isfile(built):
+        return built
+    found = shutil.which("sinew")
+    if not found:
+        fail("--check: sinew not found (build it with `cargo build --release` or give --sinew PATH)")
+    return found
+
+
+def check(h, args, names, text):
+    """Runs the exported model in sinew and the model as NEURON built it, with one IClamp in the
+    middle of the first root section, and compares v in the middle of every section."""
+    left = not_exported(h)
+    if left:
+        fail(
+            f"--check: the model has {', '.join(left)}, which the export leaves out, so NEURON's "
+            f"run and sinew's would differ; check a model without them"
+        )
+    sections = list(h.allsec())
+    root = next(sec for sec in sections if sec.parentseg() is None)
+    stim = h.IClamp(root(0.5))
+    stim.delay, stim.dur, stim.amp = 1.0, 1e9, args.check_amp
+    extra = [
+        "",
+        "[[point]]",
+        'name = "export_check"',
+        'mechanism = "IClamp"',
+        f'at = "{names[root]}(0.5)"',
+        f"params = {{ del = 1, dur = 1e9, amp = {number(args.check_amp, '--check-amp')} }}",
+    ]
+    t_vec = h.Vector().record(h._ref_t)
+    vectors = []
+    for i, sec in enumerate(sections):
+        extra += ["", "[[record]]", f'name = "v{i}"', f'var = "{names[sec]}(0.5).v"']
+        vectors.append(h.Vector().record(sec(0.5)._ref_v))
+    folder = os.path.dirname(args.out)
+    work = tempfile.mkdtemp(prefix="neuron-export-check-")
+    atexit.register(shutil.rmtree, work, True)
+    fd, model = tempfile.mkstemp(prefix=".check-", suffix=".toml", dir=folder)
+    atexit.register(lambda: os.path.exists(model) and os.unlink(model))
+    with os.fdopen(fd, "w", encoding="utf-8") as f:
+        f.write(text + "\n".join(extra) + "\n")
+    result = subprocess.run(
+        [find_sinew(args.sinew), "run", model, "--out", work, "-q"], capture_output=True, text=True
+    )
+    if result.returncode != 0:
+        fail(f"--check: sinew refused or failed on the exported model:\n{result.stderr.strip()}")
+    with open(os.path.join(work, "traces.csv"), encoding="utf-8") as f:
+        rows = [line.split(",") for line in f.read().splitlines() if line.strip()]
+    header, rows = rows[0], [[float(c) for c in r] for r in rows[1:]]
+
+    h.CVode().active(0)
+    h.finitialize(args.v_init)
+    while h.t < h.tstop - h.dt / 2:
+        h.fadvance()
+    if len(rows) != len(t_vec):
+        fail(f"--check: sinew gave {len(rows)} samples, NEURON {len(t_vec)}")
+    worst = (0.0, 0.0, "")
+    for k, row in enumerate(rows):
+        for j, vec in enumerate(vectors):
+            d = abs(row[header.index(f"v{j}")] - vec[k])
+            if d > worst[0] or (d != d):
+                worst = (d, t_vec[k], sections[j].name())
+    print(
+        f"check: {len(sections)} sections, IClamp {args.check_amp:g} nA at {root.name()}(0.5) "
+        f"from t = 1 ms, {len(rows)} samples: max |dv| = {worst[0]:.3g} mV"
+        + (f" (at t = {worst[1]:g} ms in {worst[2]}(0.5))" if worst[0] else "")
+    )
+    if not worst[0] <= args.check_tolerance:
+        fail(f"--check: sinew and NEURON differ by {worst[0]:.3g} mV (> {args.check_tolerance:g})")
+
+
 def write_atomically(path, text):
     folder = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(folder):
@@ -509,6 +594,17 @@ def main(argv):
     )
     p.add_argument("--v-init", type=float, default=-65.0, help="v_init in mV (default -65)")
     p.add_argument("--out", required=True, help="the model.toml to write")
+    p.add_argument(
+        "--check",
+        action="store_true",
+        help="after writing, run the exported model in sinew and the model in NEURON with an IClamp "
+        "in the middle of the first root section, and compare v in the middle of every section",
+    )
+    p.add_argument("--check-amp", type=float, default=0.5, help="--check's IClamp (nA, default 0.5)")
+    p.add_argument(
+        "--check-tolerance", type=float, default=1e-6, help="--check's largest |dv| (mV, default 1e-6)"
+    )
+    p.add_argument("--sinew", help="the sinew binary for --check (default: target/release/sinew)")
     args = p.parse_args(argv)
 
     if not (args.hoc or args.python or args.swc):
@@ -555,7 +651,9 @@ def main(argv):
     if h.CVode().active():
         print("note: the model uses CVode; sinew integrates with a fixed step (dt)", file=sys.stderr)
     count = sum(1 for _ in h.allsec())
-    print(f"wrote {args.out}: {count} sections")
+    print(f"wrote {args.out}: {count} sections", flush=True)
+    if args.check:
+        check(h, args, names_of(h), text)
 
 
 if __name__ == "__main__":

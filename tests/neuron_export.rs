@@ -350,3 +350,56 @@ fn python_model_with_mod_dir_and_ions_exports_as_neuron_builds_it() {
     assert!(exported.contains("[ions.k]\ne = -85\n"), "{exported}");
     assert!(exported.contains("gbar = ["), "{exported}");
 }
+
+/// The exporter's own `--check`: sinew's run of the exported model against NEURON's run of the
+/// model it built, with an IClamp at the first root section, v in the middle of every section.
+#[test]
+fn exporter_check_mode_agrees_and_refuses_what_it_cannot_check() {
+    let root = repo();
+    let dir = tempfile::tempdir().expect("a temporary folder");
+    let out = dir.path().join("model.toml");
+    let hoc = root.join("tests/data/morph/tapered.hoc");
+    let sinew = env!("CARGO_BIN_EXE_sinew");
+    let report = export(
+        &["--hoc", hoc.to_str().unwrap(), "--check", "--sinew", sinew],
+        &out,
+    );
+    println!("{report}");
+    assert!(
+        report.contains("check: 6 sections") && report.contains("max |dv| = "),
+        "{report}"
+    );
+    let left: Vec<_> = std::fs::read_dir(dir.path())
+        .map(|d| d.filter_map(|e| e.ok()).map(|e| e.file_name()).collect())
+        .unwrap_or_default();
+    assert_eq!(
+        left,
+        vec![std::ffi::OsString::from("model.toml")],
+        "files left by --check"
+    );
+
+    let with_clamp = dir.path().join("clamped.py");
+    std::fs::write(
+        &with_clamp,
+        "soma = h.Section(name='soma')\nsoma.insert('hh')\nstim = h.IClamp(soma(0.5))\n",
+    )
+    .expect("write clamped.py");
+    let output = run(Command::new(python())
+        .arg(root.join("scripts/neuron-export.py"))
+        .args([
+            "--python",
+            with_clamp.to_str().unwrap(),
+            "--check",
+            "--sinew",
+            sinew,
+        ])
+        .arg("--out")
+        .arg(dir.path().join("clamped.toml")));
+    let message = text(&output);
+    assert!(!output.status.success(), "{message}");
+    assert!(
+        message.contains("--check: the model has 1 IClamp, which the export leaves out"),
+        "{message}"
+    );
+    assert!(!message.contains("Traceback"), "{message}");
+}
