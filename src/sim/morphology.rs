@@ -114,8 +114,14 @@ impl Stretch {
             diam_ds: 0.0,
             ds_over_dd: 0.0,
         };
-        for i in 1..points.len() {
+        // only the pieces from the first point at or past `from` to the last one before `to` can
+        // add anything: a section's cost stays linear in its points
+        let begin = arc.partition_point(|&a| a < from).max(1);
+        for i in begin..points.len() {
             let (a0, a1) = (arc[i - 1], arc[i]);
+            if a0 > to {
+                break;
+            }
             let (d0, d1) = (points[i - 1][3], points[i][3]);
             if a1 == a0 {
                 // two points at one place: the annulus between their diameters
