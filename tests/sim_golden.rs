@@ -136,7 +136,10 @@ fn run_hh_soma(mechs: Mechs, case: &HhCase) {
         case.usetable, case.secondorder
     );
     let mut sim = build(mechs, &golden("hh_soma"), |m| {
-        m.globals.insert("usetable_hh".into(), case.usetable);
+        m.globals.insert(
+            "usetable_hh".into(),
+            model::NumberOrList::Number(case.usetable),
+        );
         m.simulation.secondorder = case.secondorder;
     });
     sim.run().unwrap();

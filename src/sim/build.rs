@@ -456,8 +456,12 @@ impl Simulation {
                     .position(|c| &c.name == pname && settable(c))
                 {
                     Some(c) => {
-                        let values = parameter_values(value, &ir.columns[c], &ir.name, segment)
-                            .map_err(|why| ModelError::new(file, format!("{key}.{pname}"), why))?;
+                        let col = &ir.columns[c];
+                        let values =
+                            parameter_values(value, &col.name, col.array_len, &ir.name, segment)
+                                .map_err(|why| {
+                                    ModelError::new(file, format!("{key}.{pname}"), why)
+                                })?;
                         // an array's elements are consecutive columns
                         for (k, v) in values.into_iter().enumerate() {
                             set.columns[c + k][instance as usize] = v;
@@ -625,7 +629,7 @@ impl Simulation {
         }
 
         // Globals, by NEURON's name `<name>_<mechanism>` (or the IR's own name).
-        for (gname, &value) in &model.globals {
+        for (gname, value) in &model.globals {
             let mut hit = None;
             for (m, set) in sets.iter().enumerate() {
                 let ir = set.exe.ir();
@@ -648,7 +652,17 @@ impl Simulation {
                 }
             }
             match hit {
-                Some((m, g)) => sets[m].globals[g] = value,
+                Some((m, g)) => {
+                    let global = &sets[m].exe.ir().globals[g];
+                    let (name, len) = (global.name.clone(), global.array_len);
+                    let mech = sets[m].exe.ir().name.clone();
+                    let values = parameter_values(value, &name, len, &mech, None)
+                        .map_err(|why| err(format!("globals.{gname}"), why))?;
+                    // an array's elements are consecutive globals
+                    for (k, v) in values.into_iter().enumerate() {
+                        sets[m].globals[g + k] = v;
+                    }
+                }
                 None => {
                     let mut known = Vec::new();
                     for set in &sets {
@@ -1267,19 +1281,19 @@ fn needs_a_segment(ir: &crate::mech::ir::Mechanism) -> Option<String> {
         .then(|| "reads diam".to_string())
 }
 
-/// The values a model-file parameter gives one instance's `column` (of mechanism `mech`): an
-/// array's elements from a list as long as the array (the same in every segment); otherwise one
-/// number, from a list of one per segment for the instance in segment `j` of `nseg` (`segment`),
-/// or the number itself.
+/// The values a model-file parameter `name` (of mechanism `mech`; `array_len` 0 for a scalar)
+/// gives one instance's column or a global: an array's elements from a list as long as the array
+/// (the same in every segment); otherwise one number, from a list of one per segment for the
+/// instance in segment `j` of `nseg` (`segment`), or the number itself.
 fn parameter_values(
     value: &NumberOrList,
-    column: &crate::mech::ir::Column,
+    name: &str,
+    array_len: u32,
     mech: &str,
     segment: Option<(usize, u32)>,
 ) -> Result<Vec<f64>, String> {
-    let name = &column.name;
     // 0 for a scalar; an array of one is still an array (`obj.a[0]` in NEURON)
-    let len = column.array_len as usize;
+    let len = array_len as usize;
     match (value, segment) {
         (NumberOrList::List(list), _) if len > 0 && list.len() == len => Ok(list.clone()),
         _ if len > 0 => Err(format!(

@@ -121,7 +121,7 @@ pub struct ModelFile {
     pub simulation: SimulationSpec,
     /// Mechanism globals by NEURON's name `<name>_<suffix>` (`usetable_hh`).
     #[serde(default)]
-    pub globals: BTreeMap<String, f64>,
+    pub globals: BTreeMap<String, NumberOrList>,
     #[serde(default)]
     pub ions: BTreeMap<String, IonSpec>,
     #[serde(default, rename = "section")]
@@ -860,12 +860,6 @@ fn check(path: &Path, m: &ModelFile) -> Result<(), ModelError> {
             ))
         }
     };
-    let finite_all = |values: &BTreeMap<String, f64>, key: &str| {
-        for (name, &v) in values {
-            finite(v, format!("{key}.{name}"))?;
-        }
-        Ok(())
-    };
     let finite_lists = |values: &BTreeMap<String, NumberOrList>, key: &str| {
         for (name, v) in values {
             for (v, k) in v.values(&format!("{key}.{name}")) {
@@ -907,7 +901,7 @@ fn check(path: &Path, m: &ModelFile) -> Result<(), ModelError> {
             format!("expected a positive interval in ms, got {ri}"),
         );
     }
-    finite_all(&m.globals, "globals")?;
+    finite_lists(&m.globals, "globals")?;
     for (name, ion) in &m.ions {
         let key = |k: &str| format!("ions.{name}.{k}");
         for (k, v) in [

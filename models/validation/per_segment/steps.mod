@@ -1,9 +1,10 @@
-: A density current switched on in three steps: an array parameter (amp, on) set from model.toml
-: as a list of its elements, and a per-segment scale.
+: A density current switched on in three steps: array parameters (amp, on) set from model.toml
+: as lists of their elements, a per-segment scale, and a GLOBAL array (gain) set under [globals].
 NEURON {
     SUFFIX steps
     NONSPECIFIC_CURRENT i
     RANGE amp, on, scale
+    GLOBAL gain
 }
 
 UNITS {
@@ -14,6 +15,7 @@ PARAMETER {
     amp[3] (mA/cm2)
     on[3] (ms)
     scale = 1 (1)
+    gain[2] (1)
 }
 
 ASSIGNED {
@@ -25,7 +27,7 @@ BREAKPOINT {
     i = 0
     FROM k = 0 TO 2 {
         if (t >= on[k]) {
-            i = i - scale * amp[k]
+            i = i - scale * amp[k] * (gain[0] + gain[1])
         }
     }
 }
