@@ -586,12 +586,9 @@ impl Simulation {
                     let z = spec.valence.unwrap_or(z);
                     let ci0 = spec.ci0.unwrap_or(ci0);
                     let co0 = spec.co0.unwrap_or(co0);
-                    let e0 = match (spec.e, u.ion.as_str()) {
-                        (Some(e), _) => e,
-                        // NEURON's default eca follows its ci0/co0.
-                        (None, "ca") => 12.5 * (co0 / ci0).ln(),
-                        (None, _) => e0,
-                    };
+                    // NEURON's default e is a constant: its eca stays 12.5·ln(2/5e-5) where it
+                    // is a parameter, whatever ci0 and co0 are (measured on NEURON 9.0.2)
+                    let e0 = spec.e.unwrap_or(e0);
                     ions.push(Ion::new(&u.ion, z, ci0, co0, e0));
                     ions.len() - 1
                 });
