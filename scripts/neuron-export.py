@@ -13,10 +13,12 @@ The model is built in NEURON exactly as given (`--hoc`: h.load_file; `--python`:
 names match, then a `--python` file given together with `--swc` runs (to set nseg, parameters, …).
 Every section of h.allsec() is written: name, nseg, Ra, cm, the 3-D points or L and diam, the parent
 and the density mechanisms with every PARAMETER that differs from its default somewhere (one number,
-or one per segment), and ion values that differ from NEURON's defaults. Point processes, NetCons,
-recordings and mechanism globals are not exported. `--check` then runs the exported file in sinew and
-the model in NEURON with one IClamp and compares v in every section (docs/model-format.md, "From a
-NEURON model or a morphology file").
+or one per segment), and ion values that differ from NEURON's defaults; then every point process
+([[point]], at its segment), artificial cell ([[artificial]]) and NetCon ([[netcon]]; one without a
+target is also a [[spikes]] record), and the GLOBAL parameters that the model changed ([globals]).
+Recordings are not exported. `--check` then runs the exported file in sinew and the model in NEURON
+with one IClamp added and compares v in every section and the spike times (docs/model-format.md,
+"From a NEURON model or a morphology file").
 """
 
 import argparse
@@ -163,12 +165,68 @@ def parameters(h, mech):
     return out
 
 
+def point_mechanisms(h):
+    """NEURON's POINT_PROCESS and ARTIFICIAL_CELL types: (name, is artificial), in type order."""
+    mt = h.MechanismType(1)
+    name = h.ref("")
+    out = []
+    for i in range(int(mt.count())):
+        mt.select(i)
+        mt.selected(name)
+        out.append((name[0], bool(mt.is_artificial(i))))
+    return out
+
+
+def point_parameters(h, mech):
+    """The PARAMETER RANGE variables of a point process or artificial cell: (name, size, defaults)."""
+    ms = h.MechanismStandard(mech, 1)
+    name = h.ref("")
+    out = []
+    for i in range(int(ms.count())):
+        size = int(ms.name(name, i))
+        out.append((name[0], size, [ms.get(name[0], j) for j in range(size)]))
+    return out
+
+
+def global_parameters(h, mech):
+    """The GLOBAL PARAMETERs of `mech` (NEURON's names, `name_suffix`) with their values now."""
+    out = []
+    if mech.endswith("_ion"):
+        return out  # ion values: [ions.*]
+    ms = h.MechanismStandard(mech, -1)
+    name = h.ref("")
+    for i in range(int(ms.count())):
+        size = int(ms.name(name, i))
+        value = global_value(h, name[0], size)
+        if value is not None:
+            out.append((name[0], size, value))
+    return out
+
+
+def global_value(h, name, size):
+    """A GLOBAL's value (a list of `size` numbers), or None when hoc cannot give it."""
+    try:
+        raw = getattr(h, name)
+        return [float(raw[j]) for j in range(size)] if size > 1 else [float(raw)]
+    except Exception:  # not readable from Python (NEURON's message is printed): not exported
+        return None
+
+
 class Defaults:
     """Each mechanism's parameter defaults, taken before the model's code runs when possible."""
 
     def __init__(self, h):
         self.h = h
         self.known = {m: parameters(h, m) for m in density_mechanisms(h)}
+        self.points = {m: point_parameters(h, m) for m, _ in point_mechanisms(h)}
+        self.globals = {}
+        for m in density_mechanisms(h) + [m for m, _ in point_mechanisms(h)]:
+            self.globals[m] = global_parameters(h, m)
+
+    def point(self, mech):
+        if mech not in self.points:
+            self.points[mech] = point_parameters(self.h, mech)
+        return self.points[mech]
 
     def get(self, mech):
         if mech not in self.known:
@@ -299,20 +357,22 @@ def sinew_names(h):
 def export(h, args, defaults, source):
     mechs = density_mechanisms(h)
     names, mapped = sinew_names(h)
-    if not names:
-        fail(f"{source}: the model has no sections")
     if int(h.secondorder) == 1:
         fail(f"{source}: secondorder = 1 is not supported by sinew (0 or 2 are)")
+    network = Network(h, names, defaults)
+    if not names and not network.lines:
+        fail(f"{source}: the model has no sections, artificial cells or NetCons")
     lines = [
         f"# Exported from {source} by scripts/neuron-export.py (NEURON {h.nrnversion(5)}).",
-        "# Only sections and density mechanisms are exported: point processes (IClamp, synapses, …),",
-        "# NetCons, recordings and mechanism globals are not; add [[point]], [[netcon]], [[record]]",
-        "# and [globals] tables by hand. Ion values that differ from NEURON's defaults are in",
-        "# [ions.*].",
+        "# Sections, density mechanisms, point processes, artificial cells, NetCons and changed",
+        "# GLOBAL parameters are exported; recordings are not (add [[record]] tables by hand). Ion",
+        "# values that differ from NEURON's defaults are in [ions.*]. A NetCon without a target is",
+        "# also a [[spikes]] record (spikes_0, ...).",
     ]
-    left = not_exported(h)
-    if left:
-        lines.append(f"# Not exported from this model: {', '.join(left)}.")
+    if network.left:
+        lines.append(f"# Not exported from this model: {', '.join(network.left)}.")
+    for note in network.notes:
+        lines.append(f"# {note}")
     if h.CVode().active():
         lines.append("# NEURON ran this model with CVode; sinew's integration is fixed step (dt).")
     for old, new in mapped:
@@ -324,6 +384,9 @@ def export(h, args, defaults, source):
     lines.append(f"v_init = {number(args.v_init, '--v-init')}")
     if int(h.secondorder) == 2:
         lines.append("secondorder = 2")
+    gix = int(h.Random().Random123_globalindex())
+    if gix:
+        lines.append(f"random123_globalindex = {gix}")
     if args.mod_dir:
         out_dir = os.path.dirname(os.path.abspath(args.out))
         rel = os.path.relpath(args.mod_dir, out_dir)
@@ -331,6 +394,10 @@ def export(h, args, defaults, source):
             rel = args.mod_dir  # outside the model's folder: an absolute path
         lines.append(f"mechanisms = [{toml_string(rel)}]")
 
+    used = set(network.used_mechs)
+    for sec in h.allsec():
+        used.update(m for m in mechs if sec.has_membrane(m))
+    lines += globals_text(h, defaults, used)
     lines += ions_text(h, mechs, names)
 
     for sec in h.allsec():
@@ -394,7 +461,8 @@ def export(h, args, defaults, source):
                         )
                     text = "[" + ", ".join(number(x, mwhere) for x in per_seg[0]) + "]"
                 lines.append(f"{base} = {text}")
-    return "\n".join(lines) + "\n", mapped
+    lines += network.lines
+    return "\n".join(lines) + "\n", mapped, network
 
 
 # NEURON's (and sinew's) defaults of each ion: inside and outside concentration (mM), reversal
@@ -456,21 +524,186 @@ def ions_text(h, mechs, names):
     return lines
 
 
-def not_exported(h):
-    """What the model has that the export leaves out: point processes and NetCons by type."""
-    left = []
-    mt = h.MechanismType(1)
-    name = h.ref("")
-    for i in range(int(mt.count())):
-        mt.select(i)
-        mt.selected(name)
-        n = int(h.List(name[0]).count())
-        if n:
-            left.append(f"{n} {name[0]}")
-    n = int(h.List("NetCon").count())
-    if n:
-        left.append(f"{n} NetCon")
-    return left
+# NEURON built-ins that sinew's mechanisms/ folder does not have.
+NOT_IN_SINEW = {
+    "OClamp": "OClamp (NEURON's built-in) is not among sinew's mechanisms",
+    "PointProcessMark": "PointProcessMark (a NEURON GUI helper) is not among sinew's mechanisms",
+    "PatternStim": "PatternStim is not among sinew's mechanisms (use NetStims or [[play]])",
+}
+IDENTIFIER = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+def object_name(hname, used):
+    """A sinew name for a hoc object (`IClamp[0]` -> `IClamp_0`), unique among `used`."""
+    stem = re.sub(r"[^A-Za-z0-9_]+", "_", hname).strip("_") or "obj"
+    if stem[0].isdigit():
+        stem = "p_" + stem
+    name, k = stem, 2
+    while name in used:
+        name = f"{stem}_{k}"
+        k += 1
+    used.add(name)
+    return name
+
+
+def random_ids(obj):
+    """The RANDOM variables of a point process or artificial cell: (name, [id1, id2, id3])."""
+    out = []
+    for attr in dir(obj):
+        if attr.startswith("_"):
+            continue
+        try:
+            value = getattr(obj, attr)
+        except Exception:  # an attribute NEURON cannot give outside a run: not a RANDOM variable
+            continue
+        if type(value).__name__ == "NMODLRandom":
+            try:
+                ids = [int(i) for i in value.get_ids()]
+            except Exception:
+                continue
+            out.append((attr, ids))
+    return out
+
+
+class Network:
+    """The model's point processes, artificial cells and NetCons as sinew entries, and what cannot
+    be exported (`left`, one text each)."""
+
+    def __init__(self, h, names, defaults):
+        self.h = h
+        self.lines = []
+        self.left = []
+        self.notes = []
+        self.used_mechs = set()
+        used = set(names.values())
+        self.names = used
+        by_hname = {}
+        points, cells = [], []
+        for mech, artificial in point_mechanisms(h):
+            objects = list(h.List(mech))
+            if not objects:
+                continue
+            if mech in NOT_IN_SINEW:
+                self.left.append(f"{len(objects)} {mech} ({NOT_IN_SINEW[mech]})")
+                continue
+            for obj in objects:
+                where = obj.hname()
+                if artificial:
+                    entry = ["", "[[artificial]]"]
+                else:
+                    seg = obj.get_segment() if obj.has_loc() else None
+                    if seg is None:
+                        self.left.append(f"{where} (not placed in a section)")
+                        continue
+                    entry = ["", "[[point]]"]
+                name = object_name(where, used)
+                by_hname[where] = name
+                self.used_mechs.add(mech)
+                entry += [f'name = "{name}"', f'mechanism = "{mech}"']
+                if not artificial:
+                    x = number(seg.x, f"{where}: x")
+                    entry.append(f'at = "{names[seg.sec]}({x})"')
+                params = []
+                for pname, size, dflt in defaults.point(mech):
+                    pwhere = f"{where}: {pname}"
+                    try:
+                        raw = getattr(obj, pname)
+                        value = [raw[j] for j in range(size)] if size > 1 else [float(raw)]
+                    except Exception as e:
+                        fail(f"{pwhere}: cannot read it ({e})")
+                    if value == dflt:
+                        continue
+                    if size > 1:
+                        text = "[" + ", ".join(number(v, pwhere) for v in value) + "]"
+                    else:
+                        text = number(value[0], pwhere)
+                    params.append(f"{pname} = {text}")
+                if params:
+                    entry.append("params = { " + ", ".join(params) + " }")
+                ids = random_ids(obj)
+                if ids:
+                    entry.append(
+                        "random = { "
+                        + ", ".join(f"{n} = [{', '.join(str(i) for i in v)}]" for n, v in ids)
+                        + " }"
+                    )
+                    if mech == "NetStim" and getattr(obj, "noise", 0) > 0:
+                        self.notes.append(
+                            f"{name} ({where}) has noise > 0: its stream's ids as NEURON has them "
+                            f"({', '.join(str(i) for i in ids[0][1])}: the defaults, or those of "
+                            f"noiseFromRandom123) are written as `random`, so sinew draws NEURON's "
+                            f"numbers"
+                        )
+                (cells if artificial else points).append(entry)
+        for entry in points + cells:
+            self.lines += entry
+        n_netcons = 0
+
+        spikes = 0
+        for i, nc in enumerate(h.List("NetCon")):
+            where = nc.hname()
+            pre, preseg, syn = nc.pre(), nc.preseg(), nc.syn()
+            if syn is not None and not nc.active():
+                self.notes.append(f"{where} is inactive (active(0)): left out, as it delivers nothing")
+                continue
+            entry = ["", "[[netcon]]"]
+            if pre is not None:
+                if pre.hname() not in by_hname:
+                    self.left.append(f"{where} (its source {pre.hname()} is not exported)")
+                    continue
+                source = f'"{by_hname[pre.hname()]}"'
+                voltage = False
+            elif preseg is not None:
+                x = number(preseg.x, f"{where}: source x")
+                source = f'"{names[preseg.sec]}({x})"'
+                voltage = True
+            else:
+                self.left.append(
+                    f"{where} (no source, or a source variable other than a voltage; events sent "
+                    f"by NetCon.event are not exported)"
+                )
+                continue
+            entry.append(f"source = {source}")
+            if syn is not None:
+                if syn.hname() not in by_hname:
+                    self.left.append(f"{where} (its target {syn.hname()} is not exported)")
+                    continue
+                entry.append(f'target = "{by_hname[syn.hname()]}"')
+            if voltage:
+                entry.append(f"threshold = {number(nc.threshold, where + ': threshold')}")
+            entry.append(f"delay = {number(nc.delay, where + ': delay')}")
+            weights = [number(nc.weight[j], f"{where}: weight[{j}]") for j in range(int(nc.wcnt()))]
+            entry.append(f"weight = [{', '.join(weights) or '0'}]")
+            if syn is None:
+                entry += ["", "[[spikes]]", f'name = "spikes_{spikes}"', f"source = {source}"]
+                spikes += 1
+            n_netcons += 1
+            self.lines += entry
+        self.counts = ", ".join(
+            f"{n} {what}{'' if n == 1 else plural}"
+            for n, what, plural in (
+                (len(points), "point process", "es"),
+                (len(cells), "artificial cell", "s"),
+                (n_netcons, "NetCon", "s"),
+            )
+        )
+
+
+def globals_text(h, defaults, used):
+    """[globals] for the GLOBAL PARAMETERs of the mechanisms the model uses that differ from their
+    values before the model was built."""
+    table = []
+    for mech in sorted(used):
+        for gname, size, before in defaults.globals.get(mech, []):
+            now = global_value(h, gname, size)
+            if now is None or now == before:
+                continue
+            if size > 1:
+                text = "[" + ", ".join(number(v, f"global {gname}") for v in now) + "]"
+            else:
+                text = number(now[0], f"global {gname}")
+            table.append(f"{gname} = {text}")
+    return ["", "[globals]"] + table if table else []
 
 
 def toml_string(s):
@@ -492,28 +725,36 @@ def find_sinew(given):
     return found
 
 
-def check(h, args, names, text):
+def check(h, args, names, text, network):
     """Runs the exported model in sinew and the model as NEURON built it, with one IClamp in the
-    middle of the first root section, and compares v in the middle of every section."""
-    left = not_exported(h)
-    if left:
+    middle of the first root section added to both, and compares v in the middle of every section
+    and the spike times of the NetCons without a target."""
+    if network.left:
         fail(
-            f"--check: the model has {', '.join(left)}, which the export leaves out, so NEURON's "
-            f"run and sinew's would differ; check a model without them"
+            f"--check: the model has {', '.join(network.left)}, which the export leaves out, so "
+            f"NEURON's run and sinew's would differ; check a model without them"
         )
     sections = list(h.allsec())
-    root = next(sec for sec in sections if sec.parentseg() is None)
-    stim = h.IClamp(root(0.5))
-    stim.delay, stim.dur, stim.amp = 1.0, 1e9, args.check_amp
-    extra = [
-        "",
-        "[[point]]",
-        'name = "export_check"',
-        'mechanism = "IClamp"',
-        f'at = "{names[root]}(0.5)"',
-        f"params = {{ del = 1, dur = 1e9, amp = {number(args.check_amp, '--check-amp')} }}",
-    ]
-    t_vec = h.Vector().record(h._ref_t)
+    root = next((sec for sec in sections if sec.parentseg() is None), None)
+    extra = []
+    if root is not None:
+        stim = h.IClamp(root(0.5))
+        stim.delay, stim.dur, stim.amp = 1.0, 1e9, args.check_amp
+        extra = [
+            "",
+            "[[point]]",
+            f'name = "{object_name("export_check", set(names.values()) | network.names)}"',
+            'mechanism = "IClamp"',
+            f'at = "{names[root]}(0.5)"',
+            f"params = {{ del = 1, dur = 1e9, amp = {number(args.check_amp, '--check-amp')} }}",
+        ]
+    spike_vectors = []
+    for nc in h.List("NetCon"):
+        if nc.syn() is None and (nc.pre() is not None or nc.preseg() is not None):
+            vec = h.Vector()
+            nc.record(vec)
+            spike_vectors.append(vec)
+    t_vec = []  # the sample times, as the runs record them (a Vector cannot record t without a section)
     vectors = []
     for i, sec in enumerate(sections):
         extra += ["", "[[record]]", f'name = "v{i}"', f'var = "{names[sec]}(0.5).v"']
@@ -536,23 +777,56 @@ def check(h, args, names, text):
 
     h.CVode().active(0)
     h.finitialize(args.v_init)
+    t_vec.append(h.t)
     while h.t < h.tstop - h.dt / 2:
         h.fadvance()
+        t_vec.append(h.t)
     if len(rows) != len(t_vec):
         fail(f"--check: sinew gave {len(rows)} samples, NEURON {len(t_vec)}")
+    sinew_spikes = {}
+    spikes_csv = os.path.join(work, "spikes.csv")
+    if os.path.isfile(spikes_csv):
+        with open(spikes_csv, encoding="utf-8") as f:
+            for line in f.read().splitlines()[1:]:
+                if line.strip():
+                    src, t = line.rsplit(",", 1)
+                    sinew_spikes.setdefault(src, []).append(float(t))
+    worst_spike, n_spikes = 0.0, 0
+    for k, vec in enumerate(spike_vectors):
+        ours = sorted(sinew_spikes.get(f"spikes_{k}", []))
+        theirs = list(vec)
+        n_spikes += len(theirs)
+        if len(ours) != len(theirs):
+            fail(
+                f"--check: spikes_{k}: sinew has {len(ours)} spikes, NEURON {len(theirs)} "
+                f"(sinew {ours[:5]}, NEURON {theirs[:5]})"
+            )
+        for a, b in zip(ours, theirs):
+            worst_spike = max(worst_spike, abs(a - b))
     worst = (0.0, 0.0, "")
     for k, row in enumerate(rows):
         for j, vec in enumerate(vectors):
             d = abs(row[header.index(f"v{j}")] - vec[k])
             if d > worst[0] or (d != d):
                 worst = (d, t_vec[k], sections[j].name())
+    clamp = f", IClamp {args.check_amp:g} nA at {root.name()}(0.5) from t = 1 ms" if root else ""
     print(
-        f"check: {len(sections)} sections, IClamp {args.check_amp:g} nA at {root.name()}(0.5) "
-        f"from t = 1 ms, {len(rows)} samples: max |dv| = {worst[0]:.3g} mV"
+        f"check: {len(sections)} sections{clamp}, {len(rows)} samples: max |dv| = {worst[0]:.3g} mV"
         + (f" (at t = {worst[1]:g} ms in {worst[2]}(0.5))" if worst[0] else "")
+        + (
+            f"; {n_spikes} spike times of {len(spike_vectors)} NetCons without a target: "
+            f"max |dt| = {worst_spike:.3g} ms"
+            if spike_vectors
+            else ""
+        )
     )
     if not worst[0] <= args.check_tolerance:
         fail(f"--check: sinew and NEURON differ by {worst[0]:.3g} mV (> {args.check_tolerance:g})")
+    if not worst_spike <= args.check_spike_tolerance:
+        fail(
+            f"--check: spike times differ by {worst_spike:.3g} ms "
+            f"(> {args.check_spike_tolerance:g})"
+        )
 
 
 def write_atomically(path, text):
@@ -592,7 +866,11 @@ def main(argv):
         help='insert mechanisms into the sections whose NEURON names match (shell patterns, '
         'comma-separated): --insert "soma*:hh" --insert "dend*,axon*:pas"',
     )
-    p.add_argument("--v-init", type=float, default=-65.0, help="v_init in mV (default -65)")
+    p.add_argument(
+        "--v-init",
+        type=float,
+        help="v_init in mV (default: NEURON's v_init after the model is built, -65 unless it sets it)",
+    )
     p.add_argument("--out", required=True, help="the model.toml to write")
     p.add_argument(
         "--check",
@@ -603,6 +881,12 @@ def main(argv):
     p.add_argument("--check-amp", type=float, default=0.5, help="--check's IClamp (nA, default 0.5)")
     p.add_argument(
         "--check-tolerance", type=float, default=1e-6, help="--check's largest |dv| (mV, default 1e-6)"
+    )
+    p.add_argument(
+        "--check-spike-tolerance",
+        type=float,
+        default=1e-6,
+        help="--check's largest difference of a spike time (ms, default 1e-6)",
     )
     p.add_argument("--sinew", help="the sinew binary for --check (default: target/release/sinew)")
     args = p.parse_args(argv)
@@ -641,19 +925,27 @@ def main(argv):
     finally:
         os.chdir(cwd)
     given = [f for f in (args.hoc, args.swc, args.python) if f]
-    text, mapped = export(h, args, defaults, " and ".join(os.path.basename(f) for f in given))
+    if args.v_init is None:
+        args.v_init = float(h.v_init)
+    text, mapped, network = export(
+        h, args, defaults, " and ".join(os.path.basename(f) for f in given)
+    )
     write_atomically(args.out, text)
     for old, new in mapped:
         print(f"section {old} -> {new}")
-    left = not_exported(h)
-    if left:
-        print(f"note: not exported (add them by hand): {', '.join(left)}", file=sys.stderr)
+    if network.left:
+        print(f"note: not exported: {', '.join(network.left)}", file=sys.stderr)
+    for note in network.notes:
+        print(f"note: {note}", file=sys.stderr)
     if h.CVode().active():
         print("note: the model uses CVode; sinew integrates with a fixed step (dt)", file=sys.stderr)
     count = sum(1 for _ in h.allsec())
-    print(f"wrote {args.out}: {count} sections", flush=True)
+    print(
+        f"wrote {args.out}: {count} sections, {network.counts}",
+        flush=True,
+    )
     if args.check:
-        check(h, args, names_of(h), text)
+        check(h, args, names_of(h), text, network)
 
 
 if __name__ == "__main__":
@@ -663,3 +955,15 @@ if __name__ == "__main__":
     except ExportError as e:
         print(f"neuron-export: error: {e}", file=sys.stderr)
         sys.exit(1)
+    except RuntimeError as e:  # a hoc error in NEURON (its own message is printed above)
+        print(f"neuron-export: error: NEURON refused a step of the export: {e}", file=sys.stderr)
+        sys.exit(1)
+    except KeyboardInterrupt:
+        print("neuron-export: interrupted", file=sys.stderr)
+        sys.exit(130)
+    except Exception as e:  # a bug of this script: one line, not a traceback
+        print(
+            f"neuron-export: internal error: {type(e).__name__}: {e} (please report it with the model)",
+            file=sys.stderr,
+        )
+        sys.exit(2)

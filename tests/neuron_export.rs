@@ -12,6 +12,8 @@ use std::process::{Command, Output};
 
 /// Largest allowed |difference| of a membrane potential (mV).
 const TOLERANCE_MV: f64 = 1e-6;
+/// Largest allowed |difference| of a spike time (ms).
+const TOLERANCE_MS: f64 = 1e-6;
 
 fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -91,9 +93,37 @@ struct Protocol<'a> {
     records: &'a [(&'a str, &'a str, &'a str)],
 }
 
+/// Spike times by source from a `source,t` CSV (sinew's spikes.csv); a missing file has none.
+fn read_spikes(path: &Path) -> std::collections::BTreeMap<String, Vec<f64>> {
+    let mut spikes = std::collections::BTreeMap::<String, Vec<f64>>::new();
+    let Ok(content) = std::fs::read_to_string(path) else {
+        return spikes;
+    };
+    for line in content.lines().skip(1).filter(|l| !l.trim().is_empty()) {
+        let (source, t) = line
+            .rsplit_once(',')
+            .unwrap_or_else(|| panic!("{}: `{line}` is not `source,t`", path.display()));
+        let t: f64 = t
+            .parse()
+            .unwrap_or_else(|e| panic!("{}: `{t}` is not a number ({e})", path.display()));
+        spikes.entry(source.to_string()).or_default().push(t);
+    }
+    for times in spikes.values_mut() {
+        times.sort_by(f64::total_cmp);
+    }
+    spikes
+}
+
 /// Exports the model built by `build` (exporter arguments, which export_check.py takes too), runs
 /// the protocol in sinew and in NEURON and returns the largest |Δv| (mV) and the exported text.
+/// The spike times of the exported [[spikes]] records (NetCons without a target) must agree too.
 fn compare(build: &[&str], protocol: &Protocol) -> (f64, String) {
+    let (max, exported, _) = compare_with_spikes(build, protocol);
+    (max, exported)
+}
+
+/// As `compare`, also returning the number of spikes compared.
+fn compare_with_spikes(build: &[&str], protocol: &Protocol) -> (f64, String, usize) {
     let dir = tempfile::tempdir().expect("a temporary folder");
     let model = dir.path().join("model.toml");
     let report = export(build, &model);
@@ -138,11 +168,14 @@ fn compare(build: &[&str], protocol: &Protocol) -> (f64, String) {
     );
 
     let neuron_csv = dir.path().join("neuron.csv");
+    let neuron_spikes = dir.path().join("neuron_spikes.csv");
     let output = run(Command::new(python())
         .arg(repo().join("tests/neuron/export_check.py"))
         .args(&check)
         .arg("--out")
-        .arg(&neuron_csv));
+        .arg(&neuron_csv)
+        .arg("--spikes-out")
+        .arg(&neuron_spikes));
     assert!(
         output.status.success(),
         "export_check.py failed:\n{}",
@@ -192,7 +225,40 @@ fn compare(build: &[&str], protocol: &Protocol) -> (f64, String) {
         n_rows.len(),
         n_header.len() - 1
     );
-    (max, exported)
+
+    let s_spikes = read_spikes(&sinew_out.join("spikes.csv"));
+    let n_spikes = read_spikes(&neuron_spikes);
+    assert_eq!(
+        s_spikes.keys().collect::<Vec<_>>(),
+        n_spikes.keys().collect::<Vec<_>>(),
+        "the spike sources differ: sinew {s_spikes:?}, NEURON {n_spikes:?}"
+    );
+    let mut count = 0;
+    let mut max_dt = 0.0f64;
+    for (source, ours) in &s_spikes {
+        let theirs = &n_spikes[source];
+        assert_eq!(
+            ours.len(),
+            theirs.len(),
+            "{source}: sinew's spikes {ours:?}, NEURON's {theirs:?}"
+        );
+        for (a, b) in ours.iter().zip(theirs) {
+            let d = (a - b).abs();
+            assert!(
+                d <= TOLERANCE_MS,
+                "{source}: a spike at {a} ms in sinew, {b} ms in NEURON"
+            );
+            max_dt = max_dt.max(d);
+        }
+        count += ours.len();
+    }
+    if count > 0 {
+        println!(
+            "{count} spikes of {} sources: max |Δt| = {max_dt:e} ms",
+            s_spikes.len()
+        );
+    }
+    (max, exported, count)
 }
 
 #[test]
@@ -378,28 +444,109 @@ fn exporter_check_mode_agrees_and_refuses_what_it_cannot_check() {
         "files left by --check"
     );
 
+    // A model with point processes, an artificial cell and NetCons is checked too: --check adds its
+    // own IClamp beside the model's and compares the spike times of the NetCons without a target.
     let with_clamp = dir.path().join("clamped.py");
     std::fs::write(
         &with_clamp,
-        "soma = h.Section(name='soma')\nsoma.insert('hh')\nstim = h.IClamp(soma(0.5))\n",
+        "soma = h.Section(name='soma')\nsoma.L = soma.diam = 20\nsoma.insert('hh')\n\
+         stim = h.IClamp(soma(0.5))\n\
+         stim.delay, stim.dur, stim.amp = 5, 1, 0.5\nns = h.NetStim()\nns.number = 3\n\
+         syn = h.ExpSyn(soma(0.5))\nnc = h.NetCon(ns, syn)\nnc.weight[0] = 0.01\n\
+         rec = h.NetCon(soma(0.5)._ref_v, None, sec=soma)\nh.tstop = 30\n",
     )
     .expect("write clamped.py");
-    let output = run(Command::new(python())
-        .arg(root.join("scripts/neuron-export.py"))
-        .args([
+    let report = export(
+        &[
             "--python",
             with_clamp.to_str().unwrap(),
             "--check",
             "--sinew",
             sinew,
+        ],
+        &dir.path().join("clamped.toml"),
+    );
+    println!("{report}");
+    assert!(
+        report.contains("2 point processes, 1 artificial cell, 2 NetCons"),
+        "{report}"
+    );
+    assert!(
+        report.contains("check: 1 sections")
+            && report.contains(" spike times of 1 NetCons without a target: max |dt| = "),
+        "{report}"
+    );
+
+    // What the export cannot take (a NetCon without a source, whose events come from
+    // NetCon.event) is refused by --check.
+    let sourceless = dir.path().join("sourceless.py");
+    std::fs::write(
+        &sourceless,
+        "soma = h.Section(name='soma')\nsoma.insert('hh')\nsyn = h.ExpSyn(soma(0.5))\n\
+         nc = h.NetCon(None, syn)\n",
+    )
+    .expect("write sourceless.py");
+    let output = run(Command::new(python())
+        .arg(root.join("scripts/neuron-export.py"))
+        .args([
+            "--python",
+            sourceless.to_str().unwrap(),
+            "--check",
+            "--sinew",
+            sinew,
         ])
         .arg("--out")
-        .arg(dir.path().join("clamped.toml")));
+        .arg(dir.path().join("sourceless.toml")));
     let message = text(&output);
     assert!(!output.status.success(), "{message}");
     assert!(
-        message.contains("--check: the model has 1 IClamp, which the export leaves out"),
+        message.contains("--check: the model has NetCon[0] (no source"),
         "{message}"
     );
     assert!(!message.contains("Traceback"), "{message}");
+}
+
+/// A network built in Python: IClamps, ExpSyn and Exp2Syn synapses (one at a section's 1 end),
+/// NetStims (one noisy) driving them through NetCons with delays and weights, a voltage-source
+/// NetCon with a threshold from one cell's soma to another's synapse, an IntFire1, an SEClamp, a
+/// VClamp with its array parameters, `usetable_hh = 0`, and NetCons without a target recording
+/// spikes. The voltages and the spike times of sinew's run of the export agree with NEURON's run of
+/// the model.
+#[test]
+fn network_with_point_processes_and_netcons_exports_as_neuron_runs_it() {
+    let model = repo().join("tests/data/morph/network.py");
+    let build = ["--python", model.to_str().unwrap()];
+    let protocol = Protocol {
+        clamps: &[],
+        records: &[
+            ("a_soma", "a_soma(0.5)", "a_soma(0.5)"),
+            ("a_dend", "a_dend(0.9)", "a_dend(0.9)"),
+            ("b_soma", "b_soma(0.5)", "b_soma(0.5)"),
+            ("b_dend", "b_dend(0.3)", "b_dend(0.3)"),
+            ("b_dend_end", "b_dend(1)", "b_dend(1)"),
+            ("c_soma", "c_soma(0.5)", "c_soma(0.5)"),
+            ("d_soma", "d_soma(0.5)", "d_soma(0.5)"),
+        ],
+    };
+    let (max, exported, spikes) = compare_with_spikes(&build, &protocol);
+    assert!(max <= TOLERANCE_MV);
+    for sought in [
+        "[globals]\nusetable_hh = 0\n",
+        "mechanism = \"IClamp\"\nat = \"a_soma(0.5)\"\nparams = { del = 2, dur = 1.5, amp = 0.6 }",
+        "name = \"ExpSyn_1\"\nmechanism = \"ExpSyn\"\nat = \"b_dend(1)\"",
+        "mechanism = \"Exp2Syn\"",
+        "params = { dur = [3, 6, 4], amp = [-65, -30, -60] }",
+        "mechanism = \"SEClamp\"",
+        "[[artificial]]\nname = \"IntFire1_0\"\nmechanism = \"IntFire1\"\nparams = { tau = 8, refrac = 2 }",
+        "random = { ranvar = [1, 0, 2] }",
+        "source = \"a_soma(0.5)\"\ntarget = \"Exp2Syn_0\"\nthreshold = -20\ndelay = 3\nweight = [0.01]",
+        "source = \"IntFire1_0\"\ntarget = \"ExpSyn_0\"\ndelay = 0.5\nweight = [0.004]",
+        "[[spikes]]\nname = \"spikes_2\"\nsource = \"IntFire1_0\"",
+    ] {
+        assert!(exported.contains(sought), "`{sought}` not in:\n{exported}");
+    }
+    assert!(
+        spikes >= 6,
+        "the network should spike in all three detectors ({spikes} spikes)"
+    );
 }

@@ -1,7 +1,10 @@
 """Runs a protocol in NEURON on a model built as scripts/neuron-export.py builds it, for
 tests/neuron_export.rs: the model from --swc (NEURON's Import3d), --hoc or --python, then --insert,
 then a --python setup file given with --swc/--hoc; IClamps; the voltages of --record places
-every step into a CSV (t, then one column per record), like sinew's traces.csv.
+every step into a CSV (t, then one column per record), like sinew's traces.csv; with --spikes-out,
+the spike times of every NetCon without a target (in NEURON's NetCon order, named spikes_0, spikes_1,
+… as the exporter names its [[spikes]] records) into a CSV like sinew's spikes.csv (source,t, by
+time).
 
     export_check.py --swc cell.swc --insert "soma*:hh" --python setup.py \
         --iclamp "soma[0](0.5)" 1 20 0.5 --record v_soma="soma[0](0.5)" --v-init -65 --out n.csv
@@ -30,8 +33,9 @@ p.add_argument("--mod-dir")
 p.add_argument("--insert", action="append", default=[])
 p.add_argument("--iclamp", nargs=4, action="append", default=[], metavar=("AT", "DEL", "DUR", "AMP"))
 p.add_argument("--record", action="append", default=[], metavar="NAME=SEC(X)")
-p.add_argument("--v-init", type=float, default=-65.0)
+p.add_argument("--v-init", type=float)
 p.add_argument("--out", required=True)
+p.add_argument("--spikes-out")
 args = p.parse_args()
 
 
@@ -96,7 +100,14 @@ for r in args.record:
     name, ref = r.split("=", 1)
     traces.append((name, h.Vector().record(segment(ref)._ref_v)))
 
-h.finitialize(args.v_init)
+spikes = []
+for nc in h.List("NetCon"):
+    if nc.syn() is None and (nc.pre() is not None or nc.preseg() is not None):
+        vec = h.Vector()
+        nc.record(vec)
+        spikes.append(vec)
+
+h.finitialize(h.v_init if args.v_init is None else args.v_init)
 while h.t < h.tstop - h.dt / 2:
     h.fadvance()
 
@@ -105,4 +116,11 @@ with open(args.out, "w", newline="") as f:
     w.writerow(["t"] + [n for n, _ in traces])
     for i in range(len(t)):
         w.writerow([repr(t[i])] + [repr(v[i]) for _, v in traces])
-print(f"{len(t)} samples, {len(traces)} traces")
+if args.spikes_out:
+    rows = sorted((vec[i], k) for k, vec in enumerate(spikes) for i in range(len(vec)))
+    with open(args.spikes_out, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["source", "t"])
+        for time, k in rows:
+            w.writerow([f"spikes_{k}", repr(time)])
+print(f"{len(t)} samples, {len(traces)} traces, {sum(len(v) for v in spikes)} spikes")
