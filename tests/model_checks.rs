@@ -344,9 +344,9 @@ fn pt3d_points_are_checked_at_their_place() {
         &["expected [x, y, z, diam] (µm), got 3 numbers"],
     );
     assert_error(
-        &with("[[0, 0, 0, 2], [10, 0, 0, 0]]"),
+        &with("[[0, 0, 0, 2], [10, 0, 0, -1]]"),
         "`section[0].pt3d[1]`",
-        &["expected a positive diameter in µm, got 0"],
+        &["expected a diameter ≥ 0 µm, got -1"],
     );
     assert_error(
         &with("[[0, 0, 0, 2], [0, 0, 0, 3]]"),
@@ -387,11 +387,27 @@ fn pt3d_points_are_checked_at_their_place() {
         "`section[0].pt3d[1]`",
         &["beyond single precision"],
     );
-    assert_error(
-        &with("[[0, 0, 0, 2], [1, 0, 0, 1e-50]]"),
-        "`section[0].pt3d[1]`",
-        &["is 0 in single precision"],
+    // a diameter of 0 is a tip (NEURON's frustum to a point), but a segment needs membrane
+    let m = model::parse(
+        &file(),
+        &with("[[0, 0, 0, 0], [5, 0, 0, 0], [10, 0, 0, 2]]"),
+    )
+    .unwrap();
+    let m = m.sections[0].clone();
+    assert!(
+        m.segments().is_ok(),
+        "one segment over 0 … 10 µm has membrane"
     );
+    let mut two = m.clone();
+    two.nseg = 2;
+    let (key, why) = two.segments().unwrap_err();
+    assert_eq!(key, "pt3d");
+    assert!(
+        why.contains("segment 1 of 2 (x = 0.25) has no membrane"),
+        "{why}"
+    );
+    two.pt3d = Some(vec![vec![0.0, 0.0, 0.0, 1.0], vec![10.0, 0.0, 0.0, 0.0]]);
+    assert!(two.segments().is_ok());
     let m = model::parse(&file(), &with("[[0, 0, 0, 2], [3, 4, 0, 2]]")).unwrap();
     let segments = m.sections[0].segments().unwrap();
     assert_eq!(segments.length, 5.0);

@@ -289,7 +289,18 @@ impl SectionSpec {
                 })?;
                 xyzd.push(p);
             }
-            return Ok(morphology::frusta(&xyzd, self.nseg, self.ra));
+            let segments = morphology::frusta(&xyzd, self.nseg, self.ra);
+            if let Some(j) = segments.area.iter().position(|&a| a <= 0.0) {
+                let why = format!(
+                    "segment {} of {} (x = {}) has no membrane: the diameters of the 3-D points \
+                     it covers are all 0",
+                    j + 1,
+                    self.nseg,
+                    (j as f64 + 0.5) / self.nseg as f64
+                );
+                return Err(("pt3d".to_string(), why));
+            }
+            return Ok(segments);
         }
         let diam = (self.diam.as_ref())
             .map_or(Ok(vec![Self::DEFAULT_DIAM; self.nseg as usize]), |d| {
@@ -818,20 +829,8 @@ fn check_points(
                 ),
             );
         }
-        if p[3] <= 0.0 {
-            return err(
-                k,
-                format!("expected a positive diameter in µm, got {}", p[3]),
-            );
-        }
-        if p[3] as f32 <= 0.0 {
-            return err(
-                k,
-                format!(
-                    "the diameter {} is 0 in single precision, in which NEURON keeps 3-D points",
-                    p[3]
-                ),
-            );
+        if p[3] < 0.0 {
+            return err(k, format!("expected a diameter ≥ 0 µm, got {}", p[3]));
         }
     }
     let xyzd: Vec<Point3d> = (points.iter()).map(|p| [p[0], p[1], p[2], p[3]]).collect();

@@ -55,7 +55,7 @@ pub fn arc_lengths(points: &[Point3d]) -> Vec<f64> {
     arc
 }
 
-/// `nseg` segments of the polyline through `points` (at least two, diameters > 0; taken in
+/// `nseg` segments of the polyline through `points` (at least two, diameters ≥ 0; taken in
 /// single precision, as NEURON keeps them), each point's diameter varying linearly along the arc
 /// to the next: a segment's area is the lateral area of the frusta it covers (a jump of diameter
 /// between two points at one place adds its annulus), its diameter their mean along the arc, and
@@ -95,6 +95,9 @@ pub fn frusta(points: &[Point3d], nseg: u32, ra: f64) -> Segments {
     }
     s
 }
+
+/// What NEURON 9.0.2 takes for ∫ ds / d² over a frustum with a diameter of 0 at one end (1/µm).
+const ZERO_DIAMETER_DS_OVER_DD: f64 = 1e15;
 
 /// Sums over the part of the polyline between two arc positions.
 struct Stretch {
@@ -139,7 +142,13 @@ impl Stretch {
             let ds = hi - lo;
             sum.area += PI * (dlo + dhi) / 2.0 * (ds * ds + (dhi - dlo) * (dhi - dlo) / 4.0).sqrt();
             sum.diam_ds += ds * (dlo + dhi) / 2.0;
-            sum.ds_over_dd += ds / (dlo * dhi);
+            // a frustum that ends in a point (diameter 0) has no finite resistance; NEURON counts
+            // it as 1e15 (measured: whatever its length)
+            sum.ds_over_dd += if dlo * dhi == 0.0 {
+                ZERO_DIAMETER_DS_OVER_DD
+            } else {
+                ds / (dlo * dhi)
+            };
         }
         sum
     }
