@@ -360,6 +360,16 @@ def export(h, args, defaults, source):
     if int(h.secondorder) == 1:
         fail(f"{source}: secondorder = 1 is not supported by sinew (0 or 2 are)")
     network = Network(h, names, defaults)
+    used = set(network.used_mechs)
+    for sec in h.allsec():
+        used.update(m for m in mechs if sec.has_membrane(m))
+    for mech, what in sorted(mod_features(args.mod_dir).items()):
+        if mech in used:
+            for item in what:
+                if item.startswith("the ids"):
+                    network.notes.append(f"{mech}: not exported: {item}")
+                else:
+                    network.left.append(f"{mech}'s {item}")
     if not names and not network.lines:
         fail(f"{source}: the model has no sections, artificial cells or NetCons")
     lines = [
@@ -394,9 +404,6 @@ def export(h, args, defaults, source):
             rel = args.mod_dir  # outside the model's folder: an absolute path
         lines.append(f"mechanisms = [{toml_string(rel)}]")
 
-    used = set(network.used_mechs)
-    for sec in h.allsec():
-        used.update(m for m in mechs if sec.has_membrane(m))
     lines += globals_text(h, defaults, used)
     lines += ions_text(h, mechs, names)
 
@@ -562,6 +569,38 @@ def random_ids(obj):
             except Exception:
                 continue
             out.append((attr, ids))
+    return out
+
+
+def mod_features(mod_dir):
+    """What the .mod files of `mod_dir` declare that the export cannot carry: {mechanism: [what]}
+    for POINTER (bindings are not exported), FUNCTION_TABLE (values are not exported) and, for a
+    density mechanism, RANDOM (its streams take sinew's default ids)."""
+    out = {}
+    if not mod_dir or not os.path.isdir(mod_dir):
+        return out
+    for f in sorted(os.listdir(mod_dir)):
+        if not f.endswith(".mod"):
+            continue
+        try:
+            with open(os.path.join(mod_dir, f), encoding="utf-8", errors="replace") as fh:
+                text = re.sub(r"(?m):.*$", "", fh.read())  # comments
+        except OSError:
+            continue
+        text = re.sub(r"(?s)\bCOMMENT\b.*?\bENDCOMMENT\b", "", text)
+        m = re.search(r"\b(SUFFIX|POINT_PROCESS|ARTIFICIAL_CELL)\s+([A-Za-z_][A-Za-z0-9_]*)", text)
+        if not m:
+            continue
+        kind, name = m.group(1), m.group(2)
+        what = []
+        if re.search(r"\b(BBCORE)?POINTER\b", text):
+            what.append("POINTER bindings (add [[pointer]] tables)")
+        if re.search(r"\bFUNCTION_TABLE\b", text):
+            what.append("FUNCTION_TABLE values (add [function_tables] tables)")
+        if kind == "SUFFIX" and re.search(r"\bRANDOM\b", text):
+            what.append("the ids of its RANDOM streams (sinew numbers them by its own default order)")
+        if what:
+            out[name] = what
     return out
 
 

@@ -506,6 +506,88 @@ fn exporter_check_mode_agrees_and_refuses_what_it_cannot_check() {
     assert!(!message.contains("Traceback"), "{message}");
 }
 
+/// `--check` on a ring of hoc template cells connected by voltage-source NetCons made inside the
+/// template (v_init set by the model), and on a model of artificial cells only (no sections: no
+/// IClamp, spike times compared).
+#[test]
+fn exporter_check_mode_takes_hoc_networks_and_artificial_cells() {
+    let root = repo();
+    let dir = tempfile::tempdir().expect("a temporary folder");
+    let sinew = env!("CARGO_BIN_EXE_sinew");
+    let hoc = root.join("tests/data/morph/ring.hoc");
+    let report = export(
+        &["--hoc", hoc.to_str().unwrap(), "--check", "--sinew", sinew],
+        &dir.path().join("ring.toml"),
+    );
+    println!("{report}");
+    assert!(
+        report.contains("3 sections, 4 point processes, 0 artificial cells, 4 NetCons"),
+        "{report}"
+    );
+    assert!(
+        report.contains(" spike times of 1 NetCons without a target: max |dt| = 0 ms"),
+        "{report}"
+    );
+    let ring = std::fs::read_to_string(dir.path().join("ring.toml")).expect("ring.toml");
+    assert!(ring.contains("v_init = -70\n"), "{ring}");
+    assert!(
+        ring.contains("source = \"Cell_0_soma(0.5)\"\ntarget = \"Exp2Syn_1\"\nthreshold = -10"),
+        "{ring}"
+    );
+
+    let cells = dir.path().join("cells.py");
+    std::fs::write(
+        &cells,
+        "ns = h.NetStim()\nns.start, ns.interval, ns.number = 1, 5, 5\nf = h.IntFire1()\n\
+         a = h.NetCon(ns, f)\na.weight[0] = 0.6\nb = h.NetCon(f, None)\nh.tstop = 50\n",
+    )
+    .expect("write cells.py");
+    let report = export(
+        &[
+            "--python",
+            cells.to_str().unwrap(),
+            "--check",
+            "--sinew",
+            sinew,
+        ],
+        &dir.path().join("cells.toml"),
+    );
+    println!("{report}");
+    assert!(
+        report.contains("check: 0 sections, 2001 samples")
+            && report.contains("1 spike times of 1 NetCons without a target: max |dt| = 0 ms"),
+        "{report}"
+    );
+
+    // POINTER bindings are not exported: --check refuses a model whose --mod-dir mechanism has one.
+    let gap = dir.path().join("gap.py");
+    std::fs::write(
+        &gap,
+        "a = h.Section(name='a')\na.insert('hh')\nb = h.Section(name='b')\nb.insert('hh')\n\
+         g1 = h.GapJ(a(0.5))\ng2 = h.GapJ(b(0.5))\n\
+         h.setpointer(b(0.5)._ref_v, 'vgap', g1)\nh.setpointer(a(0.5)._ref_v, 'vgap', g2)\n",
+    )
+    .expect("write gap.py");
+    let mods = root.join("models/validation/pointer");
+    let output = run(Command::new(python())
+        .arg(root.join("scripts/neuron-export.py"))
+        .args([
+            "--python",
+            gap.to_str().unwrap(),
+            "--mod-dir",
+            mods.to_str().unwrap(),
+        ])
+        .args(["--check", "--sinew", sinew, "--out"])
+        .arg(dir.path().join("gap.toml")));
+    let message = text(&output);
+    assert!(!output.status.success(), "{message}");
+    assert!(
+        message.contains("--check: the model has GapJ's POINTER bindings"),
+        "{message}"
+    );
+    assert!(!message.contains("Traceback"), "{message}");
+}
+
 /// A network built in Python: IClamps, ExpSyn and Exp2Syn synapses (one at a section's 1 end),
 /// NetStims (one noisy) driving them through NetCons with delays and weights, a voltage-source
 /// NetCon with a threshold from one cell's soma to another's synapse, an IntFire1, an SEClamp, a
