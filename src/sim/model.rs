@@ -1071,7 +1071,9 @@ fn check(path: &Path, m: &ModelFile) -> Result<(), ModelError> {
 fn is_section_name(s: &str) -> bool {
     match s.strip_suffix(']').and_then(|s| s.split_once('[')) {
         Some((name, index)) => {
-            is_identifier(name) && !index.is_empty() && index.chars().all(|c| c.is_ascii_digit())
+            // digits as NEURON writes them: `dend[03]` would be a second name for `dend[3]`
+            let digits = !index.is_empty() && index.chars().all(|c| c.is_ascii_digit());
+            is_identifier(name) && digits && (index == "0" || !index.starts_with('0'))
         }
         None => is_identifier(s),
     }
