@@ -421,6 +421,7 @@ fn section_names_may_carry_an_index_as_neuron_arrays_do() {
     assert!(model::parse(&file(), &text).is_ok());
     for bad in [
         "soma[]",
+        "soma[03]",
         "soma[x]",
         "soma[0]x",
         "soma[-1]",
