@@ -287,8 +287,14 @@ def import_swc(h, path):
         reader.input(path)
     except RuntimeError:
         fail(f"{path}: NEURON's Import3d could not read it (its messages are above)")
+    # Import3d also raises `err` for files it builds without complaint (a single-point soma, a
+    # branch off a dendrite's first point) and NEURON instantiates them anyway: so does this
     if reader.err:
-        fail(f"{path}: NEURON's Import3d found errors in it (listed above)")
+        print(
+            f"note: {path}: Import3d flagged the file (as it does for a single-point soma); "
+            "the sections are built as NEURON builds them",
+            file=sys.stderr,
+        )
     try:
         gui = h.Import3d_GUI(reader, False)
         gui.instantiate(None)
@@ -307,16 +313,27 @@ def insert(h, rules, mechs):
         patterns = [p for p in patterns.split(",") if p]
         names = [n for n in names.split(",") if n]
         for n in names:
-            if n not in mechs or n in SKIPPED or n.endswith("_ion"):
-                close = [m for m in mechs if m.lower().startswith(n[:2].lower())]
+            if n in SKIPPED or n.endswith("_ion"):
+                fail(
+                    f"--insert {rule!r}: `{n}` is not a mechanism to insert (ions come with the "
+                    "mechanisms that use them)"
+                )
+            if n not in mechs:
+                close = [
+                    m for m in mechs
+                    if m.lower().startswith(n[:2].lower()) and m not in SKIPPED
+                    and not m.endswith("_ion")
+                ]
                 hint = f" (did you mean {', '.join(close)}?)" if close else ""
                 fail(
                     f"--insert {rule!r}: unknown density mechanism `{n}`{hint}; load its .mod "
                     f"files with --mod-dir"
                 )
+        # `*` and `?` are wildcards; brackets are literal, as in NEURON's names (`dend[0]`)
+        literal = [p.replace("[", "\0").replace("]", "[]]").replace("\0", "[[]") for p in patterns]
         matched = 0
         for sec in h.allsec():
-            if any(fnmatch.fnmatchcase(sec.name(), p) for p in patterns):
+            if any(fnmatch.fnmatchcase(sec.name(), p) for p in literal):
                 matched += 1
                 for n in names:
                     sec.insert(n)
@@ -333,12 +350,23 @@ def sinew_names(h):
     names = {}
     used = set()
     mapped = []
+    # a Python cell without __repr__ names its sections by memory address, which changes from run
+    # to run: number the objects in the order they first appear instead
+    objects = {}
+
+    def stable(name):
+        return re.sub(
+            r"<([\w.]+) object at 0x[0-9a-fA-F]+>",
+            lambda m: f"{m.group(1).split('.')[-1]}_{objects.setdefault(m.group(0), len(objects))}",
+            name,
+        )
+
     for sec in h.allsec():
         neuron_name = sec.name()
         if SECTION_NAME.match(neuron_name) and neuron_name not in used:
             name = neuron_name
         else:
-            m = re.match(r"^(.*?)(\[[0-9]+\])?$", neuron_name)
+            m = re.match(r"^(.*?)(\[[0-9]+\])?$", stable(neuron_name))
             stem, index = m.group(1), m.group(2) or ""
             stem = re.sub(r"[^A-Za-z0-9_]+", "_", stem).strip("_") or "sec"
             if stem[0].isdigit():

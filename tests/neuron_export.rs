@@ -632,3 +632,39 @@ fn network_with_point_processes_and_netcons_exports_as_neuron_runs_it() {
         "the network should spike in all three detectors ({spikes} spikes)"
     );
 }
+
+/// An SWC file with a single-point soma (NeuroMorpho has many): NEURON's Import3d flags it but
+/// builds it, and so does the exporter; `--check` compares the result with NEURON.
+#[test]
+fn swc_with_a_single_point_soma_exports_as_neuron_builds_it() {
+    let dir = tempfile::tempdir().expect("a temporary folder");
+    let swc = dir.path().join("one_point_soma.swc");
+    std::fs::write(
+        &swc,
+        "# a single-point soma, a dendrite that branches, an axon\n\
+         1 1 0 0 0 5 -1\n2 3 0 5 0 1 1\n3 3 0 50 0 1 2\n4 3 0 80 10 0.6 3\n\
+         5 3 0 80 -10 0.6 3\n6 2 0 -5 0 0.5 1\n7 2 0 -60 0 0.4 6\n",
+    )
+    .unwrap();
+    let out = dir.path().join("model.toml");
+    let sinew = env!("CARGO_BIN_EXE_sinew");
+    let report = export(
+        &[
+            "--swc",
+            swc.to_str().unwrap(),
+            "--insert",
+            "soma*:hh",
+            "--insert",
+            "dend*,axon*:pas",
+            "--check",
+            "--sinew",
+            sinew,
+        ],
+        &out,
+    );
+    println!("{report}");
+    assert!(
+        report.contains("check: 5 sections") && report.contains("max |dv| = "),
+        "{report}"
+    );
+}
