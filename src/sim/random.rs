@@ -25,7 +25,11 @@ use std::path::Path;
 pub fn streams_used_at_load(ir: &crate::mech::ir::Mechanism) -> u32 {
     use crate::mech::ir::VarClass;
     let has_state = ir.columns.iter().any(|c| c.class == VarClass::State);
-    if has_state { ir.randoms.len() as u32 } else { 0 }
+    if has_state {
+        ir.randoms.len() as u32
+    } else {
+        0
+    }
 }
 
 /// `streams[mech][instance][variable]` for the mechanisms in simulation order: `randoms[m]` are
