@@ -433,6 +433,7 @@ def export(h, args, defaults, source):
         lines.append(f"mechanisms = [{toml_string(rel)}]")
 
     lines += globals_text(h, defaults, used)
+    refuse_hand_set_ion_styles(h, mechs)
     lines += ions_text(h, mechs, names)
 
     for sec in h.allsec():
@@ -507,6 +508,49 @@ ION_DEFAULTS = {
     "k": (54.4, 2.5, -77.0),
     "ca": (5e-05, 2.0, 132.4579341637009),
 }
+
+
+def point_processes_in(h):
+    """The sections that hold a point process (of any type)."""
+    holding = set()
+    for pname, artificial in point_mechanisms(h):
+        if artificial:
+            continue
+        for pp in h.List(pname):
+            seg = pp.get_segment()
+            if seg is not None:
+                holding.add(seg.sec)
+    return holding
+
+
+def refuse_hand_set_ion_styles(h, mechs):
+    """Refuses a section whose ion style is not the one NEURON derives from its mechanisms (an
+    ion_style() call): sinew derives it from the mechanisms too. A fresh section with the same
+    density mechanisms shows the derived style; sections with point processes (which take part in
+    the style too) are not compared."""
+    holding = point_processes_in(h)
+    ions = [m for m in mechs if m.endswith("_ion")]
+    density = [m for m in mechs if not m.endswith("_ion") and m not in SKIPPED]
+    for sec in list(h.allsec()):
+        present = [ion for ion in ions if sec.has_membrane(ion)]
+        if not present or sec in holding:
+            continue
+        fresh = h.Section(name="neuron_export_fresh")
+        try:
+            for m in density:
+                if sec.has_membrane(m):
+                    fresh.insert(m)
+            for ion in present:
+                style = int(h.ion_style(ion, sec=sec))
+                derived = int(h.ion_style(ion, sec=fresh))
+                if style != derived:
+                    fail(
+                        f"section {sec.name()}: the ion style of {ion} was set by hand "
+                        f"(ion_style() gives {style}, its mechanisms {derived}); sinew takes the "
+                        "ion style from the mechanisms, as NEURON does unless told otherwise"
+                    )
+        finally:
+            h.delete_section(sec=fresh)
 
 
 def ions_text(h, mechs, names):

@@ -390,6 +390,18 @@ fn exporter_errors_are_clear() {
         &["--python", broken.to_str().unwrap()],
         "broken.py:2: ValueError",
     );
+    // an ion style set by hand (sinew derives it from the mechanisms) is refused, not exported
+    let styled = dir.path().join("styled.py");
+    std::fs::write(
+        &styled,
+        "soma = h.Section(name='soma')\nsoma.insert('hh')\n\
+         h.ion_style('na_ion', 1, 2, 1, 1, 0, sec=soma)\n",
+    )
+    .expect("write styled.py");
+    export_fails(
+        &["--python", styled.to_str().unwrap()],
+        "section soma: the ion style of na_ion was set by hand",
+    );
 }
 
 #[test]
