@@ -915,9 +915,13 @@ def check(h, args, names, text, network):
         for a, b in zip(ours, theirs):
             worst_spike = max(worst_spike, abs(a - b))
     worst = (0.0, 0.0, "")
-    for k, row in enumerate(rows):
-        for j, vec in enumerate(vectors):
-            d = abs(row[header.index(f"v{j}")] - vec[k])
+    # columns looked up once and NEURON's vectors read as Python lists: thousands of sections
+    # compare in seconds
+    for j, vec in enumerate(vectors):
+        column = header.index(f"v{j}")
+        theirs = vec.to_python()
+        for k, row in enumerate(rows):
+            d = abs(row[column] - theirs[k])
             if d > worst[0] or (d != d):
                 worst = (d, t_vec[k], sections[j].name())
     clamp = f", IClamp {args.check_amp:g} nA at {root.name()}(0.5) from t = 1 ms" if root else ""
