@@ -383,6 +383,17 @@ fn pt3d_points_are_checked_at_their_place() {
         &["all at one place (in single precision"],
     );
     assert_error(
+        &with("[[-3e38, 0, 0, 2], [3e38, 0, 0, 2]]"),
+        "`section[0].pt3d`",
+        &["too far apart for single precision"],
+    );
+    // `pt3d` beside a bad `diam` list says to remove the list, not to fix it
+    assert_error(
+        &with("[[0, 0, 0, 2], [1, 0, 0, 2]]").replace("pt3d", "diam = [1, 2]\npt3d"),
+        "`section[0].diam`",
+        &["remove `diam`"],
+    );
+    assert_error(
         &with("[[0, 0, 0, 2], [1e39, 0, 0, 2]]"),
         "`section[0].pt3d[1]`",
         &["beyond single precision"],

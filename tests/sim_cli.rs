@@ -178,6 +178,15 @@ fn an_array_parameter_takes_a_list_of_its_elements() {
     let output = sinew_run(&model, &dir.path().join("out2"), &["--quiet"]);
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(stderr.contains("got 2 numbers"), "{stderr}");
+    // an element is not set on its own: the whole array is
+    write("[1, 2, 3]\n\"w[1]\" = 3");
+    let output = sinew_run(&model, &dir.path().join("out4"), &["--quiet"]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        stderr.contains("`section[0].insert.arrp.w[1]`")
+            && stderr.contains("set the whole array `w` with a list"),
+        "{stderr}"
+    );
     // an array of one is an array too
     std::fs::write(
         dir.path().join("arrp.mod"),

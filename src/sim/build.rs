@@ -448,8 +448,10 @@ impl Simulation {
             }
             let instance = set.count as u32;
             for (pname, value) in params {
-                let settable =
-                    |c: &crate::mech::ir::Column| c.class != VarClass::Internal && c.range;
+                // an array is set whole (`dur = [..]`), not by its elements' columns (`dur[1]`)
+                let settable = |c: &crate::mech::ir::Column| {
+                    c.class != VarClass::Internal && c.range && !c.name.contains('[')
+                };
                 match ir
                     .columns
                     .iter()
@@ -474,11 +476,14 @@ impl Simulation {
                             .filter(|c| settable(c))
                             .map(|c| c.name.clone())
                             .collect();
+                        let array = pname.split_once('[').map(|(a, _)| a);
                         let hint = if ir.globals.iter().any(|g| &g.name == pname) {
                             format!(
                                 "; `{pname}` is a GLOBAL of `{}`: set it under [globals] as `{pname}_{}`",
                                 ir.name, ir.name
                             )
+                        } else if let Some(a) = array.filter(|a| ir.column(a).is_some()) {
+                            format!("; set the whole array `{a}` with a list: `{a} = [v1, v2, …]`")
                         } else {
                             String::new()
                         };

@@ -277,8 +277,9 @@ impl SectionSpec {
     pub const DEFAULT_DIAM: f64 = 500.0;
 
     /// The section's segments: frusta between its 3-D points, or cylinders of L and diam. An
-    /// error (the key below the section and what is wrong) for a diameter list that is not one per
-    /// segment; [`check`] has refused everything else that could be wrong.
+    /// error (the key below the section and what is wrong) for a segment without membrane (3-D
+    /// points of diameter 0 only), and for what [`check`] refuses when it has not run (a diameter
+    /// list that is not one per segment, a 3-D point that is not four numbers).
     pub fn segments(&self) -> Result<Segments, (String, String)> {
         if let Some(points) = &self.pt3d {
             let mut xyzd: Vec<Point3d> = Vec::new();
@@ -780,8 +781,8 @@ fn key_at(text: &str, at: std::ops::Range<usize>) -> Option<String> {
     best.map(|(_, key)| key)
 }
 
-/// A section's `pt3d`: at least two points `[x, y, z, diam]` of finite numbers, diameters > 0, a
-/// length > 0, and no `L` or `diam` beside them (they come from the points).
+/// A section's `pt3d`: no `L` or `diam` beside it (they come from the points), at least two points
+/// `[x, y, z, diam]` of numbers finite in single precision, diameters ≥ 0, and a finite length > 0.
 fn check_points(
     path: &Path,
     key: &str,
@@ -835,7 +836,16 @@ fn check_points(
     }
     let xyzd: Vec<Point3d> = (points.iter()).map(|p| [p[0], p[1], p[2], p[3]]).collect();
     let arc = morphology::arc_lengths(&morphology::single_precision(&xyzd));
-    if arc.last().copied().unwrap_or(0.0) <= 0.0 {
+    let length = arc.last().copied().unwrap_or(0.0);
+    if !length.is_finite() {
+        return err(
+            "pt3d".into(),
+            "the 3-D points are too far apart for single precision, in which NEURON keeps them \
+             (their distance is infinite)"
+                .into(),
+        );
+    }
+    if length <= 0.0 {
         return err(
             "pt3d".into(),
             "the 3-D points are all at one place (in single precision, as NEURON keeps them): \
@@ -968,6 +978,9 @@ fn check(path: &Path, m: &ModelFile) -> Result<(), ModelError> {
                 ))
             }
         };
+        if let Some(points) = &sec.pt3d {
+            check_points(path, &key, sec, points)?;
+        }
         if let Some(length) = sec.length {
             positive(length, "L", "length in µm")?;
         }
@@ -988,9 +1001,6 @@ fn check(path: &Path, m: &ModelFile) -> Result<(), ModelError> {
             for (d, k) in diam.values("diam") {
                 positive(d, &k, "diameter in µm")?;
             }
-        }
-        if let Some(points) = &sec.pt3d {
-            check_points(path, &key, sec, points)?;
         }
         for (c, k) in sec.cm.values("cm") {
             if !(c >= 0.0 && c.is_finite()) {

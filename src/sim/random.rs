@@ -20,8 +20,9 @@ use std::path::Path;
 /// mechanism (measured: one per RANDOM variable of a mechanism with a STATE, whether a density
 /// mechanism, point process or artificial cell; none for one without a STATE), so that the first
 /// instance's streams are numbered after those of every such mechanism loaded
-/// (models/validation/random123_state, random123_state_vars). The harness, like sinew, loads
-/// exactly the model's mechanisms.
+/// (models/validation/random123_state, random123_state_vars). Counted over the model's
+/// mechanisms, as the harness loads them; a NEURON library compiled from a folder that also holds
+/// unused such mechanisms numbers every stream later (docs/model-format.md, Random numbers).
 pub fn streams_used_at_load(ir: &crate::mech::ir::Mechanism) -> u32 {
     use crate::mech::ir::VarClass;
     let has_state = ir.columns.iter().any(|c| c.class == VarClass::State);

@@ -40,6 +40,9 @@ impl Part {
                 "give the initial value in INITIAL (or with `START value`)"
             }
             (Part::Value, _) => "give the value in INITIAL, or declare it a PARAMETER",
+            (Part::Start, VarClass::Parameter) => {
+                "START gives a STATE's initial value; a PARAMETER's is `= value`"
+            }
             (Part::Start, _) => "START gives a STATE's initial value; set this one in INITIAL",
             (Part::Tolerance, _) => "an absolute tolerance is only for a STATE (CVODE's)",
             (Part::Limits, _) => "limits `<lo, hi>` (a GUI hint) are only for a PARAMETER",
