@@ -282,15 +282,7 @@ impl SectionSpec {
     /// list that is not one per segment, a 3-D point that is not four numbers).
     pub fn segments(&self) -> Result<Segments, (String, String)> {
         if let Some(points) = &self.pt3d {
-            let mut xyzd: Vec<Point3d> = Vec::new();
-            for (i, p) in points.iter().enumerate() {
-                let p = <Point3d>::try_from(p.as_slice()).map_err(|_| {
-                    let why = format!("expected [x, y, z, diam] (µm), got {} numbers", p.len());
-                    (format!("pt3d[{i}]"), why)
-                })?;
-                xyzd.push(p);
-            }
-            let segments = morphology::frusta(&xyzd, self.nseg, self.ra);
+            let segments = morphology::frusta(&points_3d(points)?, self.nseg, self.ra);
             if let Some(j) = segments.area.iter().position(|&a| a <= 0.0) {
                 let why = format!(
                     "segment {} of {} (x = {}) has no membrane: the diameters of the 3-D points \
@@ -781,6 +773,19 @@ fn key_at(text: &str, at: std::ops::Range<usize>) -> Option<String> {
     best.map(|(_, key)| key)
 }
 
+/// `pt3d`'s lists as points, or the key (`pt3d[i]`) and message for the first that is not four
+/// numbers.
+fn points_3d(points: &[Vec<f64>]) -> Result<Vec<Point3d>, (String, String)> {
+    (points.iter().enumerate())
+        .map(|(i, p)| {
+            <Point3d>::try_from(p.as_slice()).map_err(|_| {
+                let why = format!("expected [x, y, z, diam] (µm), got {} numbers", p.len());
+                (format!("pt3d[{i}]"), why)
+            })
+        })
+        .collect()
+}
+
 /// A section's `pt3d`: no `L` or `diam` beside it (they come from the points), at least two points
 /// `[x, y, z, diam]` of numbers finite in single precision, diameters ≥ 0, and a finite length > 0.
 fn check_points(
@@ -810,14 +815,10 @@ fn check_points(
             ),
         );
     }
-    for (i, p) in points.iter().enumerate() {
+    let xyzd =
+        points_3d(points).map_err(|(k, why)| ModelError::new(path, format!("{key}.{k}"), why))?;
+    for (i, p) in xyzd.iter().enumerate() {
         let k = format!("pt3d[{i}]");
-        if p.len() != 4 {
-            return err(
-                k,
-                format!("expected [x, y, z, diam] (µm), got {} numbers", p.len()),
-            );
-        }
         if let Some(v) = p.iter().find(|v| !v.is_finite()) {
             return err(k, format!("expected finite numbers, got {v}"));
         }
@@ -834,7 +835,6 @@ fn check_points(
             return err(k, format!("expected a diameter ≥ 0 µm, got {}", p[3]));
         }
     }
-    let xyzd: Vec<Point3d> = (points.iter()).map(|p| [p[0], p[1], p[2], p[3]]).collect();
     let arc = morphology::arc_lengths(&morphology::single_precision(&xyzd));
     let length = arc.last().copied().unwrap_or(0.0);
     if !length.is_finite() {
